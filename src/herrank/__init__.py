@@ -1,0 +1,17 @@
+"""herrank: DDPG + HER with experience ranking for goal-conditioned robot manipulation."""
+
+from herrank.envs import register_envs
+
+register_envs()
+
+__version__ = "0.1.0"
+
+
+def load_policy(run_dir: str, which: str = "best"):  # noqa: ANN201 - re-exported
+    """Load a trained deterministic policy from ``run_dir`` (see :func:`herrank.checkpoint.load_policy`)."""
+    from herrank.checkpoint import load_policy as _load
+
+    return _load(run_dir, which=which)
+
+
+__all__ = ["load_policy", "register_envs", "__version__"]

@@ -1,0 +1,39 @@
+"""The Ranker protocol shared by the oracle rankers, energy priorities and the ER-CNN."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from herrank.replay.episode import Episodes
+
+#: Number of rank groups; group 0 is the best, group ``N_GROUPS - 1`` the worst.
+N_GROUPS = 5
+
+
+@runtime_checkable
+class Ranker(Protocol):
+    """Maps a batch of finished episodes to integer groups in ``0..N_GROUPS-1``."""
+
+    name: str
+
+    def rank(self, episodes: Episodes) -> np.ndarray:
+        """Return an ``int64`` array of shape ``(episodes.n,)`` with a group per episode."""
+        ...
+
+
+def group_by_distance(
+    success: np.ndarray, distance: np.ndarray, edges: Sequence[float]
+) -> np.ndarray:
+    """Paper's rule: group 0 where ``success``, else 1..4 by ``distance`` against 3 bin ``edges``.
+
+    ``distance < edges[0]`` gives group 1, ``edges[0] <= distance < edges[1]`` group 2, and so on;
+    ``distance >= edges[-1]`` gives group 4.
+    """
+    edges = np.asarray(edges, dtype=np.float64)
+    if edges.shape != (N_GROUPS - 2,) or np.any(np.diff(edges) <= 0):
+        raise ValueError(f"need {N_GROUPS - 2} increasing bin edges, got {edges.tolist()}")
+    groups = 1 + np.searchsorted(edges, np.asarray(distance, dtype=np.float64), side="right")
+    return np.where(np.asarray(success, dtype=bool), 0, groups).astype(np.int64)
