@@ -1,0 +1,1 @@
+"""Experiments above the library: sweeps, aggregation, plots and tables."""

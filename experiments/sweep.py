@@ -1,0 +1,102 @@
+"""Run ``herrank train`` over variants x seeds, skipping finished runs and resuming partial ones.
+
+Each run is its own process with one torch thread, ``--parallel`` at a time (one per core).
+When a run finishes, its ``progress.csv`` and ``config.json`` are copied to
+``RESULTS/<variant>/seed<S>/`` so they can be committed while the rest of the sweep goes on.
+
+Example (the FetchPush benchmark of issue 2)::
+
+    python -m experiments.sweep --env FetchPush-v4 --epochs 150 --seeds 0 1 2 \
+        --variant her= --runs runs/fetchpush --results benchmarks/results/fetchpush
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from herrank.logger import read_progress
+
+
+def parse_variant(text: str) -> tuple[str, list[str]]:
+    """``name=--flag value ...`` -> (name, extra train args)."""
+    name, _, args = text.partition("=")
+    return name, shlex.split(args)
+
+
+def run_done(run_dir: Path, epochs: int) -> bool:
+    """True when the run has logged ``epochs`` epochs."""
+    rows = read_progress(run_dir / "progress.csv")
+    return bool(rows) and int(rows[-1]["epoch"]) >= epochs
+
+
+def train_cmd(env: str, epochs: int, seed: int, run_dir: Path, extra: list[str]) -> list[str]:
+    """The ``herrank train`` command for one run (``--resume`` when a checkpoint exists)."""
+    base = [sys.executable, "-m", "herrank.cli", "train", "--no-progress"]
+    if (run_dir / "checkpoints" / "state.pt").exists():
+        return [*base, "--resume", str(run_dir), "--epochs", str(epochs)]
+    return [*base, "--env", env, "--epochs", str(epochs), "--seed", str(seed),
+            "--run-dir", str(run_dir), "--torch-threads", "1", "--force", *extra]
+
+
+def collect(run_dir: Path, dest: Path) -> None:
+    """Copy a run's CSV and config to the results tree."""
+    dest.mkdir(parents=True, exist_ok=True)
+    for name in ("progress.csv", "config.json"):
+        if (run_dir / name).exists():
+            shutil.copy2(run_dir / name, dest / name)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point."""
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--env", required=True)
+    p.add_argument("--epochs", type=int, required=True)
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    p.add_argument("--variant", action="append", default=[],
+                   help="NAME=EXTRA TRAIN ARGS (repeatable); e.g. 'her=' or 'none=--replay-strategy none'")
+    p.add_argument("--runs", type=Path, required=True, help="root of the run directories")
+    p.add_argument("--results", type=Path, required=True, help="where finished CSVs are copied")
+    p.add_argument("--parallel", type=int, default=2)
+    args = p.parse_args(argv)
+    variants = [parse_variant(v) for v in (args.variant or ["her="])]
+    todo = []
+    for name, extra in variants:
+        for seed in args.seeds:
+            run_dir = args.runs / name / f"seed{seed}"
+            if run_done(run_dir, args.epochs):
+                collect(run_dir, args.results / name / f"seed{seed}")
+                print(f"[sweep] skip finished {run_dir}", flush=True)
+                continue
+            extra_l = [*extra, "--label", name]
+            todo.append((run_dir, train_cmd(args.env, args.epochs, seed, run_dir, extra_l),
+                         args.results / name / f"seed{seed}"))
+    running: list[tuple[subprocess.Popen, Path, Path]] = []
+    failed = 0
+    while todo or running:
+        while todo and len(running) < args.parallel:
+            run_dir, cmd, dest = todo.pop(0)
+            run_dir.mkdir(parents=True, exist_ok=True)
+            log = open(run_dir / "train.log", "a")  # noqa: SIM115 - closed with the process
+            print(f"[sweep] start {' '.join(cmd)}", flush=True)
+            running.append((subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT), run_dir, dest))
+        time.sleep(5)
+        for item in list(running):
+            proc, run_dir, dest = item
+            if proc.poll() is None:
+                continue
+            running.remove(item)
+            collect(run_dir, dest)
+            status = "done" if proc.returncode == 0 else f"FAILED rc={proc.returncode}"
+            failed += proc.returncode != 0
+            print(f"[sweep] {status} {run_dir}", flush=True)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,147 @@
+"""DDPG with the OpenAI baselines HER details (``baselines/her/ddpg.py``), in PyTorch.
+
+Faithful points: both losses are computed from the same parameters before either optimiser
+steps; the critic target is clipped to ``[-1/(1-gamma), 0]``; the actor loss adds
+``action_l2 * mean((pi/max_u)^2)``; targets move by polyak averaging once per cycle;
+exploration is Gaussian noise plus a ``random_eps`` chance of a uniform random action.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import numpy as np
+import torch
+
+from herrank.agent.networks import Actor, Critic
+from herrank.agent.normalizer import Normalizer
+from herrank.config import TrainConfig
+from herrank.envs.make import EnvInfo
+
+
+class DDPG:
+    """The learner: ``act(o, g, explore)``, ``update(batch) -> metrics``, ``update_target()``."""
+
+    def __init__(self, info: EnvInfo, cfg: TrainConfig, gamma: float) -> None:
+        self.info, self.cfg, self.gamma = info, cfg, gamma
+        self.max_u = info.max_u
+        self.clip_return = 1.0 / (1.0 - gamma) if cfg.clip_return else float("inf")
+        n_in = info.obs_dim + info.goal_dim
+        self.o_norm = Normalizer(info.obs_dim, cfg.norm_eps, cfg.norm_clip)
+        self.g_norm = Normalizer(info.goal_dim, cfg.norm_eps, cfg.norm_clip)
+        self.actor = Actor(n_in, info.act_dim, cfg.hidden, cfg.layers, info.max_u)
+        self.critic = Critic(n_in, info.act_dim, cfg.hidden, cfg.layers, info.max_u)
+        self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr_actor, fused=True)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.lr_critic, fused=True)
+        self._actor_params = list(self.actor.parameters())
+        self._critic_params = list(self.critic.parameters())
+        self._main = self._actor_params + self._critic_params
+        self._target = list(self.actor_target.parameters()) + list(self.critic_target.parameters())
+
+    # ----------------------------------------------------------------- inputs
+    def _prep_np(self, o: np.ndarray, g: np.ndarray) -> torch.Tensor:
+        c = self.cfg.clip_obs
+        on = self.o_norm.normalize(np.clip(o, -c, c))
+        gn = self.g_norm.normalize(np.clip(g, -c, c))
+        return torch.from_numpy(np.concatenate([on, gn], axis=-1).astype(np.float32))
+
+    def _prep_t(self, o: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
+        c = self.cfg.clip_obs
+        return torch.cat(
+            [self.o_norm.normalize_t(o.clamp(-c, c)), self.g_norm.normalize_t(g.clamp(-c, c))],
+            dim=-1,
+        )
+
+    def update_normalizers(self, o: np.ndarray, g: np.ndarray) -> None:
+        """Add clipped observations and goals to the running statistics, then recompute."""
+        c = self.cfg.clip_obs
+        self.o_norm.update(np.clip(o, -c, c))
+        self.g_norm.update(np.clip(g, -c, c))
+        self.o_norm.recompute()
+        self.g_norm.recompute()
+
+    # ----------------------------------------------------------------- acting
+    def act(
+        self, o: np.ndarray, g: np.ndarray, explore: bool, rng: np.random.Generator | None = None
+    ) -> np.ndarray:
+        """Actions for a batch ``o (n, obs_dim)``, ``g (n, goal_dim)``; exploration needs ``rng``."""
+        with torch.inference_mode():
+            u = self.actor(self._prep_np(o, g)).numpy().astype(np.float64)
+        if explore:
+            assert rng is not None, "exploration needs an rng"
+            cfg, m = self.cfg, self.max_u
+            u = np.clip(u + cfg.noise_eps * m * rng.standard_normal(u.shape), -m, m)
+            random_u = rng.uniform(-m, m, size=u.shape)
+            pick = rng.binomial(1, cfg.random_eps, size=(u.shape[0], 1)).astype(bool)
+            u = np.where(pick, random_u, u)
+        return u
+
+    # --------------------------------------------------------------- learning
+    def update(self, batch: dict[str, np.ndarray]) -> dict[str, float]:
+        """One gradient step of critic and actor on a transition batch.
+
+        ``batch`` holds ``observation, next_observation, desired_goal, action, reward`` arrays.
+        Returns ``critic_loss``, ``actor_loss`` and ``q_mean``.
+        """
+        t = {k: torch.from_numpy(np.ascontiguousarray(v, dtype=np.float32)) for k, v in batch.items()}
+        x = self._prep_t(t["observation"], t["desired_goal"])
+        x2 = self._prep_t(t["next_observation"], t["desired_goal"])
+        with torch.no_grad():
+            q2 = self.critic_target(x2, self.actor_target(x2))
+            y = (t["reward"].unsqueeze(-1) + self.gamma * q2).clamp(-self.clip_return, 0.0)
+        q = self.critic(x, t["action"])
+        critic_loss = torch.mean(torch.square(y - q))
+        pi = self.actor(x)
+        q_pi = self.critic(x, pi)
+        actor_loss = -q_pi.mean() + self.cfg.action_l2 * torch.mean(torch.square(pi / self.max_u))
+        # Both gradients from the same parameters, as baselines computes them in one session run.
+        self.critic_opt.zero_grad(set_to_none=True)
+        self.actor_opt.zero_grad(set_to_none=True)
+        critic_loss.backward(inputs=self._critic_params)
+        actor_loss.backward(inputs=self._actor_params)
+        self.critic_opt.step()
+        self.actor_opt.step()
+        return {
+            "critic_loss": critic_loss.item(),
+            "actor_loss": actor_loss.item(),
+            "q_mean": q.detach().mean().item(),
+        }
+
+    @torch.no_grad()
+    def update_target(self) -> None:
+        """``target <- polyak * target + (1 - polyak) * main`` for actor and critic."""
+        torch._foreach_mul_(self._target, self.cfg.polyak)
+        torch._foreach_add_(self._target, self._main, alpha=1.0 - self.cfg.polyak)
+
+    # ------------------------------------------------------------------ state
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to resume learning."""
+        return {
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+            "actor_target": self.actor_target.state_dict(),
+            "critic_target": self.critic_target.state_dict(),
+            "actor_opt": self.actor_opt.state_dict(),
+            "critic_opt": self.critic_opt.state_dict(),
+            "o_norm": self.o_norm.state_dict(),
+            "g_norm": self.g_norm.state_dict(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict` output."""
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])
+        self.actor_target.load_state_dict(state["actor_target"])
+        self.critic_target.load_state_dict(state["critic_target"])
+        self.actor_opt.load_state_dict(state["actor_opt"])
+        self.critic_opt.load_state_dict(state["critic_opt"])
+        self.o_norm.load_state_dict(state["o_norm"])
+        self.g_norm.load_state_dict(state["g_norm"])
+
+    def policy_state(self) -> dict[str, Any]:
+        """The part a deterministic policy needs: actor weights and normalisers."""
+        return {"actor": self.actor.state_dict(), "o_norm": self.o_norm.state_dict(),
+                "g_norm": self.g_norm.state_dict()}

@@ -1,0 +1,41 @@
+"""Actor and critic MLPs (baselines ``her/actor_critic.py``: ReLU hidden layers, tanh actor)."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+
+def mlp(n_in: int, n_out: int, hidden: int, layers: int) -> nn.Sequential:
+    """``layers`` hidden ReLU layers of width ``hidden``, then a linear output."""
+    mods: list[nn.Module] = []
+    width = n_in
+    for _ in range(layers):
+        mods += [nn.Linear(width, hidden), nn.ReLU()]
+        width = hidden
+    mods.append(nn.Linear(width, n_out))
+    return nn.Sequential(*mods)
+
+
+class Actor(nn.Module):
+    """Deterministic policy ``pi(o, g) = max_u * tanh(mlp([o, g]))`` on normalised inputs."""
+
+    def __init__(self, n_in: int, act_dim: int, hidden: int, layers: int, max_u: float) -> None:
+        super().__init__()
+        self.net = mlp(n_in, act_dim, hidden, layers)
+        self.max_u = max_u
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.max_u * torch.tanh(self.net(x))
+
+
+class Critic(nn.Module):
+    """``Q(o, g, u) = mlp([o, g, u / max_u])`` on normalised ``o, g``."""
+
+    def __init__(self, n_in: int, act_dim: int, hidden: int, layers: int, max_u: float) -> None:
+        super().__init__()
+        self.net = mlp(n_in + act_dim, 1, hidden, layers)
+        self.max_u = max_u
+
+    def forward(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        return self.net(torch.cat([x, u / self.max_u], dim=-1))

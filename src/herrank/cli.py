@@ -1,0 +1,152 @@
+"""The ``herrank`` command: train, eval, plot (and record for the door env)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from herrank.config import PRESETS, TrainConfig, preset
+from herrank.errors import UsageError
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports errors in one line and exits with code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+    return value
+
+
+def _add_config_flags(p: argparse.ArgumentParser) -> None:
+    group = p.add_argument_group("config (defaults: the baselines preset)")
+    for f in dataclasses.fields(TrainConfig):
+        flag = "--" + f.metadata.get("cli", f.name).replace("_", "-")
+        kw: dict = {"dest": f.name, "help": f"{f.metadata['help']} (default: {f.default})",
+                    "default": argparse.SUPPRESS}
+        if f.type in ("bool", bool):
+            kw["action"] = argparse.BooleanOptionalAction
+        else:
+            kw["type"] = {"int": int, "float": float, "str": str}[str(f.type)]
+            kw["metavar"] = f.name.upper() if f.type != "str" else "STR"
+        group.add_argument(flag, **kw)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full CLI parser."""
+    parser = _Parser(prog="herrank", description=__doc__ + " Run 'herrank CMD --help' for details.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    t = sub.add_parser("train", help="train DDPG + HER on a goal env",
+                       description="Train DDPG + HER. Logs go to RUN_DIR/progress.csv and "
+                       "RUN_DIR/tb (TensorBoard); checkpoints to RUN_DIR/checkpoints; a learning "
+                       "curve to RUN_DIR/learning_curve.png.")
+    t.add_argument("--run-dir", type=Path, help="output directory (required unless --resume)")
+    t.add_argument("--resume", type=Path, metavar="RUN_DIR",
+                   help="continue the run in RUN_DIR from its last completed epoch "
+                   "(only --epochs may change)")
+    t.add_argument("--force", action="store_true", help="replace a run already in --run-dir")
+    t.add_argument("--preset", choices=PRESETS, default="baselines",
+                   help="named defaults, applied before explicit flags (default: baselines)")
+    t.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    t.add_argument("--no-tensorboard", action="store_true", help="skip TensorBoard event files")
+    _add_config_flags(t)
+    t.set_defaults(func=_cmd_train)
+
+    e = sub.add_parser("eval", help="evaluate a run's policy; prints JSON",
+                       description="Run deterministic episodes with a run's best (or last) policy "
+                       "and print JSON with success_rate and mean_return.")
+    e.add_argument("--run-dir", type=Path, required=True)
+    e.add_argument("--episodes", type=_positive_int, default=100)
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--which", choices=("best", "last"), default="best")
+    e.set_defaults(func=_cmd_eval)
+
+    pl = sub.add_parser("plot", help="plot learning curves of runs",
+                        description="Test success against training episodes. Runs with the same "
+                        "variant label (config 'label', else env and strategy) are seeds of one "
+                        "curve: median line and interquartile band.")
+    pl.add_argument("runs", nargs="+", type=Path, metavar="RUN_DIR")
+    pl.add_argument("--out", type=Path, required=True, metavar="FILE.png")
+    pl.add_argument("--metric", default="test/success_rate")
+    pl.add_argument("--title", default=None)
+    pl.add_argument("--smooth", type=_positive_int, default=1, help="moving-average window (epochs)")
+    pl.set_defaults(func=_cmd_plot)
+
+    try:
+        from herrank import record
+    except ImportError:  # the door env's recorder is optional
+        record = None  # type: ignore[assignment]
+    if record is not None:
+        record.add_parser(sub)
+    return parser
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from herrank.plot import plot_runs
+    from herrank.train import Trainer
+
+    given = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig) if hasattr(args, f.name)}
+    if args.resume is not None:
+        extra = set(given) - {"epochs"}
+        if extra:
+            raise UsageError(f"--resume continues a run as configured; only --epochs may change (got {sorted(extra)})")
+        cfg = TrainConfig.from_json(args.resume / "config.json") if (args.resume / "config.json").is_file() else None
+        if cfg is None:
+            raise UsageError(f"cannot resume: {args.resume} holds no herrank run (no config.json)")
+        cfg = cfg.replace(**given)
+        run_dir = args.resume
+    else:
+        if args.run_dir is None:
+            raise UsageError("--run-dir is required (or --resume RUN_DIR)")
+        env_id = given.get("env_id", TrainConfig.env_id)
+        cfg = TrainConfig(**{**preset(args.preset, env_id), **given})
+        run_dir = args.run_dir
+    trainer = Trainer(cfg, run_dir, resume=args.resume is not None, force=args.force,
+                      progress=not args.no_progress, tensorboard=not args.no_tensorboard)
+    row = trainer.run()
+    out = plot_runs([run_dir], Path(run_dir) / "learning_curve.png", title=cfg.variant)
+    print(f"[herrank] epoch {int(row.get('epoch', trainer.epoch))}: test success "
+          f"{row.get('test/success_rate', float('nan')):.3f}; curve at {out}", file=sys.stderr)
+    return 0
+
+
+def _cmd_eval(args: argparse.Namespace) -> int:
+    from herrank.evaluate import main_json
+
+    print(main_json(str(args.run_dir), args.episodes, args.seed, args.which))
+    return 0
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from herrank.plot import plot_runs
+
+    out = plot_runs(args.runs, args.out, metric=args.metric, title=args.title, smooth=args.smooth)
+    print(out)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; bad input gives one line on stderr and exit code 2."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except UsageError as exc:
+        print(f"herrank {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("herrank: interrupted; resume with --resume", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,122 @@
+"""Training configuration: one frozen dataclass whose field docs become ``--help``.
+
+Presets reproduce published settings. ``baselines`` is OpenAI baselines' HER defaults
+(``baselines/her/experiment/config.py``), single worker.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from herrank.errors import UsageError
+
+STRATEGIES = ("future", "final", "episode", "none")
+
+
+def _f(default: Any, help: str, **kw: Any) -> Any:
+    """A dataclass field with a help string (shown by ``herrank train --help``)."""
+    return field(default=default, metadata={"help": help, **kw})
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Every knob of a DDPG + HER run. Defaults are the ``baselines`` preset."""
+
+    env_id: str = _f("FetchReach-v4", "gymnasium goal-env id", cli="env")
+    seed: int = _f(0, "seed for networks, exploration and env resets")
+    epochs: int = _f(50, "number of epochs (an epoch is n_cycles cycles, then a test)")
+    n_cycles: int = _f(50, "cycles per epoch (baselines: 50, 10 for FetchReach)")
+    rollout_batch_size: int = _f(2, "episodes per cycle, collected in parallel envs")
+    n_batches: int = _f(40, "gradient updates per cycle")
+    batch_size: int = _f(256, "transitions per gradient update")
+    n_test_rollouts: int = _f(10, "deterministic test episodes per epoch")
+    buffer_size: int = _f(1_000_000, "replay capacity in transitions (stored as whole episodes)")
+    hidden: int = _f(256, "units per hidden layer (actor and critic)")
+    layers: int = _f(3, "hidden layers (actor and critic)")
+    lr_actor: float = _f(1e-3, "Adam learning rate of the actor")
+    lr_critic: float = _f(1e-3, "Adam learning rate of the critic")
+    polyak: float = _f(0.95, "target <- polyak * target + (1 - polyak) * main, once per cycle")
+    gamma: float = _f(0.0, "discount; 0 means 1 - 1/T (0.98 for T=50), logged at start")
+    clip_return: bool = _f(True, "clip critic targets to [-1/(1-gamma), 0]")
+    action_l2: float = _f(1.0, "weight of the actor's mean((pi/max_u)^2) penalty")
+    random_eps: float = _f(0.3, "probability of a uniform random action while exploring")
+    noise_eps: float = _f(0.2, "std of Gaussian action noise, times max_u")
+    norm_eps: float = _f(0.01, "minimum std of the running normalisers")
+    norm_clip: float = _f(5.0, "normalised inputs are clipped to [-norm_clip, norm_clip]")
+    clip_obs: float = _f(200.0, "raw observations and goals are clipped to [-clip_obs, clip_obs]")
+    replay_strategy: str = _f("future", "HER goal strategy: future, final, episode or none")
+    replay_k: int = _f(4, "HER ratio: relabel probability is 1 - 1/(1 + replay_k)")
+    vector_mode: str = _f("sync", "parallel envs: 'sync' (in-process) or 'async' (worker processes)")
+    torch_threads: int = _f(1, "torch threads for updates; >1 only on otherwise idle cores")
+    save_buffer: bool = _f(True, "checkpoint the replay buffer so --resume restores it")
+    label: str = _f("", "name of this variant in plots and tables (default: env and strategy)")
+
+    def validate(self) -> None:
+        """Raise :class:`UsageError` for out-of-range values (before anything is touched)."""
+        positive = ["epochs", "n_cycles", "rollout_batch_size", "n_batches", "batch_size", "n_test_rollouts", "buffer_size", "hidden", "layers", "torch_threads"]
+        for name in positive:
+            value = getattr(self, name)
+            if value <= 0:
+                raise UsageError(f"--{name.replace('_', '-')} must be a positive integer, got {value}")
+        if self.replay_k < 0:
+            raise UsageError(f"--replay-k must be >= 0, got {self.replay_k}")
+        if self.replay_strategy not in STRATEGIES:
+            raise UsageError(
+                f"unknown --replay-strategy {self.replay_strategy!r}; choose from {', '.join(STRATEGIES)}"
+            )
+        if self.vector_mode not in ("async", "sync"):
+            raise UsageError(f"--vector-mode must be 'async' or 'sync', got {self.vector_mode!r}")
+        for name in ("polyak", "random_eps"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise UsageError(f"--{name.replace('_', '-')} must be in [0, 1]")
+        if not 0.0 <= self.gamma < 1.0:
+            raise UsageError(f"--gamma must be in [0, 1) (0 = 1 - 1/T), got {self.gamma}")
+        for name in ("lr_actor", "lr_critic", "norm_eps", "norm_clip", "clip_obs"):
+            if getattr(self, name) <= 0:
+                raise UsageError(f"--{name.replace('_', '-')} must be positive")
+        if self.noise_eps < 0 or self.action_l2 < 0:
+            raise UsageError("--noise-eps and --action-l2 must be >= 0")
+
+    @property
+    def variant(self) -> str:
+        """The label used to group seeds in plots."""
+        return self.label or f"{self.env_id} {self.replay_strategy}"
+
+    def replace(self, **changes: Any) -> TrainConfig:
+        """A copy with ``changes`` applied."""
+        return dataclasses.replace(self, **changes)
+
+    def to_json(self, path: Path) -> None:
+        """Write the config as JSON."""
+        path.write_text(json.dumps(dataclasses.asdict(self), indent=2) + "\n")
+
+    @classmethod
+    def from_json(cls, path: Path) -> TrainConfig:
+        """Read a config written by :meth:`to_json` (unknown keys are an error)."""
+        data = json.loads(path.read_text())
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(data) - names
+        if unknown:
+            raise UsageError(f"{path}: unknown config keys {sorted(unknown)}")
+        return cls(**data)
+
+
+def preset(name: str, env_id: str) -> dict[str, Any]:
+    """Field overrides of a named preset for ``env_id``.
+
+    * ``baselines``: OpenAI baselines HER defaults; FetchReach uses ``n_cycles=10`` as there.
+    * ``fast``: a tiny schedule for smoke tests and the tiny goal env (not for results).
+    """
+    if name == "baselines":
+        return {"n_cycles": 10} if env_id.startswith("FetchReach") else {}
+    if name == "fast":
+        return {"n_cycles": 5, "n_batches": 10, "batch_size": 64, "hidden": 64,
+                "n_test_rollouts": 4, "buffer_size": 100_000}
+    raise UsageError(f"unknown preset {name!r}; choose from baselines, fast")
+
+
+PRESETS = ("baselines", "fast")

@@ -1,0 +1,108 @@
+"""Build goal envs by id, with clear errors for ids that do not exist or are not goal envs."""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+
+from herrank.errors import UsageError
+
+GOAL_KEYS = ("observation", "achieved_goal", "desired_goal")
+
+RewardFn = Callable[[np.ndarray, np.ndarray, object], np.ndarray]
+
+
+def _ensure_registered(env_id: str) -> None:
+    if env_id.startswith("Fetch") or env_id.startswith("HandManipulate"):
+        import gymnasium_robotics
+
+        gym.register_envs(gymnasium_robotics)
+
+
+def check_env_id(env_id: str) -> None:
+    """Raise :class:`UsageError` if ``env_id`` is not registered, suggesting close names."""
+    _ensure_registered(env_id)
+    if env_id in gym.registry:
+        return
+    import gymnasium_robotics
+
+    gym.register_envs(gymnasium_robotics)
+    close = difflib.get_close_matches(env_id, list(gym.registry), n=3, cutoff=0.6)
+    hint = f"; did you mean {', '.join(close)}?" if close else ""
+    raise UsageError(f"unknown env id {env_id!r}{hint}")
+
+
+@dataclass(frozen=True)
+class EnvInfo:
+    """What the learner needs to know about a goal env."""
+
+    obs_dim: int
+    goal_dim: int
+    act_dim: int
+    max_u: float
+    horizon: int
+
+
+def make_goal_env(env_id: str, **kwargs: object) -> gym.Env:
+    """``gym.make(env_id)``, checked to be a goal env with a finite horizon."""
+    check_env_id(env_id)
+    env = gym.make(env_id, **kwargs)
+    space = env.observation_space
+    if not isinstance(space, gym.spaces.Dict) or any(k not in space.spaces for k in GOAL_KEYS):
+        env.close()
+        raise UsageError(
+            f"{env_id} is not a goal env: its observation must be a Dict with keys "
+            f"{', '.join(GOAL_KEYS)} (got {type(space).__name__})"
+        )
+    if not callable(getattr(env.unwrapped, "compute_reward", None)):
+        env.close()
+        raise UsageError(f"{env_id} is not a goal env: it has no compute_reward()")
+    if env.spec is None or env.spec.max_episode_steps is None:
+        env.close()
+        raise UsageError(f"{env_id} has no max_episode_steps; HER needs fixed-length episodes")
+    if not isinstance(env.action_space, gym.spaces.Box):
+        env.close()
+        raise UsageError(f"{env_id} needs a continuous (Box) action space for DDPG")
+    return env
+
+
+def env_info(env: gym.Env) -> EnvInfo:
+    """Dimensions, action bound and horizon of a goal env from :func:`make_goal_env`."""
+    space = env.observation_space
+    high = np.asarray(env.action_space.high, dtype=np.float64)
+    return EnvInfo(
+        obs_dim=int(np.prod(space["observation"].shape)),
+        goal_dim=int(np.prod(space["desired_goal"].shape)),
+        act_dim=int(np.prod(env.action_space.shape)),
+        max_u=float(high.max()),
+        horizon=int(env.spec.max_episode_steps),
+    )
+
+
+def make_vector_env(env_id: str, n: int, mode: str = "async") -> gym.vector.VectorEnv:
+    """``n`` copies of ``env_id`` in worker processes (``async``) or in-process (``sync``).
+
+    Autoreset is disabled: the caller resets all envs at the start of every batch of episodes.
+    """
+    fns = [_EnvFn(env_id) for _ in range(n)]
+    mode_disabled = gym.vector.AutoresetMode.DISABLED
+    if mode == "async" and n > 1:
+        return gym.vector.AsyncVectorEnv(fns, context="fork", autoreset_mode=mode_disabled)
+    return gym.vector.SyncVectorEnv(fns, autoreset_mode=mode_disabled)
+
+
+@dataclass(frozen=True)
+class _EnvFn:
+    """Picklable env constructor for worker processes."""
+
+    env_id: str
+
+    def __call__(self) -> gym.Env:
+        import herrank  # noqa: F401  (registers herrank envs in spawned workers)
+
+        _ensure_registered(self.env_id)
+        return gym.make(self.env_id)

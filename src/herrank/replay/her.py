@@ -1,0 +1,111 @@
+"""Hindsight Experience Replay as a pure, vectorised sampling function.
+
+Shape after baselines ``her/her_sampler.py::make_sample_her_transitions``, with named fields
+and an explicit rng. Relabelling happens at sample time: a sampled transition's goal is
+replaced, with probability ``1 - 1/(1 + replay_k)``, by an achieved goal of the same episode.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from enum import Enum
+
+import numpy as np
+
+RewardFn = Callable[[np.ndarray, np.ndarray, object], np.ndarray]
+
+
+class GoalStrategy(str, Enum):
+    """Where relabelled goals come from, for a transition at step ``t`` of ``T``.
+
+    * ``future``: the achieved goal at ``t'`` uniform in ``[t+1, T]`` (after the transition).
+    * ``final``: the achieved goal at ``T``, the end of the episode.
+    * ``episode``: the achieved goal at ``t'`` uniform in ``[0, T]``.
+    * ``none``: no relabelling (plain DDPG with the original goals).
+    """
+
+    FUTURE = "future"
+    FINAL = "final"
+    EPISODE = "episode"
+    NONE = "none"
+
+    @classmethod
+    def parse(cls, name: str | GoalStrategy) -> GoalStrategy:
+        """Look a strategy up by its string name."""
+        try:
+            return cls(name)
+        except ValueError:
+            names = ", ".join(s.value for s in cls)
+            raise ValueError(f"unknown goal strategy {name!r}; choose from {names}") from None
+
+
+def relabel_probability(replay_k: int, strategy: GoalStrategy = GoalStrategy.FUTURE) -> float:
+    """``1 - 1/(1 + replay_k)``, or 0 for strategy ``none``: 0.8 for ``replay_k = 4``."""
+    if GoalStrategy.parse(strategy) is GoalStrategy.NONE:
+        return 0.0
+    return 1.0 - 1.0 / (1.0 + replay_k)
+
+
+def sample_her_transitions(
+    episodes: Mapping[str, np.ndarray],
+    n_episodes: int,
+    batch_size: int,
+    rng: np.random.Generator,
+    reward_fn: RewardFn,
+    strategy: GoalStrategy | str = GoalStrategy.FUTURE,
+    replay_k: int = 4,
+    episode_p: np.ndarray | None = None,
+    relabel_mask: np.ndarray | None = None,
+) -> dict[str, np.ndarray]:
+    """Sample ``batch_size`` transitions from the first ``n_episodes`` stored episodes.
+
+    Args:
+        episodes: episode-major arrays ``observation (N, T+1, o)``, ``achieved_goal (N, T+1, g)``,
+            ``desired_goal (N, T, g)`` and ``action (N, T, a)``; rows ``>= n_episodes`` are ignored.
+        n_episodes: number of valid rows.
+        batch_size: transitions to return.
+        rng: the source of all randomness.
+        reward_fn: the env's vectorised ``compute_reward(achieved_goal, desired_goal, info)``.
+        strategy: a :class:`GoalStrategy` or its name.
+        replay_k: relabel ratio; the relabel probability is ``1 - 1/(1 + replay_k)``.
+        episode_p: optional sampling probabilities over the ``n_episodes`` episodes (uniform if None).
+        relabel_mask: optional per-episode booleans; episodes marked False are never relabelled.
+
+    Returns:
+        ``observation, next_observation, achieved_goal, next_achieved_goal, desired_goal,
+        action, reward`` plus the bookkeeping arrays ``episode``, ``t`` and ``relabelled``.
+    """
+    strategy = GoalStrategy.parse(strategy)
+    horizon = episodes["action"].shape[1]
+    if episode_p is None:
+        ep = rng.integers(0, n_episodes, size=batch_size)
+    else:
+        ep = rng.choice(n_episodes, size=batch_size, p=episode_p)
+    t = rng.integers(0, horizon, size=batch_size)
+    goal = episodes["desired_goal"][ep, t]
+    relabel = rng.random(batch_size) < relabel_probability(replay_k, strategy)
+    if relabel_mask is not None:
+        relabel &= relabel_mask[ep]
+    if strategy is GoalStrategy.FUTURE:
+        # floor(U * (T - t)) is uniform on {0, ..., T-t-1}, so t' is uniform on [t+1, T].
+        t_goal = t + 1 + (rng.random(batch_size) * (horizon - t)).astype(np.int64)
+    elif strategy is GoalStrategy.FINAL:
+        t_goal = np.full(batch_size, horizon)
+    else:  # EPISODE (NONE never relabels)
+        t_goal = rng.integers(0, horizon + 1, size=batch_size)
+    if relabel.any():
+        goal = goal.copy()
+        goal[relabel] = episodes["achieved_goal"][ep[relabel], t_goal[relabel]]
+    next_ag = episodes["achieved_goal"][ep, t + 1]
+    return {
+        "observation": episodes["observation"][ep, t],
+        "next_observation": episodes["observation"][ep, t + 1],
+        "achieved_goal": episodes["achieved_goal"][ep, t],
+        "next_achieved_goal": next_ag,
+        "desired_goal": goal,
+        "action": episodes["action"][ep, t],
+        "reward": np.asarray(reward_fn(next_ag, goal, {}), dtype=np.float32).reshape(batch_size),
+        "episode": ep,
+        "t": t,
+        "relabelled": relabel,
+    }

@@ -1,0 +1,275 @@
+"""The training loop of baselines ``her/experiment/train.py``:
+
+epoch -> n_cycles x (rollout_batch_size episodes, store, n_batches updates, target update)
+-> n_test_rollouts deterministic test episodes -> log -> checkpoint (and keep the best policy).
+"""
+
+from __future__ import annotations
+
+import random
+import shutil
+import sys
+import time
+from collections import defaultdict
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from herrank.agent.ddpg import DDPG
+from herrank.checkpoint import BEST, LAST_POLICY, STATE, atomic_torch_save, safe_load
+from herrank.config import TrainConfig
+from herrank.envs.make import env_info, make_goal_env, make_vector_env
+from herrank.errors import UsageError
+from herrank.logger import RunLogger, timed
+from herrank.replay.buffer import EpisodeBuffer
+from herrank.replay.episode import Episodes
+from herrank.replay.her import GoalStrategy, sample_her_transitions
+from herrank.rollout import RolloutWorker
+
+CKPT_FORMAT = 1
+RUN_MARKERS = ("config.json", "progress.csv", "checkpoints")
+
+
+def prepare_run_dir(run_dir: Path, resume: bool, force: bool) -> None:
+    """Refuse to overwrite another run unless ``force``; ``resume`` needs an existing run."""
+    holds_run = run_dir.exists() and any((run_dir / m).exists() for m in RUN_MARKERS)
+    if resume:
+        if not (run_dir / "config.json").is_file():
+            raise UsageError(f"cannot resume: {run_dir} holds no herrank run (no config.json)")
+        return
+    if holds_run and not force:
+        raise UsageError(f"{run_dir} already holds a run; pass --resume to continue it or --force to replace it")
+    if holds_run:
+        for m in (*RUN_MARKERS, "tb"):
+            p = run_dir / m
+            if p.is_dir():
+                shutil.rmtree(p)
+            elif p.exists():
+                p.unlink()
+    run_dir.mkdir(parents=True, exist_ok=True)
+
+
+def episodes_as_arrays(ep: Episodes) -> dict[str, np.ndarray]:
+    """The field arrays the HER sampler reads."""
+    return {"observation": ep.observation, "achieved_goal": ep.achieved_goal,
+            "desired_goal": ep.desired_goal, "action": ep.action}
+
+
+class Trainer:
+    """Wires env, learner, buffer and logs; :meth:`run` trains to ``cfg.epochs``."""
+
+    def __init__(self, cfg: TrainConfig, run_dir: str | Path, resume: bool = False,
+                 force: bool = False, progress: bool = True, tensorboard: bool = True) -> None:
+        cfg.validate()
+        self.run_dir = Path(run_dir)
+        self.progress = progress
+        reward_env = make_goal_env(cfg.env_id)  # validates the id before any file is touched
+        resume_state = None
+        if resume:
+            prepare_run_dir(self.run_dir, resume=True, force=False)
+            saved = TrainConfig.from_json(self.run_dir / "config.json")
+            cfg = saved.replace(epochs=cfg.epochs) if cfg.epochs != saved.epochs else saved
+            state_path = self.run_dir / "checkpoints" / STATE
+            resume_state = safe_load(state_path) if state_path.exists() else None
+        else:
+            prepare_run_dir(self.run_dir, resume=False, force=force)
+        self.cfg = cfg
+        self.info = env_info(reward_env)
+        self.reward_fn = reward_env.unwrapped.compute_reward
+        self._reward_env = reward_env
+        T = self.info.horizon
+        self.gamma = cfg.gamma if cfg.gamma > 0 else 1.0 - 1.0 / T
+        self.strategy = GoalStrategy.parse(cfg.replay_strategy)
+        torch.set_num_threads(cfg.torch_threads)
+        torch.manual_seed(cfg.seed)
+        random.seed(cfg.seed)
+        self.rng = np.random.default_rng(cfg.seed)
+        self.agent = DDPG(self.info, cfg, self.gamma)
+        self.buffer = EpisodeBuffer(cfg.buffer_size, T, self.info.obs_dim, self.info.goal_dim,
+                                    self.info.act_dim)
+        self.epoch = 0
+        self.counters = {"episodes": 0, "env_steps": 0, "updates": 0}
+        self.best_success = -1.0
+        self.wall_offset = 0.0
+        if resume_state is not None:
+            self._restore(resume_state)
+        else:
+            cfg.to_json(self.run_dir / "config.json")
+        self.ckpt_dir = self.run_dir / "checkpoints"
+        (self.ckpt_dir / "buffer").mkdir(parents=True, exist_ok=True)
+        self._drop_stale_chunks()
+        self.logger = RunLogger(self.run_dir, resume_epoch=self.epoch if resume else None,
+                                tensorboard=tensorboard)
+        self.timers: defaultdict[str, float] = defaultdict(float)
+        self.bar: tqdm | None = None
+        self._new_chunk = (0, 0)
+        self.venv = make_vector_env(cfg.env_id, cfg.rollout_batch_size, cfg.vector_mode)
+        self.worker = RolloutWorker(self.venv, T, self.timers)
+        self.messages = [
+            f"env {cfg.env_id}: obs {self.info.obs_dim}, goal {self.info.goal_dim}, "
+            f"action {self.info.act_dim}, T {T}",
+            f"gamma = {self.gamma:.4f}" + (" (1 - 1/T)" if cfg.gamma == 0 else ""),
+            f"HER {self.strategy.value}, replay_k {cfg.replay_k}",
+        ]
+
+    # ------------------------------------------------------------- the loop
+    def _store(self, episodes: Episodes) -> None:
+        self.buffer.store(episodes)
+        # baselines: update the normalisers with HER-sampled transitions of the new episodes.
+        n = episodes.n * episodes.horizon
+        tr = sample_her_transitions(episodes_as_arrays(episodes), episodes.n, n, self.rng,
+                                    self.reward_fn, self.strategy, self.cfg.replay_k)
+        self.agent.update_normalizers(tr["observation"], tr["desired_goal"])
+
+    def _sample(self) -> dict[str, np.ndarray]:
+        return sample_her_transitions(self.buffer.data, self.buffer.size, self.cfg.batch_size,
+                                      self.rng, self.reward_fn, self.strategy, self.cfg.replay_k)
+
+    def train_epoch(self) -> dict[str, float]:
+        """One epoch; returns its log row."""
+        cfg, timers = self.cfg, self.timers
+        timers.clear()
+        start_stored = self.buffer.total_stored
+        train_success, train_return, losses = [], [], defaultdict(list)
+        tic = time.perf_counter()
+        for _ in range(cfg.n_cycles):
+            torch.set_num_threads(1)  # batch-of-2 inference: extra threads only add wake-ups
+            episodes, stats = self.worker.generate(self.agent, True, self.rng)
+            torch.set_num_threads(cfg.torch_threads)
+            train_success.append(stats.success)
+            train_return.append(stats.returns)
+            with timed(timers, "store"):
+                self._store(episodes)
+            for _ in range(cfg.n_batches):
+                with timed(timers, "sample"):
+                    batch = self._sample()
+                with timed(timers, "update"):
+                    metrics = self.agent.update(batch)
+                for k, v in metrics.items():
+                    losses[k].append(v)
+            with timed(timers, "update"):
+                self.agent.update_target()
+            if self.bar is not None:
+                self.bar.update(1)
+        train_s = time.perf_counter() - tic
+        torch.set_num_threads(1)
+        with timed(timers, "test"):
+            test = self.worker.evaluate(self.agent, cfg.n_test_rollouts, self.rng)
+        self.epoch += 1
+        n_ep = cfg.n_cycles * cfg.rollout_batch_size
+        steps = n_ep * self.info.horizon
+        n_upd = cfg.n_cycles * cfg.n_batches
+        self.counters["episodes"] += n_ep
+        self.counters["env_steps"] += steps
+        self.counters["updates"] += n_upd
+        row: dict[str, Any] = {"epoch": self.epoch, **self.counters,
+                               "test/success_rate": float(test.success.mean()),
+                               "test/mean_return": float(test.returns.mean()),
+                               "train/success_rate": float(np.concatenate(train_success).mean()),
+                               "train/mean_return": float(np.concatenate(train_return).mean())}
+        row.update({f"train/{k}": float(np.mean(v)) for k, v in losses.items()})
+        row["buffer/episodes"] = self.buffer.size
+        row["time/env_steps_per_s"] = steps / train_s
+        row["time/updates_per_s"] = n_upd / max(timers["update"], 1e-9)
+        for k in ("env", "inference", "store", "sample", "update", "test"):
+            row[f"time/{k}_s"] = timers[k]
+        row["time/train_s"] = train_s
+        self._new_chunk = (start_stored, self.buffer.total_stored)
+        return row
+
+    def run(self) -> dict[str, float]:
+        """Train until ``cfg.epochs``; returns the last log row."""
+        cfg = self.cfg
+        for m in self.messages:
+            print(f"[herrank] {m}", file=sys.stderr)
+        self.bar = tqdm(total=cfg.epochs * cfg.n_cycles, initial=self.epoch * cfg.n_cycles,
+                        desc="train", unit="cycle", disable=not self.progress, dynamic_ncols=True)
+        row: dict[str, float] = {}
+        wall0 = time.perf_counter() - self.wall_offset
+        try:
+            while self.epoch < cfg.epochs:
+                row = self.train_epoch()
+                tic = time.perf_counter()
+                self.save(row)
+                row["time/checkpoint_s"] = time.perf_counter() - tic
+                row["time/wall_s"] = time.perf_counter() - wall0
+                self.wall_offset = row["time/wall_s"]
+                self.logger.log(row)
+                self._save_state()
+                self.bar.set_postfix(test_success=f"{row['test/success_rate']:.2f}")
+        finally:
+            self.bar.close()
+            self.close()
+        return row
+
+    # ------------------------------------------------------------ checkpoints
+    def _policy_payload(self) -> dict[str, Any]:
+        return {"format": CKPT_FORMAT, "policy": self.agent.policy_state(),
+                "dims": asdict(self.info), "hidden": self.cfg.hidden, "layers": self.cfg.layers,
+                "clip_obs": self.cfg.clip_obs, "epoch": self.epoch, "env_id": self.cfg.env_id}
+
+    def save(self, row: dict[str, float]) -> None:
+        """Write this epoch's buffer chunk and the policies (state.pt follows the CSV row)."""
+        if self.cfg.save_buffer:
+            start, stop = self._new_chunk
+            self.buffer.save_chunk(self.ckpt_dir / "buffer" / f"epoch_{self.epoch:05d}.npz", start, stop)
+        payload = self._policy_payload()
+        atomic_torch_save(payload, self.ckpt_dir / LAST_POLICY)
+        success = row["test/success_rate"]
+        if success > self.best_success:
+            self.best_success = success
+            atomic_torch_save({**payload, "test_success_rate": success}, self.ckpt_dir / BEST)
+
+    def _save_state(self) -> None:
+        state = {
+            "format": CKPT_FORMAT, "epoch": self.epoch, "counters": dict(self.counters),
+            "best_success": self.best_success, "wall_s": self.wall_offset,
+            "agent": self.agent.state_dict(), "rng": self.rng.bit_generator.state,
+            "torch_rng": torch.get_rng_state(), "py_rng": list(random.getstate()[1]),
+            "buffer_saved": self.cfg.save_buffer, "total_stored": self.buffer.total_stored,
+        }
+        atomic_torch_save(state, self.ckpt_dir / STATE)
+
+    def _restore(self, state: dict[str, Any]) -> None:
+        try:
+            self.agent.load_state_dict(state["agent"])
+            self.epoch = int(state["epoch"])
+            self.counters = {k: int(v) for k, v in state["counters"].items()}
+            self.best_success = float(state["best_success"])
+            self.wall_offset = float(state["wall_s"])
+            self.rng.bit_generator.state = state["rng"]
+            torch.set_rng_state(state["torch_rng"])
+            random.setstate((3, tuple(state["py_rng"]), None))
+        except (KeyError, RuntimeError, ValueError, TypeError) as exc:
+            raise UsageError(f"checkpoint {self.run_dir / 'checkpoints' / STATE} does not match "
+                             f"this run: {type(exc).__name__}: {exc}") from None
+        chunk_dir = self.run_dir / "checkpoints" / "buffer"
+        if state.get("buffer_saved", True):
+            for e in range(1, self.epoch + 1):
+                path = chunk_dir / f"epoch_{e:05d}.npz"
+                try:
+                    self.buffer.load_chunk(path)
+                except Exception as exc:  # noqa: BLE001
+                    raise UsageError(f"cannot read replay chunk {path}: {exc}") from None
+            if self.buffer.total_stored != int(state["total_stored"]):
+                raise UsageError("replay chunks do not add up to the checkpointed buffer")
+
+    def _drop_stale_chunks(self) -> None:
+        """Chunks newer than the checkpointed epoch come from a killed epoch: remove them."""
+        for p in (self.ckpt_dir / "buffer").glob("epoch_*.npz*"):
+            try:
+                e = int(p.name.split("_")[1].split(".")[0])
+            except ValueError:
+                continue
+            if e > self.epoch or p.name.endswith(".tmp"):
+                p.unlink()
+
+    def close(self) -> None:
+        """Close envs and logs."""
+        self.venv.close()
+        self._reward_env.close()
+        self.logger.close()
