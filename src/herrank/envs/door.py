@@ -52,6 +52,8 @@ ARM_JOINTS = (
 )
 #: AUBO-i5 joint speed limits (rad/s): 3.14 for joints 1-3, 2.6 for joints 4-6.
 JOINT_SPEED_LIMITS = np.array([3.14, 3.14, 3.14, 2.6, 2.6, 2.6])
+#: The IK commands at most this fraction of the speed limits, leaving headroom for the servo.
+SPEED_MARGIN = 0.9
 #: Names of the cameras defined in the model.
 CAMERAS = ("scene_cam", "ee_cam")
 #: The joint servo's position reference is advanced this many times per control step.
@@ -242,7 +244,14 @@ class AuboDoorEnv(GoalEnv):
         renderer = self._renderers.get(key)
         if renderer is None:
             os.environ.setdefault("MUJOCO_GL", "egl")
-            renderer = mujoco.Renderer(self.model, height=key[1], width=key[0])
+            try:
+                renderer = mujoco.Renderer(self.model, height=key[1], width=key[0])
+            except mujoco.FatalError as exc:
+                raise RuntimeError(
+                    "could not create an OpenGL context for rendering; for headless rendering "
+                    "set MUJOCO_GL=egl (or osmesa) before anything imports mujoco "
+                    f"(it was {os.environ.get('MUJOCO_GL')!r} here): {exc}"
+                ) from exc
             self._renderers[key] = renderer
         renderer.update_scene(self.data, camera=name)
         return renderer.render().copy()
@@ -341,7 +350,7 @@ class AuboDoorEnv(GoalEnv):
             )
             s.qpos[self._arm_qadr] = np.clip(s.qpos[self._arm_qadr] + dq, lo, hi)
         dq = s.qpos[self._arm_qadr] - q0
-        scale = np.max(np.abs(dq) / (JOINT_SPEED_LIMITS * self.dt))
+        scale = np.max(np.abs(dq) / (SPEED_MARGIN * JOINT_SPEED_LIMITS * self.dt))
         if scale > 1.0:
             dq /= scale
         return np.clip(q0 + dq, lo, hi)

@@ -8,7 +8,9 @@
     Link masses 0.834 (base), 1.577, 4.042, 2.271, 0.500, 0.500, 0.158 kg (URDF); inertias are
     those of the primitive cylinder/capsule that stands for each link.
   * Door: a 0.44 x 0.58 x 0.04 m panel of 2.43 kg (robosuite Door) on a vertical hinge with
-    damping 1 (robosuite 0.1-1, Adroit 1) and frictionloss 1 (robosuite 0-1, Adroit 2).
+    damping 1 (robosuite 0.1-1, Adroit 1) and frictionloss 2 (Adroit; robosuite 0-1): it takes
+    a sustained ~5.4 N at the handle (2 N m / 0.37 m) to start the door, so a firm push opens
+    it while a light, slow brush past it does not (numbers in docs/door_env.md).
   * Gravity is off (the real arm compensates gravity); AuboDoorEnv(gravity=True) turns it on.
 
   Collision groups: robot geoms contype=1 conaffinity=2, door/floor geoms contype=2
@@ -111,8 +113,8 @@
                       <geom name="pusher_rod" type="capsule" fromto="0 0 0.01 0 0 0.1" size="0.012" rgba="0.3 0.3 0.3 1"/>
                       <geom name="pusher_tip" type="sphere" pos="0 0 0.12" size="0.025" rgba="0.85 0.2 0.15 1"/>
                       <site name="ee" pos="0 0 0.12" size="0.005" rgba="1 0 0 1"/>
-                      <!-- Camera on the flange, beside the rod, looking along the tool (+z). -->
-                      <camera name="ee_cam" pos="0 0.045 0.02" xyaxes="1 0 0 0 -1 0" fovy="70"/>
+                      <!-- Camera on the flange beside the rod, looking along the tool (+z). -->
+                      <camera name="ee_cam" pos="0 0.06 0.03" xyaxes="1 0 0 0 -1 0" fovy="60"/>
                     </body>
                   </body>
                 </body>
@@ -136,7 +138,7 @@
       <geom name="sill" type="box" pos="0.02 -0.22 -0.315" size="0.02 0.23 0.015" class="frame"/>
       <body name="door" pos="0 0 0">
         <joint name="door_hinge" type="hinge" axis="0 0 1" range="0 1.57" limited="true"
-               damping="1" frictionloss="1" armature="0.01"/>
+               damping="1" frictionloss="2" armature="0.01"/>
         <geom name="door_panel" type="box" pos="0.02 -0.22 0" size="0.02 0.215 0.29" mass="2.43"
               class="door"/>
         <geom name="hinge_barrel" type="cylinder" pos="0 0 0" size="0.012 0.29" mass="0.05" class="frame"
@@ -152,7 +154,7 @@
       </body>
     </body>
 
-    <camera name="scene_cam" pos="0.25 -1.5 1.35" xyaxes="0.9738 -0.2272 0 0.0883 0.3786 0.9213"
+    <camera name="scene_cam" pos="0.15 -1.75 1.3" xyaxes="0.9883 -0.1525 0 0.0547 0.3543 0.9335"
             fovy="55"/>
   </worldbody>
 
