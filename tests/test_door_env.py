@@ -334,7 +334,7 @@ def test_door_oracle_ranker_boundaries():
     assert groups.dtype == np.int64
     np.testing.assert_array_equal(groups, [c[2] for c in cases])
     default = DoorOracleRanker().rank(_episodes([0.0] * 4, [0.0, 0.3, 0.4, 0.5]))
-    assert DEFAULT_EDGES == (0.27, 0.35, 0.44)
+    assert DEFAULT_EDGES == (0.28, 0.36, 0.44)
     np.testing.assert_array_equal(default, [1, 2, 3, 4])
     with pytest.raises(ValueError):
         DoorOracleRanker(edges=(0.3, 0.2, 0.1))

@@ -17,10 +17,11 @@ Goal design (why HER relabelling means something here):
 
 Control (Fetch-like): ``action[:3]`` in [-1, 1] is an end-effector displacement of at most 5 cm
 per step (``action[3]`` is unused, kept so the action has Fetch's 4 dims). The displacement is
-turned into joint targets by damped-least-squares IK on ``mj_jacSite`` (position plus a weaker
-term that holds the tool pointing at the door), limited to the AUBO's joint speed limits and the
-+-3.05 rad joint ranges, and tracked by joint position actuators. One step is 20 physics steps of
-2 ms (0.04 s, as Fetch).
+turned into joint targets by damped-least-squares IK on ``mj_jacSite`` (position first; holding the
+tool pointing at the door is a secondary task in the position task's null space), scaled to 90 %
+of the AUBO's joint speed limits, clipped to the +-3.05 rad joint ranges, and tracked by
+per-joint position + velocity servos. One step is 20 physics steps of 2 ms (0.04 s, as Fetch).
+See docs/door_env.md for the calibration and measured numbers.
 """
 
 from __future__ import annotations

@@ -13,12 +13,13 @@ from herrank.replay.episode import Episodes
 OPEN_ANGLE = 0.05
 
 #: Default bin edges (m) of the final end-effector-to-handle distance for groups 1-4. They are
-#: the quartiles (0.273, 0.350, 0.436 m) of the final distance over 400 random-policy episodes
-#: of herrank/AuboDoor-v0 that left the door closed (seeds 10000-10399, uniform actions), rounded,
+#: the quartiles (0.283, 0.360, 0.435 m) of the final distance over the random-policy episodes of
+#: herrank/AuboDoor-v0 that left the door closed (400 episodes, seeds 10000-10399, uniform actions;
+#: benchmarks/door_env.py, "random" in benchmarks/results/door_env.json), rounded,
 #: so a random policy fills groups 1-4 about equally. For scale, the distance at reset is
 #: 0.16-0.48 m (median 0.31 m); group 4 (>= 0.44 m) means the tool ended farther from the handle
 #: than almost every start, i.e. it never went near the door.
-DEFAULT_EDGES: tuple[float, float, float] = (0.27, 0.35, 0.44)
+DEFAULT_EDGES: tuple[float, float, float] = (0.28, 0.36, 0.44)
 
 
 class DoorOracleRanker:
