@@ -35,7 +35,8 @@ def safe_load(path: Path) -> dict[str, Any]:
     try:
         obj = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # noqa: BLE001 - any unreadable file is the same user error
-        raise UsageError(f"corrupt or unreadable checkpoint {path}: {type(exc).__name__}: {exc}") from None
+        first = (str(exc).strip().splitlines() or [""])[0][:200]
+        raise UsageError(f"corrupt or unreadable checkpoint {path}: {type(exc).__name__}: {first}") from None
     if not isinstance(obj, dict) or "format" not in obj:
         raise UsageError(f"{path} is not a herrank checkpoint")
     return obj

@@ -141,7 +141,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except UsageError as exc:
-        print(f"herrank {args.command}: error: {exc}", file=sys.stderr)
+        message = " ".join(str(exc).split())  # always one line
+        print(f"herrank {args.command}: error: {message}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("herrank: interrupted; resume with --resume", file=sys.stderr)

@@ -1,0 +1,70 @@
+"""DDPG pieces: normaliser statistics, exploration bounds, target clipping and polyak."""
+
+import numpy as np
+import pytest
+import torch
+
+from herrank.agent.ddpg import DDPG
+from herrank.agent.normalizer import Normalizer
+from herrank.config import TrainConfig
+from herrank.envs.make import EnvInfo
+
+INFO = EnvInfo(obs_dim=3, goal_dim=2, act_dim=2, max_u=1.0, horizon=10)
+
+
+def test_normalizer_matches_numpy() -> None:
+    rng = np.random.default_rng(0)
+    x = rng.normal(3.0, 2.0, size=(1000, 4))
+    x[:, 3] = 1.0  # constant feature: std floored at eps
+    n = Normalizer(4, eps=0.01, clip=5.0)
+    n.update(x[:500])
+    n.update(x[500:])
+    n.recompute()
+    np.testing.assert_allclose(n.mean, x.mean(0), rtol=1e-5)
+    np.testing.assert_allclose(n.std[:3], x.std(0)[:3], rtol=1e-4)
+    assert n.std[3] == pytest.approx(0.01)
+    z = n.normalize(x)
+    assert z.max() <= 5.0 and z.min() >= -5.0
+    np.testing.assert_allclose(n.normalize_t(torch.tensor(x, dtype=torch.float32)).numpy(), z, atol=1e-4)
+
+
+def test_exploration_bounds_and_random_eps() -> None:
+    agent = DDPG(INFO, TrainConfig(hidden=16, random_eps=1.0), gamma=0.9)
+    rng = np.random.default_rng(0)
+    o, g = np.zeros((500, 3)), np.zeros((500, 2))
+    u = agent.act(o, g, explore=True, rng=rng)
+    assert u.shape == (500, 2) and np.all(np.abs(u) <= 1.0)
+    assert u.std() > 0.5  # uniform random actions on [-1, 1] have std 0.577
+    det = agent.act(o, g, explore=False)
+    np.testing.assert_array_equal(det, agent.act(o, g, explore=False))
+
+
+def test_update_returns_metrics_and_polyak() -> None:
+    cfg = TrainConfig(hidden=16, polyak=0.9)
+    agent = DDPG(INFO, cfg, gamma=0.9)
+    rng = np.random.default_rng(0)
+    batch = {"observation": rng.normal(size=(32, 3)), "next_observation": rng.normal(size=(32, 3)),
+             "desired_goal": rng.normal(size=(32, 2)), "action": rng.uniform(-1, 1, (32, 2)),
+             "reward": -np.ones(32)}
+    before = [p.detach().clone() for p in agent.actor_target.parameters()]
+    metrics = agent.update(batch)
+    assert set(metrics) == {"critic_loss", "actor_loss", "q_mean"}
+    main = [p.detach().clone() for p in agent.actor.parameters()]
+    agent.update_target()
+    for b, m, t in zip(before, main, agent.actor_target.parameters(), strict=True):
+        torch.testing.assert_close(t, 0.9 * b + 0.1 * m)
+    assert agent.clip_return == pytest.approx(10.0)
+
+
+def test_target_is_clipped() -> None:
+    agent = DDPG(INFO, TrainConfig(hidden=16), gamma=0.98)
+    with torch.no_grad():  # a critic that predicts +1000 everywhere
+        agent.critic_target.net[-1].bias.fill_(1000.0)
+        agent.critic_target.net[-1].weight.zero_()
+        agent.critic.net[-1].bias.fill_(0.0)
+        agent.critic.net[-1].weight.zero_()
+    batch = {"observation": np.zeros((8, 3)), "next_observation": np.zeros((8, 3)),
+             "desired_goal": np.zeros((8, 2)), "action": np.zeros((8, 2)), "reward": -np.ones(8)}
+    m = agent.update(batch)
+    # target clipped to 0 (not -1 + 0.98*1000); critic predicted 0, so the loss is 0
+    assert m["critic_loss"] == pytest.approx(0.0, abs=1e-8)

@@ -1,0 +1,50 @@
+"""Checkpoints: a run killed with SIGKILL mid-epoch resumes and matches an uninterrupted run."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from herrank.checkpoint import safe_load
+from herrank.logger import read_progress
+
+EPOCHS = 6
+FLAGS = ["--env", "herrank/PointGoal-v0", "--preset", "fast", "--no-progress", "--no-tensorboard",
+         "--n-cycles", "20", "--seed", "3"]
+
+
+def _train(*args: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "herrank.cli", "train", *args],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def test_resume_after_sigkill_matches_uninterrupted(tmp_path) -> None:
+    ref, run = tmp_path / "ref", tmp_path / "run"
+    p = _train(*FLAGS, "--epochs", str(EPOCHS), "--run-dir", str(ref))
+    assert p.wait(timeout=300) == 0, p.stderr.read()
+
+    p = _train(*FLAGS, "--epochs", str(EPOCHS), "--run-dir", str(run))
+    deadline = time.time() + 300
+    while len(read_progress(run / "progress.csv")) < 2 and time.time() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.3)  # now somewhere inside epoch 3
+    os.kill(p.pid, signal.SIGKILL)
+    p.wait()
+    done = len(read_progress(run / "progress.csv"))
+    assert 2 <= done < EPOCHS, "the kill should land mid-run"
+
+    p = _train("--resume", str(run), "--no-progress")
+    assert p.wait(timeout=300) == 0, p.stderr.read()
+
+    rows, ref_rows = read_progress(run / "progress.csv"), read_progress(ref / "progress.csv")
+    assert [r["epoch"] for r in rows] == list(range(1, EPOCHS + 1))
+    assert len(list((run / "checkpoints" / "buffer").glob("epoch_*.npz"))) == EPOCHS
+    assert not list(run.rglob("*.tmp"))
+    assert safe_load(run / "checkpoints" / "state.pt")["epoch"] == EPOCHS
+    # Same seeds, restored RNG, buffer, optimiser and normalisers: the same learning.
+    for a, b in zip(rows, ref_rows, strict=True):
+        for k in ("test/success_rate", "train/critic_loss", "train/actor_loss", "train/q_mean"):
+            assert a[k] == pytest.approx(b[k], rel=1e-4, abs=1e-6), (a["epoch"], k)

@@ -1,0 +1,65 @@
+"""Training loop: HER beats plain DDPG on the tiny env, FetchReach runs, logs and policies."""
+
+import json
+
+import numpy as np
+import pytest
+
+import herrank
+from herrank.cli import main
+from herrank.config import TrainConfig, preset
+from herrank.logger import read_progress
+from herrank.train import Trainer
+
+
+def _run(tmp_path, name: str, **kw) -> list[dict[str, float]]:
+    cfg = TrainConfig(**{**preset("fast", "herrank/PointGoal-v0"), "env_id": "herrank/PointGoal-v0",
+                         "torch_threads": 1, **kw})
+    Trainer(cfg, tmp_path / name, progress=False, tensorboard=False).run()
+    return read_progress(tmp_path / name / "progress.csv")
+
+
+def test_her_solves_point_env_and_plain_ddpg_does_not(tmp_path) -> None:
+    her = _run(tmp_path, "her", epochs=30, n_test_rollouts=20, seed=1)
+    plain = _run(tmp_path, "none", epochs=30, n_test_rollouts=20, seed=1, replay_strategy="none")
+    her_final = np.mean([r["test/success_rate"] for r in her[-5:]])
+    plain_final = np.mean([r["test/success_rate"] for r in plain[-5:]])
+    assert her_final >= 0.4, her_final
+    assert plain_final <= her_final - 0.25, (her_final, plain_final)
+
+
+def test_progress_columns_and_counters(tmp_path) -> None:
+    rows = _run(tmp_path, "cols", epochs=2)
+    need = {"epoch", "episodes", "env_steps", "updates", "test/success_rate", "test/mean_return",
+            "train/success_rate", "train/critic_loss", "train/actor_loss", "time/updates_per_s",
+            "time/env_steps_per_s", "time/wall_s"}
+    assert need <= set(rows[0])
+    assert [r["episodes"] for r in rows] == [10, 20]  # 5 cycles x 2 episodes
+    assert rows[1]["env_steps"] == 20 * 20 and rows[1]["updates"] == 2 * 5 * 10
+    assert rows[1]["time/wall_s"] > rows[0]["time/wall_s"] > 0
+
+
+def test_fetchreach_smoke_eval_plot_and_policy(tmp_path, capsys) -> None:
+    run = tmp_path / "reach"
+    rc = main(["train", "--env", "FetchReach-v4", "--epochs", "1", "--n-cycles", "2", "--n-batches", "5",
+               "--n-test-rollouts", "2", "--run-dir", str(run), "--no-progress"])
+    assert rc == 0
+    assert (run / "learning_curve.png").stat().st_size > 1000
+    assert list((run / "tb").glob("events.out.tfevents.*"))
+    for f in ("state.pt", "best.pt", "policy.pt", "buffer/epoch_00001.npz"):
+        assert (run / "checkpoints" / f).is_file(), f
+    capsys.readouterr()
+    assert main(["eval", "--run-dir", str(run), "--episodes", "3", "--seed", "1"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["episodes"] == 3 and 0.0 <= out["success_rate"] <= 1.0 and out["mean_return"] <= 0
+    policy = herrank.load_policy(run)
+    import gymnasium as gym
+
+    env = gym.make("FetchReach-v4")
+    obs, _ = env.reset(seed=0)
+    a = policy.act(obs)
+    assert a.shape == (4,) and np.all(np.abs(a) <= 1.0)
+    np.testing.assert_array_equal(a, policy.act(obs))
+    env.close()
+    assert main(["plot", str(run), str(run), "--out", str(tmp_path / "c.png")]) == 0
+    assert (tmp_path / "c.png").stat().st_size > 1000
