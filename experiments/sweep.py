@@ -77,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
             todo.append((run_dir, train_cmd(args.env, args.epochs, seed, run_dir, extra_l),
                          args.results / name / f"seed{seed}"))
     running: list[tuple[subprocess.Popen, Path, Path]] = []
-    failed = 0
+    failed = polls = 0
     while todo or running:
         while todo and len(running) < args.parallel:
             run_dir, cmd, dest = todo.pop(0)
@@ -86,7 +86,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"[sweep] start {' '.join(cmd)}", flush=True)
             running.append((subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT), run_dir, dest))
         time.sleep(5)
+        polls += 1
         for item in list(running):
+            if polls % 12 == 0:  # about once a minute: partial CSVs can be committed too
+                collect(item[1], item[2])
             proc, run_dir, dest = item
             if proc.poll() is None:
                 continue

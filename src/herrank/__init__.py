@@ -1,5 +1,11 @@
 """herrank: DDPG + HER with experience ranking for goal-conditioned robot manipulation."""
 
+import os
+
+# Headless rendering: mujoco picks its GL backend when first imported, so set it before any
+# herrank module (or gymnasium_robotics) imports mujoco. A user's own MUJOCO_GL wins.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 from herrank.envs import register_envs
 
 register_envs()

@@ -7,6 +7,7 @@ epoch -> n_cycles x (rollout_batch_size episodes, store, n_batches updates, targ
 from __future__ import annotations
 
 import random
+import resource
 import shutil
 import sys
 import time
@@ -178,6 +179,7 @@ class Trainer:
         for k in ("env", "inference", "store", "sample", "update", "test"):
             row[f"time/{k}_s"] = timers[k]
         row["time/train_s"] = train_s
+        row["sys/peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         self._new_chunk = (start_stored, self.buffer.total_stored)
         return row
 

@@ -1,0 +1,90 @@
+"""Stable-Baselines3 DDPG + HerReplayBuffer on FetchPush-v4 at herrank's baselines schedule.
+
+Same networks (3x256), batch 256, 2 episodes then 40 gradient steps, HER future k=4, buffer 1e6,
+tau 0.05, gamma 0.98, Gaussian noise 0.2, one env, one torch thread. Every 5,000 env steps
+(one herrank epoch of 100 episodes) it runs 10 deterministic test episodes and appends a row to
+``RUN_DIR/progress.csv`` in herrank's format, so ``herrank plot`` draws it beside herrank runs.
+
+    python benchmarks/fetchpush_sb3.py --steps 300000 --seed 0 --run-dir runs/fetchpush/sb3-ddpg-her/seed0
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import gymnasium_robotics
+import numpy as np
+import torch
+from stable_baselines3 import DDPG, HerReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.noise import NormalActionNoise
+
+from herrank.config import TrainConfig
+from herrank.logger import RunLogger
+
+EPOCH_STEPS = 5000
+
+
+class EpochEval(BaseCallback):
+    """Deterministic test episodes every ``EPOCH_STEPS`` env steps, logged like herrank."""
+
+    def __init__(self, env_id: str, logger: RunLogger, n_test: int, seed: int) -> None:
+        super().__init__()
+        self.test_env = gym.make(env_id)
+        self.run_logger, self.n_test, self.rng = logger, n_test, np.random.default_rng(seed + 10_000)
+        self.t0 = time.perf_counter()
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps % EPOCH_STEPS:
+            return True
+        succ, rets = [], []
+        for _ in range(self.n_test):
+            obs, _ = self.test_env.reset(seed=int(self.rng.integers(2**31 - 1)))
+            ret, info = 0.0, {}
+            for _ in range(50):
+                action, _ = self.model.predict(obs, deterministic=True)
+                obs, r, _, _, info = self.test_env.step(action)
+                ret += float(r)
+            succ.append(float(info["is_success"]))
+            rets.append(ret)
+        epoch = self.num_timesteps // EPOCH_STEPS
+        self.run_logger.log({"epoch": epoch, "episodes": epoch * 100, "env_steps": self.num_timesteps,
+                             "test/success_rate": float(np.mean(succ)), "test/mean_return": float(np.mean(rets)),
+                             "time/wall_s": time.perf_counter() - self.t0})
+        return True
+
+
+def main() -> None:
+    """Train SB3 and log test success per 5,000 steps."""
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--steps", type=int, default=300_000)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--run-dir", type=Path, required=True)
+    p.add_argument("--threads", type=int, default=1)
+    args = p.parse_args()
+    torch.set_num_threads(args.threads)
+    gym.register_envs(gymnasium_robotics)
+    args.run_dir.mkdir(parents=True, exist_ok=True)
+    TrainConfig(env_id="FetchPush-v4", seed=args.seed, label="sb3-ddpg-her",
+                epochs=args.steps // EPOCH_STEPS).to_json(args.run_dir / "config.json")
+    (args.run_dir / "sb3_settings.json").write_text(json.dumps(vars(args), default=str, indent=2))
+    env = gym.make("FetchPush-v4")
+    model = DDPG(
+        "MultiInputPolicy", env, learning_rate=1e-3, buffer_size=1_000_000, learning_starts=100,
+        batch_size=256, tau=0.05, gamma=0.98, train_freq=(2, "episode"), gradient_steps=40,
+        action_noise=NormalActionNoise(np.zeros(4), 0.2 * np.ones(4)),
+        replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
+        policy_kwargs={"net_arch": [256, 256, 256]}, verbose=0, seed=args.seed, device="cpu",
+    )
+    logger = RunLogger(args.run_dir, tensorboard=False)
+    model.learn(total_timesteps=args.steps, callback=EpochEval("FetchPush-v4", logger, 10, args.seed))
+    logger.close()
+
+
+if __name__ == "__main__":
+    main()

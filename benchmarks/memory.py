@@ -1,0 +1,85 @@
+"""Replay memory on FetchPush-v4: the 1e6-transition buffer's bytes against the raw array sizes.
+
+Fills an :class:`~herrank.replay.buffer.EpisodeBuffer` of 1e6 transitions (20,000 episodes of 50
+steps) with random FetchPush-shaped episodes and reports its bytes, the raw size of the episode
+arrays, the size a transition-major buffer (SB3 style: obs, next_obs, goals, action, reward, done
+per transition) would need, and the process RSS before and after. With ``--pid PID ...`` it
+also records the peak RSS (VmHWM) of running ``herrank train`` processes.
+
+    python benchmarks/memory.py [--pid PID ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+from pathlib import Path
+
+import numpy as np
+
+from herrank.replay.buffer import EpisodeBuffer
+from herrank.replay.episode import Episodes
+
+T, OBS, GOAL, ACT = 50, 25, 3, 4
+
+
+def rss_mb() -> float:
+    """Current resident set size in MiB."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def vm_hwm_mb(pid: int) -> float:
+    """Peak RSS of another process in MiB."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def main() -> None:
+    """Measure and write ``benchmarks/results/memory.json``."""
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--pid", type=int, nargs="*", default=[])
+    p.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "memory.json")
+    args = p.parse_args()
+    before = rss_mb()
+    buf = EpisodeBuffer(1_000_000, T, OBS, GOAL, ACT)
+    after_alloc = rss_mb()
+    rng = np.random.default_rng(0)
+    n = 500
+    for _ in range(buf.capacity // n):
+        ep = Episodes(rng.random((n, T + 1, OBS), np.float32), rng.random((n, T + 1, GOAL), np.float32),
+                      rng.random((n, T, GOAL), np.float32), rng.random((n, T, ACT), np.float32),
+                      {"is_success": np.zeros(n)})
+        buf.store(ep)
+    after_fill = rss_mb()
+    f4 = 4
+    episode_raw = buf.capacity * ((T + 1) * (OBS + GOAL) + T * (GOAL + ACT)) * f4
+    transition_raw = 1_000_000 * (2 * OBS + 2 * GOAL + GOAL + ACT + 1 + 1) * f4
+    result = {
+        "command": "python benchmarks/memory.py",
+        "buffer_transitions": 1_000_000, "episodes": buf.capacity,
+        "buffer_nbytes_mb": buf.nbytes() / 2**20,
+        "episode_arrays_raw_mb": episode_raw / 2**20,
+        "transition_major_raw_mb": transition_raw / 2**20,
+        "overhead_vs_raw": buf.nbytes() / episode_raw - 1.0,
+        "saving_vs_transition_major": 1.0 - buf.nbytes() / transition_raw,
+        "rss_mb": {"before": before, "after_alloc": after_alloc, "after_fill": after_fill},
+        "rss_growth_on_fill_mb": after_fill - after_alloc,
+        "peak_rss_this_process_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "training_processes": [],
+    }
+    for pid in args.pid:
+        cmd = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+        result["training_processes"].append({"pid": pid, "cmdline": cmd, "peak_rss_mb": vm_hwm_mb(pid)})
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=2) + "\n")
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()

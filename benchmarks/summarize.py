@@ -1,0 +1,189 @@
+"""Turn the committed result files into plots and the README's results section.
+
+    python benchmarks/summarize.py          # writes plots, benchmarks/results/summary.md, README.md
+
+Definitions: "median success" at an epoch is the median over seeds of each seed's test success
+(10 deterministic episodes), smoothed by a trailing mean over 5 epochs; "epoch to X" is the first
+epoch at which it reaches X. IQR bands in plots are the 25th-75th percentiles over seeds.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+
+from herrank.logger import read_progress
+from herrank.plot import plot_runs
+
+ROOT = Path(__file__).resolve().parent.parent
+RES = ROOT / "benchmarks" / "results"
+
+
+def seeds(variant_dir: Path) -> list[Path]:
+    """Seed directories of one variant that hold a progress.csv."""
+    return sorted(d for d in variant_dir.glob("seed*") if (d / "progress.csv").exists())
+
+
+def smoothed(y: np.ndarray, k: int = 5) -> np.ndarray:
+    """Trailing mean over ``k`` epochs."""
+    c = np.cumsum(np.insert(y, 0, 0.0))
+    out = np.empty_like(y, dtype=float)
+    for i in range(len(y)):
+        lo = max(0, i + 1 - k)
+        out[i] = (c[i + 1] - c[lo]) / (i + 1 - lo)
+    return out
+
+
+def curves(variant_dir: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(epochs, episodes, per-seed smoothed success) over the epochs every seed has reached."""
+    runs = [read_progress(d / "progress.csv") for d in seeds(variant_dir)]
+    n = min(len(r) for r in runs)
+    ys = np.stack([smoothed(np.array([row["test/success_rate"] for row in r[:n]])) for r in runs])
+    ep = np.array([r["epoch"] for r in runs[0][:n]])
+    episodes = np.array([r["episodes"] for r in runs[0][:n]])
+    return ep, episodes, ys
+
+
+def first_reach(ep: np.ndarray, episodes: np.ndarray, med: np.ndarray, level: float) -> str:
+    """``epoch E (N episodes)`` of the first median >= level, or 'not reached by epoch E'."""
+    hit = np.nonzero(med >= level)[0]
+    if len(hit) == 0:
+        return f"not reached by epoch {int(ep[-1])}"
+    i = hit[0]
+    return f"epoch {int(ep[i])} ({int(episodes[i]):,} episodes)"
+
+
+def fetchreach() -> str:
+    vdir = RES / "fetchreach" / "ddpg-her"
+    rows = []
+    for d in seeds(vdir):
+        r = read_progress(d / "progress.csv")
+        s = [x["test/success_rate"] for x in r]
+        hit = next((int(x["epoch"]) for x in r if x["test/success_rate"] >= 0.95), None)
+        rows.append(f"| {d.name} | {' '.join(f'{v:.2f}' for v in s)} | {hit if hit else 'no'} |")
+    if not rows:
+        return ""
+    return ("### FetchReach-v4 (baselines preset, n_cycles 10, 5 epochs)\n\n"
+            "`python -m experiments.sweep --env FetchReach-v4 --epochs 5 --seeds 0 1 2 "
+            "--variant ddpg-her= --runs runs/fetchreach --results benchmarks/results/fetchreach`\n\n"
+            "| seed | test success per epoch | first epoch >= 0.95 |\n|---|---|---|\n" + "\n".join(rows) + "\n")
+
+
+def fetchpush() -> str:
+    base = RES / "fetchpush"
+    ours = base / "ddpg-her"
+    if not seeds(ours):
+        return ""
+    dirs = seeds(ours) + seeds(base / "sb3-ddpg-her")
+    plot_runs(dirs, base / "fetchpush.png", title="FetchPush-v4, baselines single-worker schedule",
+              smooth=5)
+    ep, episodes, ys = curves(ours)
+    med = np.median(ys, 0)
+    q1, q3 = np.percentile(ys, 25, 0), np.percentile(ys, 75, 0)
+    last = [read_progress(d / "progress.csv")[-1] for d in seeds(ours)]
+    lines = [
+        "### FetchPush-v4 (baselines single-worker schedule: 50 cycles x 2 episodes, 40 updates of 256)\n",
+        "`python -m experiments.sweep --env FetchPush-v4 --epochs 150 --seeds 0 1 2 --variant ddpg-her= "
+        "--runs runs/fetchpush --results benchmarks/results/fetchpush` and "
+        "`python benchmarks/fetchpush_sb3.py --steps 300000 --seed 0 --run-dir runs/fetchpush/sb3-ddpg-her/seed0`\n",
+        "![FetchPush](benchmarks/results/fetchpush/fetchpush.png)\n",
+        "| | herrank DDPG+HER |\n|---|---|",
+        f"| seeds | {len(ys)} (epochs reached: {', '.join(str(int(r['epoch'])) for r in last)}) |",
+        f"| median success 0.5 | {first_reach(ep, episodes, med, 0.5)} |",
+        f"| median success 0.9 | {first_reach(ep, episodes, med, 0.9)} |",
+        f"| median (IQR) at epoch {int(ep[-1])} | {med[-1]:.2f} ({q1[-1]:.2f}-{q3[-1]:.2f}) |",
+        f"| wall-clock per epoch (median over epochs and seeds) | "
+        f"{np.median([x['time/train_s'] + x['time/test_s'] for d in seeds(ours) for x in read_progress(d / 'progress.csv')]):.0f} s |",
+    ]
+    sb3 = seeds(base / "sb3-ddpg-her")
+    if sb3:
+        r = read_progress(sb3[0] / "progress.csv")
+        best = max(x["test/success_rate"] for x in r)
+        lines.append(f"| SB3 DDPG+HerReplayBuffer, seed 0 | {len(r)} evaluations up to "
+                     f"{int(r[-1]['env_steps']):,} steps; best test success {best:.2f}, last "
+                     f"{r[-1]['test/success_rate']:.2f} |")
+        k = min(len(r), len(med))
+        lines.append(f"| herrank median at the same {int(r[k - 1]['env_steps']):,} steps | {med[k - 1]:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def throughput() -> str:
+    out = []
+    for t in (1, 2):
+        f = RES / f"throughput_t{t}.json"
+        if f.exists():
+            d = json.loads(f.read_text())
+            m = d["herrank"]["median"]
+            out.append(f"| {t} | {m['steps_per_s']:.0f} | {d['sb3']['median_steps_per_s']:.0f} | "
+                       f"**{d['ratio_median']:.2f}x** | {m['updates_per_s']:.0f} | {m['update_ms']:.1f} | "
+                       f"{100 * m['share_env']:.0f} / {100 * m['share_inference']:.0f} / "
+                       f"{100 * m['share_sample']:.0f} / {100 * m['share_update']:.0f} |")
+    if not out:
+        return ""
+    return ("### Throughput on FetchPush-v4 (env steps/s including training)\n\n"
+            "`python benchmarks/throughput.py --reps 3 --cycles 10 --threads T`: herrank and SB3 "
+            "interleaved in one process, 3 repetitions, medians; training runs paused meanwhile.\n\n"
+            "| torch threads | herrank steps/s | SB3 steps/s | ratio | herrank updates/s | ms/update | "
+            "% time env / inference / sampling / update |\n|---|---|---|---|---|---|---|\n"
+            + "\n".join(out) + "\n")
+
+
+def memory() -> str:
+    f = RES / "memory.json"
+    if not f.exists():
+        return ""
+    d = json.loads(f.read_text())
+    procs = "; ".join(f"{p['peak_rss_mb']:.0f} MiB" for p in d["training_processes"])
+    return ("### Memory (FetchPush-v4, 1e6-transition buffer)\n\n`python benchmarks/memory.py --pid PID...`\n\n"
+            f"| | MiB |\n|---|---|\n| buffer bytes, full (20,000 episodes) | {d['buffer_nbytes_mb']:.1f} |\n"
+            f"| raw size of its episode arrays | {d['episode_arrays_raw_mb']:.1f} |\n"
+            f"| a transition-major buffer (obs, next obs, goals, action, reward, done) | {d['transition_major_raw_mb']:.1f} |\n"
+            f"| RSS growth while filling it | {d['rss_growth_on_fill_mb']:.1f} |\n"
+            + (f"| peak RSS of FetchPush training processes | {procs} |\n" if procs else ""))
+
+
+def door() -> str:
+    f = RES / "door_env.json"
+    if not f.exists():
+        return ""
+    d = json.loads(f.read_text())
+    sps = d["steps_per_second"]
+    text = ("### Door env (`python benchmarks/door_env.py`; details in docs/door_env.md)\n\n"
+            f"AuboDoor-v0 {sps['herrank/AuboDoor-v0']['median']:.0f} env steps/s vs FetchReach-v4 "
+            f"{sps['FetchReach-v4']['median']:.0f} in the same script (random actions). ")
+    r = d["render_ms_256"]
+    text += ("Rendering 256x256: " + ", ".join(
+        f"{k} {v['median_ms']:.1f} ms" for k, v in r.items()) + ". ")
+    text += (f"Scripted policy: door opened past 0.05 rad in {100 * d['scripted']['opened_frac']:.0f} % "
+             f"of {d['scripted']['episodes']} seeded episodes.")
+    text += "\n"
+    vdir = RES / "door" / "ddpg-her"
+    if seeds(vdir):
+        plot_runs(seeds(vdir), RES / "door" / "door.png", title="AuboDoor-v0, DDPG+HER")
+        ep, episodes, ys = curves(vdir)
+        med = np.median(ys, 0)
+        text += ("\nDDPG+HER on the door, baselines schedule, "
+                 f"{len(ys)} seeds: median success 0.9 at {first_reach(ep, episodes, med, 0.9)}; "
+                 f"median at epoch {int(ep[-1])}: {med[-1]:.2f}. "
+                 "![door](benchmarks/results/door/door.png)\n")
+    return text
+
+
+def main() -> None:
+    """Write the summary and splice it into README.md."""
+    parts = [p for p in (fetchreach(), fetchpush(), throughput(), memory(), door()) if p]
+    body = "\n".join(parts)
+    (RES / "summary.md").write_text(body)
+    readme = ROOT / "README.md"
+    text = readme.read_text()
+    new = re.sub(r"<!-- results:begin -->.*<!-- results:end -->",
+                 lambda _: f"<!-- results:begin -->\n{body}\n<!-- results:end -->", text, flags=re.S)
+    readme.write_text(new)
+    print(body)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,122 @@
+"""Throughput on FetchPush-v4: herrank vs Stable-Baselines3 DDPG + HerReplayBuffer, side by side.
+
+Both use the baselines single-worker schedule: 3x256 actor and critic, batch 256, 2 episodes
+(100 env steps) then 40 gradient updates, HER future with k=4, buffer 1e6. Each repetition
+times herrank then SB3 in this one process, so both see the same machine state; we report the
+median steps/s over repetitions (env steps per second *including* training) and the ratio.
+
+    python benchmarks/throughput.py --reps 3 --cycles 20 --threads 1
+    python benchmarks/throughput.py --reps 3 --cycles 20 --threads 2   # on an otherwise idle machine
+
+herrank's breakdown (env step, actor inference, HER sampling, update) comes from its timers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+import herrank
+from herrank.config import TrainConfig
+from herrank.train import Trainer
+
+ENV = "FetchPush-v4"
+
+
+def bench_herrank(cycles: int, threads: int, vector_mode: str) -> dict[str, float]:
+    """Steps/s of herrank's training phase over ``cycles`` cycles (after 5 warm-up cycles)."""
+    with tempfile.TemporaryDirectory() as d:
+        cfg = TrainConfig(env_id=ENV, n_cycles=5, epochs=2, n_test_rollouts=1, torch_threads=threads,
+                          save_buffer=False, vector_mode=vector_mode)
+        tr = Trainer(cfg, Path(d) / "run", progress=False, tensorboard=False)
+        try:
+            tr.train_epoch()  # warm-up: fill the buffer and the allocator
+            tr.cfg = cfg.replace(n_cycles=cycles)
+            row = tr.train_epoch()
+        finally:
+            tr.close()
+    steps = cycles * cfg.rollout_batch_size * 50
+    t = row["time/train_s"]
+    return {"steps_per_s": steps / t, "updates_per_s": cycles * cfg.n_batches / t,
+            "update_ms": 1e3 * row["time/update_s"] / (cycles * cfg.n_batches),
+            "share_env": row["time/env_s"] / t, "share_inference": row["time/inference_s"] / t,
+            "share_sample": row["time/sample_s"] / t, "share_update": row["time/update_s"] / t,
+            "share_store": row["time/store_s"] / t}
+
+
+def bench_sb3(cycles: int, threads: int) -> dict[str, float]:
+    """Steps/s of SB3 DDPG + HerReplayBuffer over ``cycles * 100`` steps (after a warm-up)."""
+    import gymnasium as gym
+    import gymnasium_robotics
+    from stable_baselines3 import DDPG, HerReplayBuffer
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    gym.register_envs(gymnasium_robotics)
+    torch.set_num_threads(threads)
+    env = gym.make(ENV)
+    model = DDPG(
+        "MultiInputPolicy", env, learning_rate=1e-3, buffer_size=1_000_000, learning_starts=500,
+        batch_size=256, tau=0.05, gamma=0.98, train_freq=(2, "episode"), gradient_steps=40,
+        action_noise=NormalActionNoise(np.zeros(4), 0.2 * np.ones(4)),
+        replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
+        policy_kwargs={"net_arch": [256, 256, 256]}, verbose=0, seed=0, device="cpu",
+    )
+    model.learn(total_timesteps=1000)  # warm-up, includes learning_starts
+    steps = cycles * 100
+    tic = time.perf_counter()
+    model.learn(total_timesteps=steps, reset_num_timesteps=False)
+    dt = time.perf_counter() - tic
+    env.close()
+    return {"steps_per_s": steps / dt, "updates_per_s": steps * 0.4 / dt}
+
+
+def main() -> None:
+    """Run the interleaved benchmark and write ``benchmarks/results/throughput_t<threads>.json``."""
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--reps", type=int, default=3)
+    p.add_argument("--cycles", type=int, default=20, help="timed cycles of 100 env steps each")
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--vector-mode", default="sync", choices=("sync", "async"))
+    p.add_argument("--out", type=Path, default=None)
+    args = p.parse_args()
+    ours, sb3 = [], []
+    for rep in range(args.reps):
+        ours.append(bench_herrank(args.cycles, args.threads, args.vector_mode))
+        sb3.append(bench_sb3(args.cycles, args.threads))
+        print(f"rep {rep}: herrank {ours[-1]['steps_per_s']:.0f} steps/s, SB3 {sb3[-1]['steps_per_s']:.0f} steps/s",
+              flush=True)
+    med = {k: statistics.median(r[k] for r in ours) for k in ours[0]}
+    sb3_med = statistics.median(r["steps_per_s"] for r in sb3)
+    ratios = [o["steps_per_s"] / s["steps_per_s"] for o, s in zip(ours, sb3, strict=True)]
+    result = {
+        "command": f"python benchmarks/throughput.py --reps {args.reps} --cycles {args.cycles} "
+                   f"--threads {args.threads} --vector-mode {args.vector_mode}",
+        "env": ENV, "threads": args.threads, "vector_mode": args.vector_mode,
+        "schedule": "2 episodes : 40 updates of batch 256, 3x256 networks, HER future k=4",
+        "machine": {"cpus": torch.get_num_threads() and __import__("os").cpu_count(),
+                    "platform": platform.platform()},
+        "versions": {"herrank": herrank.__version__, "torch": torch.__version__,
+                     "stable_baselines3": __import__("stable_baselines3").__version__},
+        "herrank": {"median": med, "runs": ours},
+        "sb3": {"median_steps_per_s": sb3_med, "runs": sb3},
+        "ratio_per_rep": ratios,
+        "ratio_median": statistics.median(ratios),
+    }
+    out = args.out or Path(__file__).parent / "results" / f"throughput_t{args.threads}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2) + "\n")
+    print(json.dumps({"herrank_steps_per_s": med["steps_per_s"], "sb3_steps_per_s": sb3_med,
+                      "ratio_median": result["ratio_median"]}))
+
+
+if __name__ == "__main__":
+    main()
