@@ -28,7 +28,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument(
         "--policy",
         default="scripted",
-        help=f"policy to roll out: one of {', '.join(POLICIES)} (default: %(default)s)",
+        help=f"policy to roll out: one of {', '.join(POLICIES)}, or a RUN_DIR of herrank train "
+        "(its best policy) (default: %(default)s)",
     )
     p.add_argument("--out", required=True, help="output GIF path")
     p.add_argument("--camera", default="scene_cam", help="camera: scene_cam or ee_cam")
@@ -49,7 +50,12 @@ def _make_policy(name: str) -> Policy:
         return lambda obs, rng: np.zeros(4, dtype=np.float32)
     if name == "random":
         return lambda obs, rng: rng.uniform(-1.0, 1.0, size=4).astype(np.float32)
-    raise UsageError(f"unknown policy {name!r}; choose from {', '.join(POLICIES)}")
+    if (Path(name) / "config.json").is_file():  # a trained run: its best policy
+        from herrank.checkpoint import load_policy
+
+        trained = load_policy(name)
+        return lambda obs, rng: trained.act(obs)
+    raise UsageError(f"unknown policy {name!r}; choose from {', '.join(POLICIES)} or a run directory")
 
 
 def run_record(args: argparse.Namespace) -> int:
