@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from collections import defaultdict
 from dataclasses import dataclass
+from typing import Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -12,7 +13,7 @@ import numpy as np
 from herrank.replay.episode import Episodes
 
 
-class Actor:  # pragma: no cover - typing protocol only
+class Actor(Protocol):
     """Anything with ``act(o, g, explore, rng) -> actions`` (the DDPG learner or a Policy)."""
 
     def act(self, o: np.ndarray, g: np.ndarray, explore: bool,
