@@ -106,6 +106,7 @@ def run_record(args: argparse.Namespace) -> int:
             )
     finally:
         env.close()
-    imageio.mimsave(out, frames, duration=1000.0 / args.fps, loop=0)
+    imageio.mimsave(out, frames,  # type: ignore[arg-type]
+                     duration=1000.0 / args.fps, loop=0)
     print(f"wrote {len(frames)} frames to {out}")
     return 0

@@ -51,12 +51,12 @@ class RolloutWorker:
         n, T = self.num_envs, self.horizon
         seeds = [int(s) for s in rng.integers(0, 2**31 - 1, size=n)]
         tic = time.perf_counter()
-        obs, _ = self.venv.reset(seed=seeds)
+        obs, _ = self.venv.reset(seed=seeds)  # type: ignore[arg-type]  # vector envs take a list
         self.timers["env"] += time.perf_counter() - tic
         o = np.empty((n, T + 1, obs["observation"].shape[-1]), np.float32)
         ag = np.empty((n, T + 1, obs["achieved_goal"].shape[-1]), np.float32)
         g = np.empty((n, T, obs["desired_goal"].shape[-1]), np.float32)
-        u = np.empty((n, T, int(np.prod(self.venv.single_action_space.shape))), np.float32)
+        u = np.empty((n, T, int(np.prod(self.venv.single_action_space.shape or ()))), np.float32)
         returns = np.zeros(n)
         o[:, 0], ag[:, 0] = obs["observation"], obs["achieved_goal"]
         info: dict = {}

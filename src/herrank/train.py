@@ -80,7 +80,7 @@ class Trainer:
             prepare_run_dir(self.run_dir, resume=False, force=force)
         self.cfg = cfg
         self.info = env_info(reward_env)
-        self.reward_fn = reward_env.unwrapped.compute_reward
+        self.reward_fn = reward_env.unwrapped.compute_reward  # type: ignore[attr-defined]
         self._reward_env = reward_env
         T = self.info.horizon
         self.gamma = cfg.gamma if cfg.gamma > 0 else 1.0 - 1.0 / T

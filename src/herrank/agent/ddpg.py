@@ -36,10 +36,11 @@ class DDPG:
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr_actor, fused=True)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.lr_critic, fused=True)
-        self._actor_params = list(self.actor.parameters())
-        self._critic_params = list(self.critic.parameters())
+        self._actor_params: list[torch.Tensor] = list(self.actor.parameters())
+        self._critic_params: list[torch.Tensor] = list(self.critic.parameters())
         self._main = self._actor_params + self._critic_params
-        self._target = list(self.actor_target.parameters()) + list(self.critic_target.parameters())
+        self._target: list[torch.Tensor] = [*self.actor_target.parameters(),
+                                            *self.critic_target.parameters()]
 
     # ----------------------------------------------------------------- inputs
     def _prep_np(self, o: np.ndarray, g: np.ndarray) -> torch.Tensor:

@@ -11,7 +11,7 @@ def mlp(n_in: int, n_out: int, hidden: int, layers: int) -> nn.Sequential:
     mods: list[nn.Module] = []
     width = n_in
     for _ in range(layers):
-        mods += [nn.Linear(width, hidden), nn.ReLU()]
+        mods += [nn.Linear(width, hidden), nn.ReLU(inplace=True)]
         width = hidden
     mods.append(nn.Linear(width, n_out))
     return nn.Sequential(*mods)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import torch
 
@@ -48,16 +50,16 @@ class Normalizer:
         """Normalise a torch tensor."""
         return torch.clamp((x - self.mean_t) / self.std_t, -self.clip, self.clip)
 
-    def state_dict(self) -> dict[str, object]:
+    def state_dict(self) -> dict[str, Any]:
         """Serialisable state."""
         return {"sum": torch.from_numpy(self.sum.copy()), "sumsq": torch.from_numpy(self.sumsq.copy()),
                 "count": self.count, "eps": self.eps, "clip": self.clip}
 
-    def load_state_dict(self, state: dict[str, object]) -> None:
+    def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict` output."""
-        self.sum = state["sum"].numpy().astype(np.float64)  # type: ignore[union-attr]
-        self.sumsq = state["sumsq"].numpy().astype(np.float64)  # type: ignore[union-attr]
-        self.count = int(state["count"])  # type: ignore[arg-type]
-        self.eps = float(state["eps"])  # type: ignore[arg-type]
-        self.clip = float(state["clip"])  # type: ignore[arg-type]
+        self.sum = state["sum"].numpy().astype(np.float64)
+        self.sumsq = state["sumsq"].numpy().astype(np.float64)
+        self.count = int(state["count"])
+        self.eps = float(state["eps"])
+        self.clip = float(state["clip"])
         self.recompute()

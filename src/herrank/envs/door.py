@@ -113,7 +113,7 @@ class AuboDoorEnv(GoalEnv):
         width: int = 256,
         height: int = 256,
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+        if render_mode is not None and render_mode not in ("rgb_array",):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if camera not in CAMERAS:
             raise ValueError(f"unknown camera {camera!r}; choose from {', '.join(CAMERAS)}")

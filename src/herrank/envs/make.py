@@ -5,6 +5,7 @@ from __future__ import annotations
 import difflib
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -47,7 +48,7 @@ class EnvInfo:
     horizon: int
 
 
-def make_goal_env(env_id: str, **kwargs: object) -> gym.Env:
+def make_goal_env(env_id: str, **kwargs: Any) -> gym.Env:
     """``gym.make(env_id)``, checked to be a goal env with a finite horizon."""
     check_env_id(env_id)
     env = gym.make(env_id, **kwargs)
@@ -73,12 +74,14 @@ def make_goal_env(env_id: str, **kwargs: object) -> gym.Env:
 def env_info(env: gym.Env) -> EnvInfo:
     """Dimensions, action bound and horizon of a goal env from :func:`make_goal_env`."""
     space = env.observation_space
-    high = np.asarray(env.action_space.high, dtype=np.float64)
+    act = env.action_space
+    assert isinstance(space, gym.spaces.Dict) and isinstance(act, gym.spaces.Box)
+    assert env.spec is not None and env.spec.max_episode_steps is not None
     return EnvInfo(
-        obs_dim=int(np.prod(space["observation"].shape)),
-        goal_dim=int(np.prod(space["desired_goal"].shape)),
-        act_dim=int(np.prod(env.action_space.shape)),
-        max_u=float(high.max()),
+        obs_dim=int(np.prod(space["observation"].shape or ())),
+        goal_dim=int(np.prod(space["desired_goal"].shape or ())),
+        act_dim=int(np.prod(act.shape)),
+        max_u=float(np.asarray(act.high, dtype=np.float64).max()),
         horizon=int(env.spec.max_episode_steps),
     )
 

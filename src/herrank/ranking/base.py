@@ -32,8 +32,8 @@ def group_by_distance(
     ``distance < edges[0]`` gives group 1, ``edges[0] <= distance < edges[1]`` group 2, and so on;
     ``distance >= edges[-1]`` gives group 4.
     """
-    edges = np.asarray(edges, dtype=np.float64)
-    if edges.shape != (N_GROUPS - 2,) or np.any(np.diff(edges) <= 0):
-        raise ValueError(f"need {N_GROUPS - 2} increasing bin edges, got {edges.tolist()}")
-    groups = 1 + np.searchsorted(edges, np.asarray(distance, dtype=np.float64), side="right")
+    e = np.asarray(edges, dtype=np.float64)
+    if e.shape != (N_GROUPS - 2,) or np.any(np.diff(e) <= 0):
+        raise ValueError(f"need {N_GROUPS - 2} increasing bin edges, got {e.tolist()}")
+    groups = 1 + np.searchsorted(e, np.asarray(distance, dtype=np.float64), side="right")
     return np.where(np.asarray(success, dtype=bool), 0, groups).astype(np.int64)

@@ -46,7 +46,8 @@ class EpisodeBuffer:
 
     def nbytes(self) -> int:
         """Bytes allocated for the arrays and metadata."""
-        arrays = list(self.data.values()) + [self.rank, self.priority, *self.final_info.values()]
+        arrays: list[np.ndarray] = [*self.data.values(), self.rank, self.priority,
+                                    *self.final_info.values()]
         return int(sum(a.nbytes for a in arrays))
 
     def store(
@@ -73,10 +74,9 @@ class EpisodeBuffer:
 
     def get(self, idx: np.ndarray) -> Episodes:
         """The stored episodes at rows ``idx``."""
-        return Episodes(
-            *(self.data[name][idx] for name in FIELDS),
-            final_info={k: v[idx] for k, v in self.final_info.items()},
-        )
+        d = self.data
+        return Episodes(d["observation"][idx], d["achieved_goal"][idx], d["desired_goal"][idx],
+                        d["action"][idx], {k: v[idx] for k, v in self.final_info.items()})
 
     def stored_range(self, start: int, stop: int) -> np.ndarray:
         """Row indices of the episodes stored as the ``start``-th to ``stop``-th (global count)."""
@@ -104,5 +104,5 @@ class EpisodeBuffer:
         """Append the episodes of a chunk written by :meth:`save_chunk`."""
         with np.load(path) as z:
             info = {k[5:]: z[k] for k in z.files if k.startswith("info.")}
-            ep = Episodes(*(z[name] for name in FIELDS), final_info=info)
+            ep = Episodes(z["observation"], z["achieved_goal"], z["desired_goal"], z["action"], info)
             self.store(ep, rank=z["rank"], priority=z["priority"])
