@@ -112,22 +112,27 @@ def fetchpush() -> str:
 
 def throughput() -> str:
     out = []
-    for t in (1, 2):
-        f = RES / f"throughput_t{t}.json"
-        if f.exists():
-            d = json.loads(f.read_text())
-            m = d["herrank"]["median"]
-            out.append(f"| {t} | {m['steps_per_s']:.0f} | {d['sb3']['median_steps_per_s']:.0f} | "
-                       f"**{d['ratio_median']:.2f}x** | {m['updates_per_s']:.0f} | {m['update_ms']:.1f} | "
-                       f"{100 * m['share_env']:.0f} / {100 * m['share_inference']:.0f} / "
-                       f"{100 * m['share_sample']:.0f} / {100 * m['share_update']:.0f} |")
+    labels = {"t1": "1 thread", "t2": "2 intra-op threads", "t1_par": "parallel update (2 threads)",
+              "t1_par_async": "parallel update + async envs"}
+    for name, label in labels.items():
+        f = RES / f"throughput_{name}.json"
+        if not f.exists():
+            continue
+        d = json.loads(f.read_text())
+        m = d["herrank"]["median"]
+        out.append(f"| {label} | {d['sb3_threads']} | {m['steps_per_s']:.0f} | {d['sb3']['median_steps_per_s']:.0f} | "
+                   f"**{d['ratio_median']:.2f}x** | {m['updates_per_s']:.0f} | {m['update_ms']:.1f} | "
+                   f"{100 * m['share_env']:.0f} / {100 * m['share_inference']:.0f} / "
+                   f"{100 * m['share_sample']:.0f} / {100 * m['share_update']:.0f} |")
     if not out:
         return ""
     return ("### Throughput on FetchPush-v4 (env steps/s including training)\n\n"
-            "`python benchmarks/throughput.py --reps 3 --cycles 10 --threads T`: herrank and SB3 "
-            "interleaved in one process, 3 repetitions, medians; training runs paused meanwhile.\n\n"
-            "| torch threads | herrank steps/s | SB3 steps/s | ratio | herrank updates/s | ms/update | "
-            "% time env / inference / sampling / update |\n|---|---|---|---|---|---|---|\n"
+            "`python benchmarks/throughput.py --reps 3 --cycles 10 --threads T [--parallel-update] "
+            "[--vector-mode async] [--sb3-threads T]` (the exact command is in each JSON): herrank and "
+            "SB3 interleaved in one process, 3 repetitions of 1,000 timed steps, medians; training runs "
+            "paused meanwhile.\n\n"
+            "| herrank setting | SB3 threads | herrank steps/s | SB3 steps/s | ratio | herrank updates/s | "
+            "ms/update | % time env / inference / sampling / update |\n|---|---|---|---|---|---|---|---|\n"
             + "\n".join(out) + "\n")
 
 

@@ -31,11 +31,11 @@ from herrank.train import Trainer
 ENV = "FetchPush-v4"
 
 
-def bench_herrank(cycles: int, threads: int, vector_mode: str) -> dict[str, float]:
+def bench_herrank(cycles: int, threads: int, vector_mode: str, parallel_update: bool) -> dict[str, float]:
     """Steps/s of herrank's training phase over ``cycles`` cycles (after 5 warm-up cycles)."""
     with tempfile.TemporaryDirectory() as d:
         cfg = TrainConfig(env_id=ENV, n_cycles=5, epochs=2, n_test_rollouts=1, torch_threads=threads,
-                          save_buffer=False, vector_mode=vector_mode)
+                          save_buffer=False, vector_mode=vector_mode, parallel_update=parallel_update)
         tr = Trainer(cfg, Path(d) / "run", progress=False, tensorboard=False)
         try:
             tr.train_epoch()  # warm-up: fill the buffer and the allocator
@@ -86,12 +86,15 @@ def main() -> None:
     p.add_argument("--cycles", type=int, default=20, help="timed cycles of 100 env steps each")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--vector-mode", default="sync", choices=("sync", "async"))
+    p.add_argument("--parallel-update", action="store_true",
+                   help="herrank computes critic and actor gradients on two threads")
+    p.add_argument("--sb3-threads", type=int, default=None, help="SB3's torch threads (default: --threads)")
     p.add_argument("--out", type=Path, default=None)
     args = p.parse_args()
     ours, sb3 = [], []
     for rep in range(args.reps):
-        ours.append(bench_herrank(args.cycles, args.threads, args.vector_mode))
-        sb3.append(bench_sb3(args.cycles, args.threads))
+        ours.append(bench_herrank(args.cycles, args.threads, args.vector_mode, args.parallel_update))
+        sb3.append(bench_sb3(args.cycles, args.sb3_threads or args.threads))
         print(f"rep {rep}: herrank {ours[-1]['steps_per_s']:.0f} steps/s, SB3 {sb3[-1]['steps_per_s']:.0f} steps/s",
               flush=True)
     med = {k: statistics.median(r[k] for r in ours) for k in ours[0]}
@@ -99,8 +102,11 @@ def main() -> None:
     ratios = [o["steps_per_s"] / s["steps_per_s"] for o, s in zip(ours, sb3, strict=True)]
     result = {
         "command": f"python benchmarks/throughput.py --reps {args.reps} --cycles {args.cycles} "
-                   f"--threads {args.threads} --vector-mode {args.vector_mode}",
+                   f"--threads {args.threads} --vector-mode {args.vector_mode}"
+                   + (" --parallel-update" if args.parallel_update else "")
+                   + (f" --sb3-threads {args.sb3_threads}" if args.sb3_threads else ""),
         "env": ENV, "threads": args.threads, "vector_mode": args.vector_mode,
+        "parallel_update": args.parallel_update, "sb3_threads": args.sb3_threads or args.threads,
         "schedule": "2 episodes : 40 updates of batch 256, 3x256 networks, HER future k=4",
         "machine": {"cpus": torch.get_num_threads() and __import__("os").cpu_count(),
                     "platform": platform.platform()},
@@ -111,7 +117,9 @@ def main() -> None:
         "ratio_per_rep": ratios,
         "ratio_median": statistics.median(ratios),
     }
-    out = args.out or Path(__file__).parent / "results" / f"throughput_t{args.threads}.json"
+    name = f"throughput_t{args.threads}" + ("_par" if args.parallel_update else "") + (
+        "_async" if args.vector_mode == "async" else "")
+    out = args.out or Path(__file__).parent / "results" / f"{name}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps({"herrank_steps_per_s": med["steps_per_s"], "sb3_steps_per_s": sb3_med,

@@ -52,6 +52,8 @@ class TrainConfig:
     replay_k: int = _f(4, "HER ratio: relabel probability is 1 - 1/(1 + replay_k)")
     vector_mode: str = _f("sync", "parallel envs: 'sync' (in-process) or 'async' (worker processes)")
     torch_threads: int = _f(1, "torch threads for updates; >1 only on otherwise idle cores")
+    parallel_update: bool = _f(False, "compute critic and actor gradients on two threads at once "
+                               "(same math; uses a second core)")
     save_buffer: bool = _f(True, "checkpoint the replay buffer so --resume restores it")
     label: str = _f("", "name of this variant in plots and tables (default: env and strategy)")
 

@@ -274,4 +274,5 @@ class Trainer:
         """Close envs and logs."""
         self.venv.close()
         self._reward_env.close()
+        self.agent.close()
         self.logger.close()

@@ -9,6 +9,7 @@ exploration is Gaussian noise plus a ``random_eps`` chance of a uniform random a
 from __future__ import annotations
 
 import copy
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -41,6 +42,11 @@ class DDPG:
         self._main = self._actor_params + self._critic_params
         self._target: list[torch.Tensor] = [*self.actor_target.parameters(),
                                             *self.critic_target.parameters()]
+        # parallel_update: the critic's gradient is computed on a second Python thread while the
+        # actor's is computed here (torch releases the GIL inside its kernels). Same math.
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix="critic") if cfg.parallel_update else None
+        if self._pool is not None:
+            self._pool.submit(torch.set_num_threads, 1).result()
 
     # ----------------------------------------------------------------- inputs
     def _prep_np(self, o: np.ndarray, g: np.ndarray) -> torch.Tensor:
@@ -90,26 +96,50 @@ class DDPG:
         t = {k: torch.from_numpy(np.ascontiguousarray(v, dtype=np.float32)) for k, v in batch.items()}
         x = self._prep_t(t["observation"], t["desired_goal"])
         x2 = self._prep_t(t["next_observation"], t["desired_goal"])
-        with torch.no_grad():
-            q2 = self.critic_target(x2, self.actor_target(x2))
-            y = (t["reward"].unsqueeze(-1) + self.gamma * q2).clamp(-self.clip_return, 0.0)
-        q = self.critic(x, t["action"])
-        critic_loss = torch.mean(torch.square(y - q))
-        pi = self.actor(x)
-        q_pi = self.critic(x, pi)
-        actor_loss = -q_pi.mean() + self.cfg.action_l2 * torch.mean(torch.square(pi / self.max_u))
-        # Both gradients from the same parameters, as baselines computes them in one session run.
-        self.critic_opt.zero_grad(set_to_none=True)
-        self.actor_opt.zero_grad(set_to_none=True)
-        critic_loss.backward(inputs=self._critic_params)
-        actor_loss.backward(inputs=self._actor_params)
+        # Both gradients come from the same parameters (baselines computes them in one session
+        # run); only then do both optimisers step.
+        if self._pool is not None:
+            future = self._pool.submit(self._critic_grad, x, x2, t)
+            actor_loss = self._actor_grad(x)
+            critic_loss, q = future.result()
+        else:
+            critic_loss, q = self._critic_grad(x, x2, t)
+            actor_loss = self._actor_grad(x)
         self.critic_opt.step()
         self.actor_opt.step()
         return {
             "critic_loss": critic_loss.item(),
             "actor_loss": actor_loss.item(),
-            "q_mean": q.detach().mean().item(),
+            "q_mean": q.mean().item(),
         }
+
+    def _critic_grad(
+        self, x: torch.Tensor, x2: torch.Tensor, t: dict[str, torch.Tensor]
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Critic loss ``mean((clip(r + gamma Q'(o2, pi'(o2))) - Q(o, u))^2)`` and its gradient."""
+        with torch.no_grad():
+            q2 = self.critic_target(x2, self.actor_target(x2))
+            y = (t["reward"].unsqueeze(-1) + self.gamma * q2).clamp(-self.clip_return, 0.0)
+        q = self.critic(x, t["action"])
+        critic_loss = torch.mean(torch.square(y - q))
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.backward(inputs=self._critic_params)
+        return critic_loss.detach(), q.detach()
+
+    def _actor_grad(self, x: torch.Tensor) -> torch.Tensor:
+        """Actor loss ``-mean(Q(o, pi(o))) + action_l2 mean((pi/max_u)^2)`` and its gradient."""
+        pi = self.actor(x)
+        actor_loss = -self.critic(x, pi).mean() + self.cfg.action_l2 * torch.mean(
+            torch.square(pi / self.max_u))
+        self.actor_opt.zero_grad(set_to_none=True)
+        actor_loss.backward(inputs=self._actor_params)
+        return actor_loss.detach()
+
+    def close(self) -> None:
+        """Stop the critic thread of ``parallel_update``."""
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
 
     @torch.no_grad()
     def update_target(self) -> None:

@@ -33,8 +33,12 @@ class Normalizer:
         self.count += x.shape[0]
 
     def recompute(self) -> None:
-        """Refresh ``mean`` and ``std`` from the running sums."""
-        n = max(self.count, 1)
+        """Refresh ``mean`` and ``std`` from the running sums (0 and 1 before any data)."""
+        if self.count == 0:
+            self.mean, self.std = np.zeros(self.size, np.float32), np.ones(self.size, np.float32)
+            self.mean_t, self.std_t = torch.zeros(self.size), torch.ones(self.size)
+            return
+        n = self.count
         mean = self.sum / n
         var = np.maximum(self.eps**2, self.sumsq / n - np.square(mean))
         self.mean = mean.astype(np.float32)
