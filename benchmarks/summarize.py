@@ -120,7 +120,7 @@ def throughput() -> str:
             continue
         d = json.loads(f.read_text())
         m = d["herrank"]["median"]
-        out.append(f"| {label} | {d['sb3_threads']} | {m['steps_per_s']:.0f} | {d['sb3']['median_steps_per_s']:.0f} | "
+        out.append(f"| {label} | {d.get('sb3_threads', d['threads'])} | {m['steps_per_s']:.0f} | {d['sb3']['median_steps_per_s']:.0f} | "
                    f"**{d['ratio_median']:.2f}x** | {m['updates_per_s']:.0f} | {m['update_ms']:.1f} | "
                    f"{100 * m['share_env']:.0f} / {100 * m['share_inference']:.0f} / "
                    f"{100 * m['share_sample']:.0f} / {100 * m['share_update']:.0f} |")
