@@ -6,7 +6,8 @@ arrays, the size a transition-major buffer (SB3 style: obs, next_obs, goals, act
 per transition) would need, and the process RSS before and after. With ``--pid PID ...`` it
 also records the peak RSS (VmHWM) of running ``herrank train`` processes.
 
-    python benchmarks/memory.py [--pid PID ...]
+    herrank train --env FetchPush-v4 --epochs 2 --n-cycles 5 --run-dir runs/mem_probe --force
+    python benchmarks/memory.py [--pid PID ...] [--from-run runs/mem_probe]
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from herrank.logger import read_progress
 from herrank.replay.buffer import EpisodeBuffer
 from herrank.replay.episode import Episodes
 
@@ -44,6 +46,8 @@ def main() -> None:
     """Measure and write ``benchmarks/results/memory.json``."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--pid", type=int, nargs="*", default=[])
+    p.add_argument("--from-run", type=Path, nargs="*", default=[],
+                   help="herrank run dirs whose progress.csv logged sys/peak_rss_mb")
     p.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "memory.json")
     args = p.parse_args()
     before = rss_mb()
@@ -76,6 +80,10 @@ def main() -> None:
     for pid in args.pid:
         cmd = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
         result["training_processes"].append({"pid": pid, "cmdline": cmd, "peak_rss_mb": vm_hwm_mb(pid)})
+    for run in args.from_run:
+        rows = read_progress(run / "progress.csv")
+        result["training_processes"].append({"run": str(run), "epochs": len(rows),
+                                             "peak_rss_mb": rows[-1]["sys/peak_rss_mb"]})
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps(result, indent=2))

@@ -141,8 +141,9 @@ def memory() -> str:
     if not f.exists():
         return ""
     d = json.loads(f.read_text())
-    procs = "; ".join(f"{p['peak_rss_mb']:.0f} MiB" for p in d["training_processes"])
-    return ("### Memory (FetchPush-v4, 1e6-transition buffer)\n\n`python benchmarks/memory.py --pid PID...`\n\n"
+    procs = "; ".join(f"{p['peak_rss_mb']:.0f} MiB" + (f" after {p['epochs']} short epochs" if "epochs" in p else "")
+                      for p in d["training_processes"])
+    return ("### Memory (FetchPush-v4, 1e6-transition buffer)\n\n`herrank train --env FetchPush-v4 --epochs 2 --n-cycles 5 --run-dir runs/mem_probe` then `python benchmarks/memory.py --from-run runs/mem_probe`. A full buffer adds its 144 MiB to the process.\n\n"
             f"| | MiB |\n|---|---|\n| buffer bytes, full (20,000 episodes) | {d['buffer_nbytes_mb']:.1f} |\n"
             f"| raw size of its episode arrays | {d['episode_arrays_raw_mb']:.1f} |\n"
             f"| a transition-major buffer (obs, next obs, goals, action, reward, done) | {d['transition_major_raw_mb']:.1f} |\n"
