@@ -19,9 +19,8 @@ import gymnasium as gym
 import gymnasium_robotics
 import numpy as np
 import torch
-from stable_baselines3 import DDPG, HerReplayBuffer
+from sb3_peer import make_sb3_ddpg
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.noise import NormalActionNoise
 
 from herrank.config import TrainConfig
 from herrank.logger import RunLogger
@@ -73,14 +72,7 @@ def main() -> None:
                 epochs=args.steps // EPOCH_STEPS).to_json(args.run_dir / "config.json")
     (args.run_dir / "sb3_settings.json").write_text(json.dumps(vars(args), default=str, indent=2))
     env = gym.make("FetchPush-v4")
-    model = DDPG(
-        "MultiInputPolicy", env, learning_rate=1e-3, buffer_size=1_000_000, learning_starts=100,
-        batch_size=256, tau=0.05, gamma=0.98, train_freq=(2, "episode"), gradient_steps=40,
-        action_noise=NormalActionNoise(np.zeros(4), 0.2 * np.ones(4)),
-        replay_buffer_class=HerReplayBuffer,
-        replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
-        policy_kwargs={"net_arch": [256, 256, 256]}, verbose=0, seed=args.seed, device="cpu",
-    )
+    model = make_sb3_ddpg(env, seed=args.seed, learning_starts=100)
     logger = RunLogger(args.run_dir, tensorboard=False)
     model.learn(total_timesteps=args.steps, callback=EpochEval("FetchPush-v4", logger, 10, args.seed))
     logger.close()

@@ -21,7 +21,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
 
 import herrank
@@ -56,20 +55,12 @@ def bench_sb3(cycles: int, threads: int) -> dict[str, float]:
     """Steps/s of SB3 DDPG + HerReplayBuffer over ``cycles * 100`` steps (after a warm-up)."""
     import gymnasium as gym
     import gymnasium_robotics
-    from stable_baselines3 import DDPG, HerReplayBuffer
-    from stable_baselines3.common.noise import NormalActionNoise
+    from sb3_peer import make_sb3_ddpg
 
     gym.register_envs(gymnasium_robotics)
     torch.set_num_threads(threads)
     env = gym.make(ENV)
-    model = DDPG(
-        "MultiInputPolicy", env, learning_rate=1e-3, buffer_size=1_000_000, learning_starts=500,
-        batch_size=256, tau=0.05, gamma=0.98, train_freq=(2, "episode"), gradient_steps=40,
-        action_noise=NormalActionNoise(np.zeros(4), 0.2 * np.ones(4)),
-        replay_buffer_class=HerReplayBuffer,
-        replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
-        policy_kwargs={"net_arch": [256, 256, 256]}, verbose=0, seed=0, device="cpu",
-    )
+    model = make_sb3_ddpg(env, seed=0, learning_starts=500)
     model.learn(total_timesteps=1000)  # warm-up, includes learning_starts
     steps = cycles * 100
     tic = time.perf_counter()
