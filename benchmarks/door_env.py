@@ -27,7 +27,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from herrank.envs import register_envs  # noqa: E402
-from herrank.envs.door import CAMERAS, AuboDoorEnv, scripted_door_action  # noqa: E402
+from herrank.envs.door import CAMERAS, AuboDoorEnv, push_handle, scripted_door_action  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -115,8 +115,6 @@ def policy_stats(policy: str, episodes: int, seed0: int) -> dict:
 def force_calibration() -> list[dict]:
     """Hinge angle after a force along the door normal at the handle, once the door is at rest."""
     env = AuboDoorEnv()
-    m, d = env.model, env.data
-    door = m.body("door").id
     rows = []
     for force, seconds in [
         (2.0, 1.0),
@@ -127,17 +125,8 @@ def force_calibration() -> list[dict]:
         (15.0, 0.2),
         (20.0, 0.2),
     ]:
-        env.reset(seed=0)
-        point = env.handle_position()
-        for _ in range(int(seconds / m.opt.timestep)):
-            d.qfrc_applied[:] = 0.0
-            mujoco.mj_applyFT(
-                m, d, np.array([force, 0.0, 0.0]), np.zeros(3), point, door, d.qfrc_applied
-            )
-            mujoco.mj_step(m, d)
-        d.qfrc_applied[:] = 0.0
-        mujoco.mj_step(m, d, nstep=1000)
-        rows.append({"force_N": force, "seconds": seconds, "hinge_rad": env.hinge_angle})
+        hinge = push_handle(env, force, seconds)
+        rows.append({"force_N": force, "seconds": seconds, "hinge_rad": hinge})
     env.close()
     return rows
 

@@ -22,6 +22,7 @@ from herrank.envs.door import (  # noqa: E402
     OBS_DIM,
     OBS_HINGE,
     AuboDoorEnv,
+    push_handle,
     scripted_door_action,
 )
 from herrank.errors import UsageError  # noqa: E402
@@ -282,21 +283,8 @@ def test_graze_does_not_open_but_firm_push_does(env):
 
 def test_door_needs_a_firm_force(env):
     """A light force at the handle barely moves the door; a firm one opens it past 0.05 rad."""
-    m, d = env.model, env.data
-    door = m.body("door").id
-
     def push(force: float, seconds: float) -> float:
-        env.reset(seed=0)
-        point = env.handle_position()
-        for _ in range(int(seconds / m.opt.timestep)):
-            d.qfrc_applied[:] = 0.0
-            mujoco.mj_applyFT(
-                m, d, np.array([force, 0.0, 0.0]), np.zeros(3), point, door, d.qfrc_applied
-            )
-            mujoco.mj_step(m, d)
-        d.qfrc_applied[:] = 0.0
-        mujoco.mj_step(m, d, nstep=1000)  # let it coast to rest
-        return env.hinge_angle
+        return push_handle(env, force, seconds)
 
     assert push(4.0, 1.0) < 0.01
     assert push(15.0, 0.2) > 0.05

@@ -394,3 +394,19 @@ def scripted_door_action(
         move = move / peak
     action[:3] = move
     return action
+
+
+def push_handle(env: AuboDoorEnv, force: float, seconds: float) -> float:
+    """Reset (seed 0), push the handle along +x with ``force`` N for ``seconds``, let the door
+    coast to rest for 2 s, and return the final hinge angle (rad): the door calibration probe."""
+    m, d = env.model, env.data
+    door = m.body("door").id
+    env.reset(seed=0)
+    point = env.handle_position()
+    for _ in range(int(seconds / m.opt.timestep)):
+        d.qfrc_applied[:] = 0.0
+        mujoco.mj_applyFT(m, d, np.array([force, 0.0, 0.0]), np.zeros(3), point, door, d.qfrc_applied)
+        mujoco.mj_step(m, d)
+    d.qfrc_applied[:] = 0.0
+    mujoco.mj_step(m, d, nstep=1000)
+    return float(env.hinge_angle)
