@@ -15,6 +15,17 @@ from typing import Any
 from herrank.errors import UsageError
 
 STRATEGIES = ("future", "final", "episode", "none")
+PRIORITIES = ("uniform", "rank", "energy")
+
+
+def _floats(text: str, what: str, n: int) -> tuple[float, ...]:
+    try:
+        values = tuple(float(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise UsageError(f"{what} must be comma-separated numbers, got {text!r}") from None
+    if len(values) != n:
+        raise UsageError(f"{what} needs {n} numbers, got {len(values)} ({text!r})")
+    return values
 
 
 def _f(default: Any, help: str, **kw: Any) -> Any:
@@ -50,6 +61,19 @@ class TrainConfig:
     clip_obs: float = _f(200.0, "raw observations and goals are clipped to [-clip_obs, clip_obs]")
     replay_strategy: str = _f("future", "HER goal strategy: future, final, episode or none")
     replay_k: int = _f(4, "HER ratio: relabel probability is 1 - 1/(1 + replay_k)")
+    ranker: str = _f("none", "episode ranker: 'none', 'oracle' (true final state; FetchPush, "
+                     "FetchPickAndPlace, FetchSlide, herrank/AuboDoor-v0) or 'cnn:PATH' (the ER-CNN)")
+    rank_threshold: int = _f(3, "worst group (0 best .. 4 worst) whose episodes get hindsight "
+                             "transitions; with a ranker, priority 'uniform' or 'energy' applies the "
+                             "paper's filter: passing episodes sampled 1+k times as often and "
+                             "relabelled, failing ones never relabelled (3 drops group 4; 4 drops none)")
+    priority: str = _f("uniform", "episode sampling: 'uniform', 'rank' (soft priority: weights per "
+                       "group, see --rank-weights; needs a ranker) or 'energy' (EBP, Zhao & Tresp 2018)")
+    rank_edges: str = _f("", "three comma-separated distance bin edges (m) of groups 1-4 for the "
+                         "oracle ranker; empty: the task's measured default (docs/ranking.md)")
+    rank_weights: str = _f("5,4,3,2,1", "soft rank priority: sampling weight of groups 0,1,2,3,4")
+    energy_clip: float = _f(0.5, "EBP: clip of each step's energy increase")
+    energy_temperature: float = _f(1.0, "EBP: episode probability ~ energy^(1/temperature)")
     vector_mode: str = _f("sync", "parallel envs: 'sync' (in-process) or 'async' (worker processes)")
     torch_threads: int = _f(1, "torch threads for updates; >1 only on otherwise idle cores")
     parallel_update: bool = _f(False, "compute critic and actor gradients on two threads at once "
@@ -80,6 +104,21 @@ class TrainConfig:
         for name in ("lr_actor", "lr_critic", "norm_eps", "norm_clip", "clip_obs"):
             if getattr(self, name) <= 0:
                 raise UsageError(f"--{name.replace('_', '-')} must be positive")
+        if not (self.ranker in ("none", "oracle") or self.ranker.startswith("cnn:")):
+            raise UsageError(f"unknown --ranker {self.ranker!r}; choose none, oracle or cnn:PATH")
+        if not 0 <= self.rank_threshold <= 4:
+            raise UsageError(f"--rank-threshold must be a group in 0..4, got {self.rank_threshold}")
+        if self.priority not in PRIORITIES:
+            raise UsageError(f"unknown --priority {self.priority!r}; choose from {', '.join(PRIORITIES)}")
+        if self.priority == "rank" and self.ranker == "none":
+            raise UsageError("--priority rank needs a ranker (--ranker oracle or cnn:PATH)")
+        weights = _floats(self.rank_weights, "--rank-weights", 5)
+        if any(w < 0 for w in weights) or not any(w > 0 for w in weights):
+            raise UsageError("--rank-weights must be >= 0 with at least one > 0")
+        if self.rank_edges:
+            _floats(self.rank_edges, "--rank-edges", 3)
+        if self.energy_clip <= 0 or self.energy_temperature <= 0:
+            raise UsageError("--energy-clip and --energy-temperature must be positive")
         if self.noise_eps < 0 or self.action_l2 < 0:
             raise UsageError("--noise-eps and --action-l2 must be >= 0")
 
@@ -87,6 +126,16 @@ class TrainConfig:
     def variant(self) -> str:
         """The label used to group seeds in plots."""
         return self.label or f"{self.env_id} {self.replay_strategy}"
+
+    @property
+    def edges(self) -> tuple[float, ...] | None:
+        """``rank_edges`` parsed (None: the ranker's default)."""
+        return _floats(self.rank_edges, "--rank-edges", 3) if self.rank_edges else None
+
+    @property
+    def weights(self) -> tuple[float, ...]:
+        """``rank_weights`` parsed."""
+        return _floats(self.rank_weights, "--rank-weights", 5)
 
     def replace(self, **changes: Any) -> TrainConfig:
         """A copy with ``changes`` applied."""

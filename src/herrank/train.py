@@ -26,9 +26,11 @@ from herrank.config import TrainConfig
 from herrank.envs.make import env_info, make_goal_env, make_vector_env
 from herrank.errors import UsageError
 from herrank.logger import RunLogger, timed
+from herrank.ranking import N_GROUPS, make_ranker
 from herrank.replay.buffer import EpisodeBuffer
 from herrank.replay.episode import Episodes
 from herrank.replay.her import GoalStrategy, sample_her_transitions
+from herrank.replay.priority import SamplingScheme, trajectory_energy
 from herrank.rollout import RolloutWorker
 
 CKPT_FORMAT = 1
@@ -76,9 +78,26 @@ class Trainer:
             cfg = saved.replace(epochs=cfg.epochs) if cfg.epochs != saved.epochs else saved
             state_path = self.run_dir / "checkpoints" / STATE
             resume_state = safe_load(state_path) if state_path.exists() else None
-        else:
+        # Rankers are built before any file is touched, so a bad name loses no data.
+        self.ranker = make_ranker(cfg.ranker, cfg.env_id, cfg.edges)
+        self.scheme = SamplingScheme(priority=cfg.priority, filter=self.ranker is not None and cfg.priority != "rank",
+                                     threshold=cfg.rank_threshold, replay_k=cfg.replay_k,
+                                     rank_weights=cfg.weights, temperature=cfg.energy_temperature)
+        # Without a ranker, the oracle (where the env has one) still ranks episodes for the
+        # rank/ logs, so every run shows what a filter would have seen; it changes no sampling.
+        self.monitor = self.ranker
+        if self.monitor is None:
+            try:
+                self.monitor = make_ranker("oracle", cfg.env_id, cfg.edges)
+            except UsageError:
+                self.monitor = None
+        if not resume:
             prepare_run_dir(self.run_dir, resume=False, force=force)
         self.cfg = cfg
+        self.dt = float(getattr(reward_env.unwrapped, "dt", 1.0))
+        self._episode_p: np.ndarray | None = None
+        self._relabel_mask: np.ndarray | None = None
+        self._rank_stats: defaultdict[str, float] = defaultdict(float)
         self.info = env_info(reward_env)
         self.reward_fn = reward_env.unwrapped.compute_reward  # type: ignore[attr-defined]
         self._reward_env = reward_env
@@ -115,20 +134,64 @@ class Trainer:
             f"action {self.info.act_dim}, T {T}",
             f"gamma = {self.gamma:.4f}" + (" (1 - 1/T)" if cfg.gamma == 0 else ""),
             f"HER {self.strategy.value}, replay_k {cfg.replay_k}",
+            f"ranker {cfg.ranker}, priority {cfg.priority}"
+            + (f", filter keeps groups 0..{cfg.rank_threshold}" if self.scheme.filter else ""),
         ]
 
     # ------------------------------------------------------------- the loop
     def _store(self, episodes: Episodes) -> None:
-        self.buffer.store(episodes)
-        # baselines: update the normalisers with HER-sampled transitions of the new episodes.
+        with timed(self.timers, "rank"):
+            rank = self.monitor.rank(episodes) if self.monitor is not None else None
+            energy = trajectory_energy(episodes.achieved_goal, self.dt, self.cfg.energy_clip)
+        self.buffer.store(episodes, rank=rank, priority=energy)
+        st = self._rank_stats
+        st["episodes"] += episodes.n
+        st["energy"] += float(energy.sum())
+        if rank is not None:
+            for g in range(N_GROUPS):
+                st[f"group_{g}"] += int(np.sum(rank == g))
+            st["filtered"] += int(np.sum(~self.scheme.passes(rank))) if self.ranker is not None else 0
+        # baselines: update the normalisers with HER-sampled transitions of the new episodes
+        # (with the filter, only passing episodes have hindsight copies to sample).
         n = episodes.n * episodes.horizon
+        mask = self.scheme.passes(rank) if (self.scheme.filter and rank is not None) else None
         tr = sample_her_transitions(episodes_as_arrays(episodes), episodes.n, n, self.rng,
-                                    self.reward_fn, self.strategy, self.cfg.replay_k)
+                                    self.reward_fn, self.strategy, self.cfg.replay_k,
+                                    relabel_mask=mask)
         self.agent.update_normalizers(tr["observation"], tr["desired_goal"])
+        with timed(self.timers, "rank"):
+            self._refresh_sampling()
+
+    def _refresh_sampling(self) -> None:
+        """Recompute episode probabilities and the relabel mask after the buffer changed."""
+        if not self.scheme.active:
+            return
+        size = self.buffer.size
+        rank, energy = self.buffer.rank[:size], self.buffer.priority[:size]
+        self._episode_p = self.scheme.probabilities(rank, energy)
+        self._relabel_mask = self.scheme.passes(rank) if self.scheme.filter else None
 
     def _sample(self) -> dict[str, np.ndarray]:
-        return sample_her_transitions(self.buffer.data, self.buffer.size, self.cfg.batch_size,
-                                      self.rng, self.reward_fn, self.strategy, self.cfg.replay_k)
+        batch = sample_her_transitions(self.buffer.data, self.buffer.size, self.cfg.batch_size,
+                                       self.rng, self.reward_fn, self.strategy, self.cfg.replay_k,
+                                       episode_p=self._episode_p, relabel_mask=self._relabel_mask)
+        self._rank_stats["sampled"] += batch["relabelled"].size
+        self._rank_stats["relabelled"] += int(batch["relabelled"].sum())
+        return batch
+
+    def _rank_row(self) -> dict[str, float]:
+        """The epoch's ``rank/`` figures (group histogram of the stored episodes and so on)."""
+        st, row = self._rank_stats, {}
+        n = max(st["episodes"], 1.0)
+        if self.monitor is not None:
+            for g in range(N_GROUPS):
+                row[f"rank/group_{g}"] = st[f"group_{g}"] / n
+            if self.ranker is not None:
+                row["rank/filtered_frac"] = st["filtered"] / n
+        row["rank/relabelled_frac"] = st["relabelled"] / max(st["sampled"], 1.0)
+        row["rank/energy_mean"] = st["energy"] / n
+        st.clear()
+        return row
 
     def train_epoch(self) -> dict[str, float]:
         """One epoch; returns its log row."""
@@ -173,10 +236,11 @@ class Trainer:
                                "train/success_rate": float(np.concatenate(train_success).mean()),
                                "train/mean_return": float(np.concatenate(train_return).mean())}
         row.update({f"train/{k}": float(np.mean(v)) for k, v in losses.items()})
+        row.update(self._rank_row())
         row["buffer/episodes"] = self.buffer.size
         row["time/env_steps_per_s"] = steps / train_s
         row["time/updates_per_s"] = n_upd / max(timers["update"], 1e-9)
-        for k in ("env", "inference", "store", "sample", "update", "test"):
+        for k in ("env", "inference", "store", "rank", "sample", "update", "test"):
             row[f"time/{k}_s"] = timers[k]
         row["time/train_s"] = train_s
         row["sys/peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -259,6 +323,7 @@ class Trainer:
                     raise UsageError(f"cannot read replay chunk {path}: {exc}") from None
             if self.buffer.total_stored != int(state["total_stored"]):
                 raise UsageError("replay chunks do not add up to the checkpointed buffer")
+            self._refresh_sampling()
 
     def _drop_stale_chunks(self) -> None:
         """Chunks newer than the checkpointed epoch come from a killed epoch: remove them."""

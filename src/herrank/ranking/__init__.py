@@ -1,5 +1,57 @@
-"""Experience ranking: map finished episodes to groups 0..4 (0 best)."""
+"""Experience ranking: map finished episodes to groups 0..4 (0 best).
 
+:func:`make_ranker` builds a ranker from its CLI name (``none``, ``oracle`` or ``cnn:PATH``) for
+an env id, with one-line :class:`~herrank.errors.UsageError` messages for bad names.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+from herrank.errors import UsageError
 from herrank.ranking.base import N_GROUPS, Ranker, group_by_distance
+from herrank.ranking.door import DoorOracleRanker
+from herrank.ranking.fetch import DEFAULT_EDGES, FetchOracleRanker, fetch_task
 
-__all__ = ["N_GROUPS", "Ranker", "group_by_distance"]
+__all__ = ["N_GROUPS", "DoorOracleRanker", "FetchOracleRanker", "Ranker", "group_by_distance",
+           "make_ranker", "oracle_envs"]
+
+DOOR_ENVS = ("herrank/AuboDoor-v0",)
+
+
+def oracle_envs() -> list[str]:
+    """Env families the oracle ranker knows."""
+    return [*DEFAULT_EDGES, *DOOR_ENVS]
+
+
+def make_ranker(spec: str, env_id: str, edges: Sequence[float] | None = None) -> Ranker | None:
+    """The ranker named ``spec`` for ``env_id``; None for ``none``.
+
+    * ``oracle``: :class:`FetchOracleRanker` for FetchPush / FetchPickAndPlace / FetchSlide,
+      :class:`DoorOracleRanker` for ``herrank/AuboDoor-v0``.
+    * ``cnn:PATH``: the ER-CNN fitted by ``herrank fit-cnn`` (needs ``herrank.vision``).
+    """
+    if spec == "none":
+        return None
+    if spec == "oracle":
+        task = fetch_task(env_id)
+        try:
+            if task is not None:
+                return FetchOracleRanker(task, edges)
+            if env_id in DOOR_ENVS:
+                return DoorOracleRanker(edges) if edges is not None else DoorOracleRanker()
+        except ValueError as exc:
+            raise UsageError(f"--rank-edges: {exc}") from None
+        raise UsageError(f"no oracle ranker for env {env_id!r}; it knows {', '.join(oracle_envs())}")
+    if spec.startswith("cnn:"):
+        path = Path(spec[4:])
+        if not path.is_file():
+            raise UsageError(f"CNN ranker model {str(path)!r} does not exist")
+        try:
+            from herrank.vision.ranker import CNNRanker  # type: ignore[import-not-found]
+        except ImportError:
+            raise UsageError("the CNN ranker needs herrank.vision (the ER-CNN), "
+                             "which this install does not have") from None
+        return CNNRanker(path, env_id)  # type: ignore[no-any-return]
+    raise UsageError(f"unknown ranker {spec!r}; choose none, oracle or cnn:PATH")
