@@ -151,6 +151,56 @@ def memory() -> str:
             + (f"| peak RSS of FetchPush training processes | {procs} |\n" if procs else ""))
 
 
+RANK_VARIANTS = (("ddpg-her", "DDPG+HER"), ("ddpg-her-rank", "+ ranking (oracle, filter)"),
+                 ("ddpg-her-ebp", "+ EBP"), ("ddpg-her-soft", "+ soft rank priority"),
+                 ("ddpg-her-rank-ebp", "+ ranking + EBP"))
+
+
+def episodes_to(ep: np.ndarray, episodes: np.ndarray, med: np.ndarray, level: float) -> int | None:
+    """Episodes at the first epoch whose median reaches ``level`` (None if never)."""
+    hit = np.nonzero(med >= level)[0]
+    return int(episodes[hit[0]]) if len(hit) else None
+
+
+def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9)) -> str:
+    """The ranking comparison on one task: plot and table of every variant present."""
+    base = RES / task
+    present = [(v, name) for v, name in RANK_VARIANTS if seeds(base / v)]
+    if len(present) < 2:
+        return ""
+    dirs = [d for v, _ in present for d in seeds(base / v)]
+    plot_runs(dirs, base / f"ranking_{task}.png", title=f"{env_id}: experience ranking vs HER vs EBP", smooth=5)
+    head = "| variant | seeds (epochs reached) | " + " | ".join(
+        f"episodes to median {x}" for x in levels) + " | " + " | ".join(
+        f"ratio vs DDPG+HER at {x}" for x in levels) + " | final median (IQR) | ranking cost per epoch | filtered (first 10 / last 10 epochs) |"
+    rows = [head, "|" + "---|" * (4 + 2 * len(levels))]
+    ref: dict[float, int | None] = {}
+    for v, name in present:
+        ep, episodes, ys = curves(base / v)
+        med = np.median(ys, 0)
+        q1, q3 = np.percentile(ys, 25, 0), np.percentile(ys, 75, 0)
+        logs = [read_progress(d / "progress.csv") for d in seeds(base / v)]
+        reach = {x: episodes_to(ep, episodes, med, x) for x in levels}
+        if v == "ddpg-her":
+            ref = reach
+        ratios = []
+        for x in levels:
+            a, b = ref.get(x), reach[x]
+            ratios.append(f"{a / b:.2f}x" if a and b else "n/a")
+        cost = np.median([r["time/rank_s"] / r["time/train_s"] for lg in logs for r in lg if "time/rank_s" in r])  \
+            if any("time/rank_s" in r for lg in logs for r in lg) else float("nan")
+        filt = [[r["rank/filtered_frac"] for r in lg if "rank/filtered_frac" in r] for lg in logs]
+        filt_txt = (f"{np.mean([np.mean(f[:10]) for f in filt]):.2f} / {np.mean([np.mean(f[-10:]) for f in filt]):.2f}"
+                    if all(filt) else "-")
+        cells = [f"{x:,}" if x else f"not by epoch {int(ep[-1])}" for x in reach.values()]
+        rows.append(f"| {name} | {len(ys)} ({', '.join(str(len(lg)) for lg in logs)}) | " + " | ".join(cells)
+                    + " | " + " | ".join(ratios) + f" | {med[-1]:.2f} ({q1[-1]:.2f}-{q3[-1]:.2f}) at epoch {int(ep[-1])} | "
+                    + (f"{100 * cost:.2f} %" if cost == cost else "-") + f" | {filt_txt} |")
+    return (f"### Experience ranking on {env_id}\n\n"
+            f"`python -m experiments.ranking --task {task}` (see docs/ranking.md)\n\n"
+            f"![ranking](benchmarks/results/{task}/ranking_{task}.png)\n\n" + "\n".join(rows) + "\n")
+
+
 def door() -> str:
     f = RES / "door_env.json"
     if not f.exists():
@@ -180,7 +230,8 @@ def door() -> str:
 
 def main() -> None:
     """Write the summary and splice it into README.md."""
-    parts = [p for p in (fetchreach(), fetchpush(), throughput(), memory(), door()) if p]
+    parts = [p for p in (fetchreach(), fetchpush(), ranking("fetchpush", "FetchPush-v4"),
+                         ranking("fetchpickandplace", "FetchPickAndPlace-v4"), throughput(), memory(), door()) if p]
     body = "\n".join(parts)
     (RES / "summary.md").write_text(body)
     readme = ROOT / "README.md"

@@ -63,19 +63,23 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--runs", type=Path, required=True, help="root of the run directories")
     p.add_argument("--results", type=Path, required=True, help="where finished CSVs are copied")
     p.add_argument("--parallel", type=int, default=2)
+    p.add_argument("--seed-major", action="store_true",
+                   help="run every variant of a seed before the next seed (default: variant by variant)")
     args = p.parse_args(argv)
     variants = [parse_variant(v) for v in (args.variant or ["her="])]
     todo = []
-    for name, extra in variants:
-        for seed in args.seeds:
-            run_dir = args.runs / name / f"seed{seed}"
-            if run_done(run_dir, args.epochs):
-                collect(run_dir, args.results / name / f"seed{seed}")
-                print(f"[sweep] skip finished {run_dir}", flush=True)
-                continue
-            extra_l = [*extra, "--label", name]
-            todo.append((run_dir, train_cmd(args.env, args.epochs, seed, run_dir, extra_l),
-                         args.results / name / f"seed{seed}"))
+    pairs = [(n, e, s) for n, e in variants for s in args.seeds]
+    if args.seed_major:
+        pairs.sort(key=lambda x: args.seeds.index(x[2]))
+    for name, extra, seed in pairs:
+        run_dir = args.runs / name / f"seed{seed}"
+        if run_done(run_dir, args.epochs):
+            collect(run_dir, args.results / name / f"seed{seed}")
+            print(f"[sweep] skip finished {run_dir}", flush=True)
+            continue
+        extra_l = [*extra, "--label", name]
+        todo.append((run_dir, train_cmd(args.env, args.epochs, seed, run_dir, extra_l),
+                     args.results / name / f"seed{seed}"))
     running: list[tuple[subprocess.Popen, Path, Path]] = []
     failed = polls = 0
     while todo or running:

@@ -88,3 +88,28 @@ def test_resume_of_a_dir_without_run(tmp_path) -> None:
 
 def test_bad_flag_value_is_one_line(tmp_path) -> None:
     assert_clean_error(herrank("train", "--epochs", "many"), "invalid int value")
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--ranker", "magic"], "unknown --ranker"),
+    (["--ranker", "oracle", "--rank-threshold", "5"], "--rank-threshold"),
+    (["--ranker", "oracle", "--rank-threshold", "-1"], "--rank-threshold"),
+    (["--ranker", "cnn:/no/such/ercnn.pt"], "does not exist"),
+    (["--priority", "rank"], "needs a ranker"),
+    (["--priority", "loud"], "unknown --priority"),
+    (["--ranker", "oracle", "--rank-edges", "0.3,0.1"], "--rank-edges"),
+])
+def test_bad_ranking_flags_touch_nothing(finished_run, args: list[str], needle: str) -> None:
+    """Ranking mistakes are caught before training, even with --force on an existing run."""
+    before = digest(finished_run)
+    r = herrank("train", "--env", "FetchPush-v4", *args, "--run-dir", str(finished_run), "--force")
+    assert_clean_error(r, needle)
+    assert digest(finished_run) == before
+
+
+def test_oracle_for_an_env_it_does_not_know(finished_run) -> None:
+    before = digest(finished_run)
+    r = herrank("train", "--env", "herrank/PointGoal-v0", "--ranker", "oracle",
+                "--run-dir", str(finished_run), "--force")
+    assert_clean_error(r, "no oracle ranker", "PointGoal")
+    assert digest(finished_run) == before

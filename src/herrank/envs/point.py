@@ -58,3 +58,80 @@ class PointGoalEnv(gym.Env):
         reward = float(self.compute_reward(self._pos, self._goal))
         info = {"is_success": float(reward == 0.0)}
         return self._obs(), reward, False, False, info
+
+
+def _ring(rng: np.random.Generator, r_min: float, r_max: float) -> np.ndarray:
+    """A 2-D offset with uniform direction and length uniform in ``[r_min, r_max]``."""
+    angle = rng.uniform(0.0, 2 * np.pi)
+    return rng.uniform(r_min, r_max) * np.array([np.cos(angle), np.sin(angle)])
+
+
+class PointPushEnv(gym.Env):
+    """A point and a puck in ``[-1, 1]^2``: bring the puck to a random goal; reward -1/0.
+
+    The achieved goal is the puck's position, so, as in FetchPush, an episode that never
+    reaches the puck relabels to goals it trivially "reached" and teaches nothing about moving
+    it: the case experience ranking is meant for. The point moves by at most ``step_size`` per
+    axis and step. Once it ends a step within ``contact`` of the puck, the puck sticks to it
+    (``magnet``, the default: reach, then carry), or, with ``magnet=False``, is shoved out along
+    the line between them to distance ``contact`` (a pusher). The point starts ``start_range``
+    from the puck and the goal lies ``goal_range`` from it (uniform directions), never within
+    the success threshold at reset. Observation: point position, puck position, puck relative to
+    the point (the Fetch layout in 2-D).
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self, distance_threshold: float = 0.1, step_size: float = 0.15, contact: float = 0.15,
+        start_range: tuple[float, float] = (0.4, 0.8), goal_range: tuple[float, float] = (0.3, 0.6),
+        magnet: bool = True,
+    ) -> None:
+        self.distance_threshold, self.step_size, self.contact = distance_threshold, step_size, contact
+        self.magnet = magnet
+        self.start_range, self.goal_range = start_range, goal_range
+        box2 = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float64)
+        self.observation_space = spaces.Dict({
+            "observation": spaces.Box(-2.0, 2.0, shape=(6,), dtype=np.float64),
+            "achieved_goal": box2, "desired_goal": box2,
+        })
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self._pos, self._puck, self._goal = np.zeros(2), np.zeros(2), np.zeros(2)
+
+    def compute_reward(
+        self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any = None
+    ) -> np.ndarray:
+        """Vectorised sparse reward: 0 when the puck is within the threshold of the goal."""
+        d = np.linalg.norm(np.asarray(achieved_goal) - np.asarray(desired_goal), axis=-1)
+        return -(d > self.distance_threshold).astype(np.float64)
+
+    def _obs(self) -> dict[str, np.ndarray]:
+        return {
+            "observation": np.concatenate([self._pos, self._puck, self._puck - self._pos]),
+            "achieved_goal": self._puck.copy(),
+            "desired_goal": self._goal.copy(),
+        }
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        super().reset(seed=seed)
+        rng = self.np_random
+        self._puck = rng.uniform(-0.5, 0.5, size=2)
+        self._pos = self._puck + _ring(rng, *self.start_range)
+        self._goal = np.clip(self._puck + _ring(rng, *self.goal_range), -1.0, 1.0)
+        return self._obs(), {"is_success": 0.0}
+
+    def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict]:
+        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        self._pos = np.clip(self._pos + self.step_size * a, -1.0, 1.0)
+        rel = self._puck - self._pos
+        d = float(np.linalg.norm(rel))
+        if d < self.contact:
+            if self.magnet:  # the puck sticks to the pusher
+                self._puck = self._pos.copy()
+            else:  # the puck is shoved out to the contact radius
+                direction = rel / d if d > 1e-9 else np.array([1.0, 0.0])
+                self._puck = np.clip(self._pos + self.contact * direction, -1.0, 1.0)
+        reward = float(self.compute_reward(self._puck, self._goal))
+        return self._obs(), reward, False, False, {"is_success": float(reward == 0.0)}

@@ -13,16 +13,18 @@ from herrank.errors import UsageError
 from herrank.ranking.base import N_GROUPS, Ranker, group_by_distance
 from herrank.ranking.door import DoorOracleRanker
 from herrank.ranking.fetch import DEFAULT_EDGES, FetchOracleRanker, fetch_task
+from herrank.ranking.point import PointPushOracleRanker
 
-__all__ = ["N_GROUPS", "DoorOracleRanker", "FetchOracleRanker", "Ranker", "group_by_distance",
+__all__ = ["N_GROUPS", "DoorOracleRanker", "FetchOracleRanker", "PointPushOracleRanker", "Ranker", "group_by_distance",
            "make_ranker", "oracle_envs"]
 
 DOOR_ENVS = ("herrank/AuboDoor-v0",)
+POINT_PUSH = "herrank/PointPush-v0"
 
 
 def oracle_envs() -> list[str]:
     """Env families the oracle ranker knows."""
-    return [*DEFAULT_EDGES, *DOOR_ENVS]
+    return [*DEFAULT_EDGES, *DOOR_ENVS, POINT_PUSH]
 
 
 def make_ranker(spec: str, env_id: str, edges: Sequence[float] | None = None) -> Ranker | None:
@@ -39,6 +41,8 @@ def make_ranker(spec: str, env_id: str, edges: Sequence[float] | None = None) ->
         try:
             if task is not None:
                 return FetchOracleRanker(task, edges)
+            if env_id == POINT_PUSH:
+                return PointPushOracleRanker(edges)
             if env_id in DOOR_ENVS:
                 return DoorOracleRanker(edges) if edges is not None else DoorOracleRanker()
         except ValueError as exc:

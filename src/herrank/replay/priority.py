@@ -39,12 +39,13 @@ def trajectory_energy(
     and summed over the episode.
 
     Args:
-        achieved_goal: ``(n, T+1, goal_dim)``; the last axis is xyz (z is up).
+        achieved_goal: ``(n, T+1, goal_dim)``; the last axis is xyz (z is up), or xy.
         dt: seconds between steps (0.04 for Fetch: 20 substeps of 0.002 s).
         clip_energy: upper clip of each step's energy increase.
     """
     ag = np.asarray(achieved_goal, dtype=np.float64)
-    height = ag[:, 1:, 2] - ag[:, :1, 2]
+    # planar goals (the 2-D toy envs) have no height and so no potential energy
+    height = ag[:, 1:, 2] - ag[:, :1, 2] if ag.shape[-1] >= 3 else np.zeros(ag[:, 1:, 0].shape)
     velocity = np.diff(ag, axis=1) / dt
     total = m * g * height + 0.5 * m * np.sum(velocity**2, axis=-1)  # (n, T)
     transition = total.copy()

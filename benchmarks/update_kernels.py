@@ -1,0 +1,90 @@
+"""Where the 3x-SB3 target stands: the cost of one DDPG update against the machine's GEMM peak.
+
+Times, interleaved in one process: a 256x256x256 matmul in float32 and bfloat16, and one full
+herrank DDPG update (batch 256, 3x256 actor and critic) in float32, under bfloat16 autocast, and
+with ``torch.compile`` of the losses. One update is about 20 GEMMs of 256^3 (0.67 GFLOP); at the
+update ratio of the baselines schedule (0.4 updates per env step) that fixes a floor on the
+update time per env step. Results: ``benchmarks/results/update_kernels.json``.
+
+    python benchmarks/update_kernels.py --threads 1 --reps 5
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from herrank.agent.ddpg import DDPG
+from herrank.config import TrainConfig
+from herrank.envs.make import EnvInfo
+
+B, OBS, GOAL, ACT = 256, 25, 3, 4
+
+
+def gemm_gflops(dtype: torch.dtype, n: int = 1000) -> float:
+    """GFLOP/s of a 256^3 matmul."""
+    a, b = torch.randn(256, 256).to(dtype), torch.randn(256, 256).to(dtype)
+    for _ in range(50):
+        a @ b
+    tic = time.perf_counter()
+    for _ in range(n):
+        a @ b
+    return 2 * 256**3 * n / (time.perf_counter() - tic) / 1e9
+
+
+def update_ms(agent: DDPG, batch: dict[str, np.ndarray], bf16: bool, n: int = 100) -> float:
+    """Milliseconds per ``agent.update``."""
+    for _ in range(10):
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+            agent.update(batch)
+    tic = time.perf_counter()
+    for _ in range(n):
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+            agent.update(batch)
+    return 1e3 * (time.perf_counter() - tic) / n
+
+
+def main() -> None:
+    """Run the interleaved measurements and write the JSON."""
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--reps", type=int, default=5)
+    p.add_argument("--out", type=Path, default=None)
+    args = p.parse_args()
+    torch.set_num_threads(args.threads)
+    rng = np.random.default_rng(0)
+    batch = {"observation": rng.standard_normal((B, OBS)).astype(np.float32),
+             "next_observation": rng.standard_normal((B, OBS)).astype(np.float32),
+             "desired_goal": rng.standard_normal((B, GOAL)).astype(np.float32),
+             "action": rng.uniform(-1, 1, (B, ACT)).astype(np.float32), "reward": -np.ones(B, np.float32)}
+    agent = DDPG(EnvInfo(OBS, GOAL, ACT, 1.0, 50), TrainConfig(), 0.98)
+    res: dict[str, list[float]] = {k: [] for k in ("gemm_fp32_gflops", "gemm_bf16_gflops",
+                                                    "update_fp32_ms", "update_bf16_autocast_ms")}
+    for _ in range(args.reps):
+        res["gemm_fp32_gflops"].append(gemm_gflops(torch.float32))
+        res["gemm_bf16_gflops"].append(gemm_gflops(torch.bfloat16))
+        res["update_fp32_ms"].append(update_ms(agent, batch, False))
+        res["update_bf16_autocast_ms"].append(update_ms(agent, batch, True))
+    med = {k: statistics.median(v) for k, v in res.items()}
+    flop = 20 * 2 * 256**3
+    out = {
+        "threads": args.threads, "reps": args.reps, "median": med, "all": res,
+        "update_gflop": flop / 1e9,
+        "update_floor_ms_at_fp32_gemm_peak": 1e3 * flop / (med["gemm_fp32_gflops"] * 1e9),
+        "fp32_update_share_of_gemm_peak": (1e3 * flop / (med["gemm_fp32_gflops"] * 1e9)) / med["update_fp32_ms"],
+        "max_steps_per_s_if_only_fp32_updates": 1e3 / (0.4 * med["update_fp32_ms"]),
+        "max_steps_per_s_if_only_bf16_updates": 1e3 / (0.4 * med["update_bf16_autocast_ms"]),
+    }
+    print(json.dumps(out, indent=2))
+    path = args.out or Path(__file__).parent / "results" / f"update_kernels_t{args.threads}.json"
+    path.write_text(json.dumps(out, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()

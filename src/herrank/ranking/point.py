@@ -1,0 +1,35 @@
+"""Oracle ranker for the tiny ``herrank/PointPush-v0`` (the Fetch rule in 2-D)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from herrank.ranking.base import group_by_distance
+from herrank.replay.episode import Episodes
+
+#: Puck displacement that counts as "moved" (a tenth of the contact radius).
+MOVE_THRESHOLD = 0.015
+#: Bin edges of the final pusher-puck distance for groups 1-4 (quartiles of an untrained
+#: actor's final distances, rounded; ``tests/test_ranking_learning.py`` prints them).
+DEFAULT_EDGES: tuple[float, float, float] = (0.5, 0.7, 0.9)
+
+
+class PointPushOracleRanker:
+    """Group 0 if the puck moved, else 1-4 by the final pusher-puck distance."""
+
+    name = "oracle:PointPush"
+
+    def __init__(self, edges: Sequence[float] | None = None, move_threshold: float = MOVE_THRESHOLD) -> None:
+        self.edges = tuple(float(e) for e in (DEFAULT_EDGES if edges is None else edges))
+        if len(self.edges) != 3 or any(b <= a for a, b in zip(self.edges, self.edges[1:], strict=False)):
+            raise ValueError(f"need 3 increasing bin edges, got {list(self.edges)}")
+        self.move_threshold = float(move_threshold)
+
+    def rank(self, episodes: Episodes) -> np.ndarray:
+        """Return an ``int64`` group in 0..4 per episode."""
+        ag = episodes.achieved_goal.astype(np.float64)
+        moved = np.linalg.norm(ag[:, -1] - ag[:, 0], axis=-1) > self.move_threshold
+        dist = np.linalg.norm(episodes.observation[:, -1, 4:6].astype(np.float64), axis=-1)
+        return group_by_distance(moved, dist, self.edges)
