@@ -201,6 +201,25 @@ def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9)) -> s
             f"![ranking](benchmarks/results/{task}/ranking_{task}.png)\n\n" + "\n".join(rows) + "\n")
 
 
+def pointpush() -> str:
+    """The 5-seed ranking comparison on the tiny PointPush env."""
+    f = RES / "pointpush" / "ranking.json"
+    if not f.exists():
+        return ""
+    d = json.loads(f.read_text())
+    n_auc = next(int(k.split("_")[3]) for k in next(iter(d["summary"].values())) if k.startswith("mean_success_first"))
+    rows = ["| variant | seeds | epoch to median 0.5 | epoch to median 0.9 | "
+            f"mean success over epochs 1-{n_auc}, median (IQR) | final median |", "|---|---|---|---|---|---|"]
+    for v, r in d["summary"].items():
+        iqr = r[f"mean_success_first_{n_auc}_epochs_iqr"]
+        rows.append(f"| {v} (`{' '.join(f'--{k.replace(chr(95), chr(45))} {x}' for k, x in d['variants'][v].items()) or 'plain'}`) "
+                    f"| {r['seeds']} | {r['epoch_to_median_0.5'] or '-'} | {r['epoch_to_median_0.9'] or '-'} | "
+                    f"{r[f'mean_success_first_{n_auc}_epochs_median']:.2f} ({iqr[0]:.2f}-{iqr[1]:.2f}) | {r['final_median']:.2f} |")
+    return (f"### Experience ranking on the tiny {d['env']} ({d['episodes_per_epoch']} episodes per epoch)\n\n"
+            "`python benchmarks/pointpush_ranking.py --seeds 0 1 2 3 4 --epochs 20`\n\n"
+            "![pointpush](benchmarks/results/pointpush/ranking_pointpush.png)\n\n" + "\n".join(rows) + "\n")
+
+
 def door() -> str:
     f = RES / "door_env.json"
     if not f.exists():
@@ -231,7 +250,7 @@ def door() -> str:
 def main() -> None:
     """Write the summary and splice it into README.md."""
     parts = [p for p in (fetchreach(), fetchpush(), ranking("fetchpush", "FetchPush-v4"),
-                         ranking("fetchpickandplace", "FetchPickAndPlace-v4"), throughput(), memory(), door()) if p]
+                         ranking("fetchpickandplace", "FetchPickAndPlace-v4"), pointpush(), throughput(), memory(), door()) if p]
     body = "\n".join(parts)
     (RES / "summary.md").write_text(body)
     readme = ROOT / "README.md"

@@ -96,6 +96,7 @@ class Trainer:
         self.cfg = cfg
         self.dt = float(getattr(reward_env.unwrapped, "dt", 1.0))
         self._episode_p: np.ndarray | None = None
+        self._episode_cdf: np.ndarray | None = None
         self._relabel_mask: np.ndarray | None = None
         self._rank_stats: defaultdict[str, float] = defaultdict(float)
         self.info = env_info(reward_env)
@@ -169,12 +170,13 @@ class Trainer:
         size = self.buffer.size
         rank, energy = self.buffer.rank[:size], self.buffer.priority[:size]
         self._episode_p = self.scheme.probabilities(rank, energy)
+        self._episode_cdf = np.cumsum(self._episode_p)
         self._relabel_mask = self.scheme.passes(rank) if self.scheme.filter else None
 
     def _sample(self) -> dict[str, np.ndarray]:
         batch = sample_her_transitions(self.buffer.data, self.buffer.size, self.cfg.batch_size,
                                        self.rng, self.reward_fn, self.strategy, self.cfg.replay_k,
-                                       episode_p=self._episode_p, relabel_mask=self._relabel_mask)
+                                       episode_cdf=self._episode_cdf, relabel_mask=self._relabel_mask)
         self._rank_stats["sampled"] += batch["relabelled"].size
         self._rank_stats["relabelled"] += int(batch["relabelled"].sum())
         return batch

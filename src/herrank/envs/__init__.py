@@ -9,7 +9,7 @@ def register_envs() -> None:
     """Register herrank's environments with gymnasium (idempotent)."""
     specs = {
         "herrank/PointGoal-v0": ("herrank.envs.point:PointGoalEnv", 20),
-        "herrank/PointPush-v0": ("herrank.envs.point:PointPushEnv", 25),
+        "herrank/PointPush-v0": ("herrank.envs.point:PointPushEnv", 20),
         "herrank/AuboDoor-v0": ("herrank.envs.door:AuboDoorEnv", 50),
     }
     for env_id, (entry_point, steps) in specs.items():

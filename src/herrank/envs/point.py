@@ -83,8 +83,8 @@ class PointPushEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(
-        self, distance_threshold: float = 0.1, step_size: float = 0.15, contact: float = 0.15,
-        start_range: tuple[float, float] = (0.4, 0.8), goal_range: tuple[float, float] = (0.3, 0.6),
+        self, distance_threshold: float = 0.1, step_size: float = 0.15, contact: float = 0.2,
+        start_range: tuple[float, float] = (0.3, 0.6), goal_range: tuple[float, float] = (0.2, 0.4),
         magnet: bool = True,
     ) -> None:
         self.distance_threshold, self.step_size, self.contact = distance_threshold, step_size, contact

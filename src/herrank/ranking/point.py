@@ -9,15 +9,16 @@ import numpy as np
 from herrank.ranking.base import group_by_distance
 from herrank.replay.episode import Episodes
 
-#: Puck displacement that counts as "moved" (a tenth of the contact radius).
+#: Puck displacement that counts as "moved" (an untouched puck does not move at all).
 MOVE_THRESHOLD = 0.015
-#: Bin edges of the final pusher-puck distance for groups 1-4 (quartiles of an untrained
-#: actor's final distances, rounded; ``tests/test_ranking_learning.py`` prints them).
-DEFAULT_EDGES: tuple[float, float, float] = (0.5, 0.7, 0.9)
+#: Bin edges of the final point-puck distance for groups 1-4: the quartiles (0.442, 0.574,
+#: 0.714) over 1000 episodes of an untrained actor with baselines exploration that did not move
+#: the puck (21 % did), rounded (``benchmarks/pointpush_ranking.py --edges`` re-measures them).
+DEFAULT_EDGES: tuple[float, float, float] = (0.44, 0.57, 0.71)
 
 
 class PointPushOracleRanker:
-    """Group 0 if the puck moved, else 1-4 by the final pusher-puck distance."""
+    """Group 0 if the puck moved, else 1-4 by the final point-puck distance."""
 
     name = "oracle:PointPush"
 

@@ -56,6 +56,7 @@ def sample_her_transitions(
     replay_k: int = 4,
     episode_p: np.ndarray | None = None,
     relabel_mask: np.ndarray | None = None,
+    episode_cdf: np.ndarray | None = None,
 ) -> dict[str, np.ndarray]:
     """Sample ``batch_size`` transitions from the first ``n_episodes`` stored episodes.
 
@@ -70,6 +71,8 @@ def sample_her_transitions(
         replay_k: relabel ratio; the relabel probability is ``1 - 1/(1 + replay_k)``.
         episode_p: optional sampling probabilities over the ``n_episodes`` episodes (uniform if None).
         relabel_mask: optional per-episode booleans; episodes marked False are never relabelled.
+        episode_cdf: optionally, ``np.cumsum(episode_p)`` computed once by the caller (it saves an
+            O(n_episodes) pass per batch when the probabilities change less often than batches).
 
     Returns:
         ``observation, next_observation, achieved_goal, next_achieved_goal, desired_goal,
@@ -77,10 +80,13 @@ def sample_her_transitions(
     """
     strategy = GoalStrategy.parse(strategy)
     horizon = episodes["action"].shape[1]
-    if episode_p is None:
+    if episode_cdf is None and episode_p is not None:
+        episode_cdf = np.cumsum(episode_p)
+    if episode_cdf is None:
         ep = rng.integers(0, n_episodes, size=batch_size)
     else:
-        ep = rng.choice(n_episodes, size=batch_size, p=episode_p)
+        u = rng.random(batch_size) * episode_cdf[n_episodes - 1]
+        ep = np.minimum(np.searchsorted(episode_cdf[:n_episodes], u, side="right"), n_episodes - 1)
     t = rng.integers(0, horizon, size=batch_size)
     goal = episodes["desired_goal"][ep, t]
     relabel = rng.random(batch_size) < relabel_probability(replay_k, strategy)
