@@ -123,3 +123,30 @@ def test_trajectory_energy_by_hand() -> None:
     assert trajectory_energy(ag, dt, clip_energy=clip)[0] == pytest.approx(expected_clipped)
     # an object at rest has no energy
     assert trajectory_energy(np.zeros((2, 5, 3)), 0.04).tolist() == [0.0, 0.0]
+
+
+def test_pointpush_oracle_boundaries() -> None:
+    from herrank.ranking import PointPushOracleRanker
+
+    r = PointPushOracleRanker(edges=(0.4, 0.5, 0.6), move_threshold=0.015)
+    eps = 1e-4
+    dist = [0.4 - eps, 0.4 + eps, 0.5 + eps, 0.6 - eps, 0.6 + eps, 0.9]
+    moved = [0, 0, 0, 0, 0.015 - eps, 0.015 + eps]
+    n = len(dist)
+    obs = np.zeros((n, T + 1, 6))
+    obs[:, -1, 5] = dist  # puck relative to the point, y only
+    ag = np.zeros((n, T + 1, 2))
+    ag[:, -1, 0] = moved
+    ep = Episodes(obs, ag, np.zeros((n, T, 2)), np.zeros((n, T, 2)))
+    assert r.rank(ep).tolist() == [1, 2, 3, 3, 4, 0]
+
+
+def test_train_help_documents_ranking() -> None:
+    from herrank.cli import build_parser
+
+    sub = build_parser()._subparsers._group_actions[0].choices["train"]  # type: ignore[union-attr]
+    text = sub.format_help()
+    for flag in ("--ranker", "--rank-threshold", "--priority", "--rank-edges", "--rank-weights",
+                 "--energy-clip"):
+        assert flag in text
+    assert "cnn:PATH" in text and "EBP" in text
