@@ -133,7 +133,24 @@ def throughput() -> str:
             "paused meanwhile.\n\n"
             "| herrank setting | SB3 threads | herrank steps/s | SB3 steps/s | ratio | herrank updates/s | "
             "ms/update | % time env / inference / sampling / update |\n|---|---|---|---|---|---|---|---|\n"
-            + "\n".join(out) + "\n")
+            + "\n".join(out) + "\n" + update_kernels())
+
+
+def update_kernels() -> str:
+    """The arithmetic floor behind the throughput ceiling."""
+    f = RES / "update_kernels_t1.json"
+    if not f.exists():
+        return ""
+    d = json.loads(f.read_text())
+    m = d["median"]
+    return ("\nWhy not 3x (`python benchmarks/update_kernels.py --threads 1`, one core, training paused): "
+            f"a 256^3 matmul runs at {m['gemm_fp32_gflops']:.0f} GFLOP/s in float32 and "
+            f"{m['gemm_bf16_gflops']:.0f} in bfloat16; one update ({d['update_gflop']:.2f} GFLOP) takes "
+            f"{m['update_fp32_ms']:.1f} ms in float32 ({100 * d['fp32_update_share_of_gemm_peak']:.0f} % of GEMM peak) "
+            f"and {m['update_bf16_autocast_ms']:.1f} ms under bfloat16 autocast. At 0.4 updates per env step, "
+            f"the updates alone cap one core at {d['max_steps_per_s_if_only_fp32_updates']:.0f} env steps/s "
+            f"({d['max_steps_per_s_if_only_bf16_updates']:.0f} in bfloat16), before any env step; 3x SB3 "
+            "would be 350-400.\n")
 
 
 def memory() -> str:

@@ -1,8 +1,8 @@
 """Where the 3x-SB3 target stands: the cost of one DDPG update against the machine's GEMM peak.
 
 Times, interleaved in one process: a 256x256x256 matmul in float32 and bfloat16, and one full
-herrank DDPG update (batch 256, 3x256 actor and critic) in float32, under bfloat16 autocast, and
-with ``torch.compile`` of the losses. One update is about 20 GEMMs of 256^3 (0.67 GFLOP); at the
+herrank DDPG update (batch 256, 3x256 actor and critic) in float32 and under bfloat16 autocast
+(this CPU has AVX512-BF16, which doubles GEMM throughput). One update is about 20 GEMMs of 256^3 (0.67 GFLOP); at the
 update ratio of the baselines schedule (0.4 updates per env step) that fixes a floor on the
 update time per env step. Results: ``benchmarks/results/update_kernels.json``.
 

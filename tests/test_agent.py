@@ -86,3 +86,19 @@ def test_parallel_update_matches_sequential() -> None:
                     [*par.actor.parameters(), *par.critic.parameters()], strict=True):
         torch.testing.assert_close(a, b)
     par.close()
+
+
+def test_xavier_init_matches_baselines() -> None:
+    """``--init xavier``: Xavier-uniform weights within their bound, zero biases."""
+    import math
+
+    agent = DDPG(EnvInfo(10, 3, 4, 1.0, 50), TrainConfig(init="xavier"), 0.98)
+    for net in (agent.actor, agent.critic):
+        for m in net.modules():
+            if isinstance(m, torch.nn.Linear):
+                bound = math.sqrt(6.0 / (m.in_features + m.out_features))
+                assert float(m.weight.abs().max()) <= bound
+                assert float(m.weight.std()) > 0.5 * bound / math.sqrt(3)
+                assert float(m.bias.abs().max()) == 0.0
+    default = DDPG(EnvInfo(10, 3, 4, 1.0, 50), TrainConfig(), 0.98)
+    assert float(default.actor.net[0].bias.abs().max()) > 0.0  # torch default keeps random biases

@@ -48,6 +48,8 @@ class TrainConfig:
     buffer_size: int = _f(1_000_000, "replay capacity in transitions (stored as whole episodes)")
     hidden: int = _f(256, "units per hidden layer (actor and critic)")
     layers: int = _f(3, "hidden layers (actor and critic)")
+    init: str = _f("torch", "weight init: 'torch' (PyTorch's default) or 'xavier' (baselines: "
+                   "Xavier-uniform weights, zero biases)")
     lr_actor: float = _f(1e-3, "Adam learning rate of the actor")
     lr_critic: float = _f(1e-3, "Adam learning rate of the critic")
     polyak: float = _f(0.95, "target <- polyak * target + (1 - polyak) * main, once per cycle")
@@ -94,6 +96,8 @@ class TrainConfig:
             raise UsageError(
                 f"unknown --replay-strategy {self.replay_strategy!r}; choose from {', '.join(STRATEGIES)}"
             )
+        if self.init not in ("torch", "xavier"):
+            raise UsageError(f"--init must be 'torch' or 'xavier', got {self.init!r}")
         if self.vector_mode not in ("async", "sync"):
             raise UsageError(f"--vector-mode must be 'async' or 'sync', got {self.vector_mode!r}")
         for name in ("polyak", "random_eps"):

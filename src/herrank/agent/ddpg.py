@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from herrank.agent.networks import Actor, Critic
+from herrank.agent.networks import Actor, Critic, init_
 from herrank.agent.normalizer import Normalizer
 from herrank.config import TrainConfig
 from herrank.envs.make import EnvInfo
@@ -33,6 +33,8 @@ class DDPG:
         self.g_norm = Normalizer(info.goal_dim, cfg.norm_eps, cfg.norm_clip)
         self.actor = Actor(n_in, info.act_dim, cfg.hidden, cfg.layers, info.max_u)
         self.critic = Critic(n_in, info.act_dim, cfg.hidden, cfg.layers, info.max_u)
+        init_(self.actor, cfg.init)
+        init_(self.critic, cfg.init)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr_actor, fused=True)

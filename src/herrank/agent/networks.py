@@ -6,6 +6,25 @@ import torch
 from torch import nn
 
 
+INITS = ("torch", "xavier")
+
+
+def init_(net: nn.Module, scheme: str) -> None:
+    """Re-initialise the Linear layers of ``net``.
+
+    ``torch`` keeps PyTorch's default (uniform in +-1/sqrt(fan_in), weights and biases);
+    ``xavier`` is baselines' (``xavier_initializer`` weights, zero biases).
+    """
+    if scheme == "torch":
+        return
+    if scheme != "xavier":
+        raise ValueError(f"unknown init {scheme!r}; choose from {', '.join(INITS)}")
+    for m in net.modules():
+        if isinstance(m, nn.Linear):
+            nn.init.xavier_uniform_(m.weight)
+            nn.init.zeros_(m.bias)
+
+
 def mlp(n_in: int, n_out: int, hidden: int, layers: int) -> nn.Sequential:
     """``layers`` hidden ReLU layers of width ``hidden``, then a linear output."""
     mods: list[nn.Module] = []
