@@ -88,7 +88,7 @@ def fetchpush() -> str:
         "### FetchPush-v4 (baselines single-worker schedule: 50 cycles x 2 episodes, 40 updates of 256)\n",
         "`python -m experiments.sweep --env FetchPush-v4 --epochs 150 --seeds 0 1 2 --variant ddpg-her= "
         "--runs runs/fetchpush --results benchmarks/results/fetchpush` and "
-        "`python benchmarks/fetchpush_sb3.py --steps 300000 --seed 0 --run-dir runs/fetchpush/sb3-ddpg-her/seed0`\n",
+        "`python benchmarks/fetchpush_sb3.py --steps 750000 --seed 0 --run-dir runs/fetchpush/sb3-ddpg-her/seed0` (add `--resume` to continue it)\n",
         "![FetchPush](benchmarks/results/fetchpush/fetchpush.png)\n",
         "| | herrank DDPG+HER |\n|---|---|",
         f"| seeds | {len(ys)} (epochs reached: {', '.join(str(int(r['epoch'])) for r in last)}) |",
@@ -190,7 +190,7 @@ def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9)) -> s
     head = "| variant | seeds (epochs reached) | " + " | ".join(
         f"episodes to median {x}" for x in levels) + " | " + " | ".join(
         f"ratio vs DDPG+HER at {x}" for x in levels) + " | final median (IQR) | ranking cost per epoch | filtered (first 10 / last 10 epochs) |"
-    rows = [head, "|" + "---|" * (4 + 2 * len(levels))]
+    rows = [head, "|" + "---|" * (5 + 2 * len(levels))]
     ref: dict[float, int | None] = {}
     for v, name in present:
         ep, episodes, ys = curves(base / v)
