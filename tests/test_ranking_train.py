@@ -57,3 +57,27 @@ def test_resume_restores_ranks(tmp_path) -> None:
     assert main(["train", "--resume", str(run), "--epochs", "2", "--no-progress", "--no-tensorboard"]) == 0
     assert [r["epoch"] for r in rows(run)] == ["1", "2"]
     assert "rank/energy_mean" in rows(run)[-1]
+
+
+class WorstRanker:
+    """A custom ranker: every episode is group 4."""
+
+    name = "worst"
+
+    def rank(self, episodes):  # noqa: ANN001, ANN201
+        return np.full(episodes.n, 4)
+
+
+def test_custom_ranker_plugs_in(tmp_path) -> None:
+    """A Ranker passed to the Trainer is used as is; group 4 fails the default threshold."""
+    from herrank.config import TrainConfig
+
+    cfg = TrainConfig(env_id="herrank/PointGoal-v0", n_cycles=2, n_batches=3, batch_size=16, hidden=16,
+                      n_test_rollouts=2, buffer_size=10_000, epochs=1)
+    tr = Trainer(cfg, tmp_path / "r", progress=False, tensorboard=False, ranker=WorstRanker())
+    try:
+        row = tr.train_epoch()
+    finally:
+        tr.close()
+    assert row["rank/group_4"] == 1.0 and row["rank/filtered_frac"] == 1.0
+    assert row["rank/relabelled_frac"] == 0.0  # nothing passes, so nothing is relabelled

@@ -26,7 +26,7 @@ from herrank.config import TrainConfig
 from herrank.envs.make import env_info, make_goal_env, make_vector_env
 from herrank.errors import UsageError
 from herrank.logger import RunLogger, timed
-from herrank.ranking import N_GROUPS, make_ranker
+from herrank.ranking import N_GROUPS, Ranker, make_ranker
 from herrank.replay.buffer import EpisodeBuffer
 from herrank.replay.episode import Episodes
 from herrank.replay.her import GoalStrategy, sample_her_transitions
@@ -66,7 +66,14 @@ class Trainer:
     """Wires env, learner, buffer and logs; :meth:`run` trains to ``cfg.epochs``."""
 
     def __init__(self, cfg: TrainConfig, run_dir: str | Path, resume: bool = False,
-                 force: bool = False, progress: bool = True, tensorboard: bool = True) -> None:
+                 force: bool = False, progress: bool = True, tensorboard: bool = True,
+                 ranker: Ranker | None = None) -> None:
+        """Set up a run (or resume one).
+
+        ``ranker``, if given, replaces the one ``cfg.ranker`` names: any object with
+        ``rank(episodes) -> int array`` plugs in without touching the trainer (the config's
+        ``ranker`` field should then name it, for the logs, e.g. ``none``).
+        """
         cfg.validate()
         self.run_dir = Path(run_dir)
         self.progress = progress
@@ -79,7 +86,7 @@ class Trainer:
             state_path = self.run_dir / "checkpoints" / STATE
             resume_state = safe_load(state_path) if state_path.exists() else None
         # Rankers are built before any file is touched, so a bad name loses no data.
-        self.ranker = make_ranker(cfg.ranker, cfg.env_id, cfg.edges)
+        self.ranker = ranker if ranker is not None else make_ranker(cfg.ranker, cfg.env_id, cfg.edges)
         self.scheme = SamplingScheme(priority=cfg.priority, filter=self.ranker is not None and cfg.priority != "rank",
                                      threshold=cfg.rank_threshold, replay_k=cfg.replay_k,
                                      rank_weights=cfg.weights, temperature=cfg.energy_temperature)
