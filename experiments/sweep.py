@@ -45,7 +45,16 @@ def train_cmd(env: str, epochs: int, seed: int, run_dir: Path, extra: list[str])
 
 
 def collect(run_dir: Path, dest: Path) -> None:
-    """Copy a run's CSV and config to the results tree."""
+    """Copy a run's CSV and config to the results tree, never replacing a longer CSV there.
+
+    (If ``runs/`` was lost and a run restarted, its young CSV must not overwrite the committed
+    result of the earlier, longer run.)
+    """
+    src_rows, dest_rows = read_progress(run_dir / "progress.csv"), read_progress(dest / "progress.csv")
+    if dest_rows and len(src_rows) < len(dest_rows):
+        print(f"[sweep] keep {dest}/progress.csv ({len(dest_rows)} epochs > {len(src_rows)} in {run_dir})",
+              flush=True)
+        return
     dest.mkdir(parents=True, exist_ok=True)
     for name in ("progress.csv", "config.json"):
         if (run_dir / name).exists():
@@ -73,6 +82,10 @@ def main(argv: list[str] | None = None) -> int:
         pairs.sort(key=lambda x: args.seeds.index(x[2]))
     for name, extra, seed in pairs:
         run_dir = args.runs / name / f"seed{seed}"
+        result = args.results / name / f"seed{seed}"
+        if not run_dir.exists() and run_done(result, args.epochs):
+            print(f"[sweep] skip {run_dir}: its finished result is already in {result}", flush=True)
+            continue
         if run_done(run_dir, args.epochs):
             collect(run_dir, args.results / name / f"seed{seed}")
             print(f"[sweep] skip finished {run_dir}", flush=True)

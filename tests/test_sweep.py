@@ -1,0 +1,29 @@
+"""The sweep runner: finished runs are skipped, and a committed result is never shrunk."""
+
+from __future__ import annotations
+
+import shutil
+
+from experiments import sweep
+from herrank.logger import read_progress
+
+
+def test_sweep_skips_and_protects_results(tmp_path, capsys) -> None:
+    runs, results = tmp_path / "runs", tmp_path / "results"
+    args = ["--env", "herrank/PointGoal-v0", "--epochs", "1", "--seeds", "0", "--runs", str(runs),
+            "--results", str(results), "--parallel", "1", "--variant", "v=--preset fast --no-tensorboard"]
+    assert sweep.main(args) == 0
+    res = results / "v" / "seed0" / "progress.csv"
+    assert len(read_progress(res)) == 1
+    assert sweep.main(args) == 0
+    assert "skip finished" in capsys.readouterr().out
+    # runs/ lost: the result stands for the finished run
+    shutil.rmtree(runs)
+    assert sweep.main(args) == 0
+    assert "already in" in capsys.readouterr().out
+    # a shorter CSV never replaces a longer result
+    res.write_text(res.read_text() + res.read_text().splitlines()[-1].replace("1,", "2,", 1) + "\n")
+    (runs / "v" / "seed0").mkdir(parents=True)
+    (runs / "v" / "seed0" / "progress.csv").write_text(res.read_text().splitlines()[0] + "\n")
+    sweep.collect(runs / "v" / "seed0", results / "v" / "seed0")
+    assert len(read_progress(res)) == 2
