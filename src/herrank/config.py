@@ -64,7 +64,8 @@ class TrainConfig:
     replay_strategy: str = _f("future", "HER goal strategy: future, final, episode or none")
     replay_k: int = _f(4, "HER ratio: relabel probability is 1 - 1/(1 + replay_k)")
     ranker: str = _f("none", "episode ranker: 'none', 'oracle' (true final state; FetchPush, "
-                     "FetchPickAndPlace, FetchSlide, herrank/AuboDoor-v0) or 'cnn:PATH' (the ER-CNN)")
+                     "FetchPickAndPlace, FetchSlide, herrank/AuboDoor-v0, herrank/PointPush-v0) or 'cnn:PATH' "
+                     "(the ER-CNN)")
     rank_threshold: int = _f(3, "worst group (0 best .. 4 worst) whose episodes get hindsight "
                              "transitions; with a ranker, priority 'uniform' or 'energy' applies the "
                              "paper's filter: passing episodes sampled 1+k times as often and "
