@@ -77,7 +77,7 @@ def fetchpush() -> str:
     ours = base / "ddpg-her"
     if not seeds(ours):
         return ""
-    dirs = seeds(ours) + seeds(base / "sb3-ddpg-her")
+    dirs = seeds(ours) + seeds(base / "sb3-ddpg-her") + seeds(base / "ddpg-her-xavier")
     plot_runs(dirs, base / "fetchpush.png", title="FetchPush-v4, baselines single-worker schedule",
               smooth=5)
     ep, episodes, ys = curves(ours)
@@ -98,6 +98,12 @@ def fetchpush() -> str:
         f"| wall-clock per epoch (median over epochs and seeds) | "
         f"{np.median([x['time/train_s'] + x['time/test_s'] for d in seeds(ours) for x in read_progress(d / 'progress.csv')]):.0f} s |",
     ]
+    xav = seeds(base / "ddpg-her-xavier")
+    if xav:
+        xe, xepi, xys = curves(base / "ddpg-her-xavier")
+        xmed = np.median(xys, 0)
+        lines.append(f"| `--init xavier` (baselines' init), {len(xys)} seed(s) to epoch {int(xe[-1])} | "
+                     f"0.5 at {first_reach(xe, xepi, xmed, 0.5)}; 0.9 at {first_reach(xe, xepi, xmed, 0.9)} |")
     sb3 = seeds(base / "sb3-ddpg-her")
     if sb3:
         r = read_progress(sb3[0] / "progress.csv")

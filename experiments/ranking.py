@@ -19,7 +19,7 @@ import sys
 from experiments import sweep
 
 TASKS = {
-    "fetchpush": ("FetchPush-v4", 120),
+    "fetchpush": ("FetchPush-v4", 150),
     "fetchpickandplace": ("FetchPickAndPlace-v4", 200),
     "door": ("herrank/AuboDoor-v0", 30),
 }
@@ -38,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     """Build the sweep arguments for a task and run it."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--task", choices=sorted(TASKS), required=True)
-    p.add_argument("--epochs", type=int, default=None, help="default: 120 FetchPush, 200 PickAndPlace, 30 door")
+    p.add_argument("--epochs", type=int, default=None, help="default: 150 FetchPush (as the DDPG+HER runs), 200 PickAndPlace, 30 door")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     p.add_argument("--variants", nargs="+", choices=sorted(VARIANTS), default=list(DEFAULT_VARIANTS))
     p.add_argument("--parallel", type=int, default=2, help="runs at a time (one per core)")
