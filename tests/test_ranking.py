@@ -97,7 +97,7 @@ def test_filter_matches_explicit_hindsight_copies() -> None:
 def test_soft_rank_and_energy_weights() -> None:
     rank = np.array([0, 1, 4, -1])
     soft = SamplingScheme(priority="rank", rank_weights=(5, 4, 3, 2, 1))
-    assert soft.weights(rank, np.zeros(4)).tolist() == [5, 4, 1, 5]
+    assert soft.weights(rank, np.zeros(4)).tolist() == [5, 4, 1, 1]  # unranked: as the worst
     assert soft.passes(rank).all()  # soft priority relabels every episode
     ebp = SamplingScheme(priority="energy", temperature=0.5)
     np.testing.assert_allclose(ebp.probabilities(rank, np.array([1.0, 2.0, 0.0, 1.0])), [1 / 6, 4 / 6, 0, 1 / 6])

@@ -89,7 +89,8 @@ class SamplingScheme:
         """Unnormalised sampling weight per episode (float64)."""
         rank = np.asarray(rank)
         if self.priority == "rank":
-            w = np.asarray(self.rank_weights, dtype=np.float64)[np.clip(rank, 0, len(self.rank_weights) - 1)]
+            last = len(self.rank_weights) - 1  # an unranked episode (-1) counts as the worst group
+            w = np.asarray(self.rank_weights, dtype=np.float64)[np.where(rank < 0, last, np.minimum(rank, last))]
         elif self.priority == "energy":
             e = np.asarray(energy, dtype=np.float64)
             w = np.power(e, 1.0 / self.temperature) if e.any() else np.ones(e.shape)
