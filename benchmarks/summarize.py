@@ -37,9 +37,22 @@ def smoothed(y: np.ndarray, k: int = 5) -> np.ndarray:
     return out
 
 
-def curves(variant_dir: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def n_epochs(seed_dir: Path) -> int:
+    """Epochs logged by one run."""
+    return len(read_progress(seed_dir / "progress.csv"))
+
+
+def longest_seeds(variant_dir: Path) -> tuple[list[Path], list[Path]]:
+    """(seeds that reached the variant's furthest epoch, seeds still behind them)."""
+    ds = seeds(variant_dir)
+    n = {d: n_epochs(d) for d in ds}
+    top = max(n.values(), default=0)
+    return [d for d in ds if n[d] == top], [d for d in ds if n[d] < top]
+
+
+def curves(variant_dir: Path, dirs: list[Path] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(epochs, episodes, per-seed smoothed success) over the epochs every seed has reached."""
-    runs = [read_progress(d / "progress.csv") for d in seeds(variant_dir)]
+    runs = [read_progress(d / "progress.csv") for d in (dirs if dirs is not None else seeds(variant_dir))]
     n = min(len(r) for r in runs)
     ys = np.stack([smoothed(np.array([row["test/success_rate"] for row in r[:n]])) for r in runs])
     ep = np.array([r["epoch"] for r in runs[0][:n]])
@@ -191,7 +204,7 @@ def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9)) -> s
     present = [(v, name) for v, name in RANK_VARIANTS if seeds(base / v)]
     if len(present) < 2:
         return ""
-    dirs = [d for v, _ in present for d in seeds(base / v)]
+    dirs = [d for v, _ in present for d in longest_seeds(base / v)[0]]
     plot_runs(dirs, base / f"ranking_{task}.png", title=f"{env_id}: experience ranking vs HER vs EBP", smooth=5)
     head = "| variant | seeds (epochs reached) | " + " | ".join(
         f"episodes to median {x}" for x in levels) + " | " + " | ".join(
@@ -199,10 +212,13 @@ def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9)) -> s
     rows = [head, "|" + "---|" * (5 + 2 * len(levels))]
     ref: dict[float, int | None] = {}
     for v, name in present:
-        ep, episodes, ys = curves(base / v)
+        done, behind = longest_seeds(base / v)
+        ep, episodes, ys = curves(base / v, done)
         med = np.median(ys, 0)
         q1, q3 = np.percentile(ys, 25, 0), np.percentile(ys, 75, 0)
-        logs = [read_progress(d / "progress.csv") for d in seeds(base / v)]
+        logs = [read_progress(d / "progress.csv") for d in done]
+        behind_txt = ("; in progress: " + ", ".join(f"{d.name} at epoch {n_epochs(d)}" for d in behind)
+                      if behind else "")
         reach = {x: episodes_to(ep, episodes, med, x) for x in levels}
         if v == "ddpg-her":
             ref = reach
@@ -216,9 +232,18 @@ def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9)) -> s
         filt_txt = (f"{np.mean([np.mean(f[:10]) for f in filt]):.2f} / {np.mean([np.mean(f[-10:]) for f in filt]):.2f}"
                     if all(filt) else "-")
         cells = [f"{x:,}" if x else f"not by epoch {int(ep[-1])}" for x in reach.values()]
-        rows.append(f"| {name} | {len(ys)} ({', '.join(str(len(lg)) for lg in logs)}) | " + " | ".join(cells)
+        rows.append(f"| {name} | {len(ys)} ({', '.join(str(len(lg)) for lg in logs)}){behind_txt} | " + " | ".join(cells)
                     + " | " + " | ".join(ratios) + f" | {med[-1]:.2f} ({q1[-1]:.2f}-{q3[-1]:.2f}) at epoch {int(ep[-1])} | "
                     + (f"{100 * cost:.2f} %" if cost == cost else "-") + f" | {filt_txt} |")
+    cost_file = RES / "ranking_cost.json"
+    if cost_file.exists():
+        c = json.loads(cost_file.read_text())
+        full = c["sizes"][max(c["sizes"], key=int)]
+        rows.append(f"\nAll that ranking adds to an epoch, weighted sampling included "
+                    f"(`python benchmarks/ranking_cost.py`, buffer of {int(max(c['sizes'], key=int)):,} episodes): "
+                    f"{full['added_s_per_epoch']:.2f} s, {100 * full['share_of_epoch']:.2f} % of a "
+                    f"{c['median_epoch_s_ddpg_her']:.0f} s DDPG+HER epoch. Ratios above 1 mean fewer episodes "
+                    "than DDPG+HER; medians over the seeds listed, so a single seed is an anecdote, not a claim.")
     return (f"### Experience ranking on {env_id}\n\n"
             f"`python -m experiments.ranking --task {task}` (see docs/ranking.md)\n\n"
             f"![ranking](benchmarks/results/{task}/ranking_{task}.png)\n\n" + "\n".join(rows) + "\n")
