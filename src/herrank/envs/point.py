@@ -9,6 +9,12 @@ import numpy as np
 from gymnasium import spaces
 
 
+def sparse_reward(achieved_goal: np.ndarray, desired_goal: np.ndarray, threshold: float) -> np.ndarray:
+    """0 where the achieved goal is within ``threshold`` of the desired one, else -1 (vectorised)."""
+    d = np.linalg.norm(np.asarray(achieved_goal) - np.asarray(desired_goal), axis=-1)
+    return -(d > threshold).astype(np.float64)
+
+
 class PointGoalEnv(gym.Env):
     """Move a point in ``[-1, 1]^2`` to a random goal; sparse reward -1/0.
 
@@ -34,8 +40,7 @@ class PointGoalEnv(gym.Env):
         self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any = None
     ) -> np.ndarray:
         """Vectorised sparse reward: 0 within the threshold, else -1."""
-        d = np.linalg.norm(np.asarray(achieved_goal) - np.asarray(desired_goal), axis=-1)
-        return -(d > self.distance_threshold).astype(np.float64)
+        return sparse_reward(achieved_goal, desired_goal, self.distance_threshold)
 
     def _obs(self) -> dict[str, np.ndarray]:
         return {
@@ -101,9 +106,8 @@ class PointPushEnv(gym.Env):
     def compute_reward(
         self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any = None
     ) -> np.ndarray:
-        """Vectorised sparse reward: 0 when the puck is within the threshold of the goal."""
-        d = np.linalg.norm(np.asarray(achieved_goal) - np.asarray(desired_goal), axis=-1)
-        return -(d > self.distance_threshold).astype(np.float64)
+        """Vectorised sparse reward on the puck's position (as :class:`PointGoalEnv`'s)."""
+        return sparse_reward(achieved_goal, desired_goal, self.distance_threshold)
 
     def _obs(self) -> dict[str, np.ndarray]:
         return {
