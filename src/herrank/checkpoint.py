@@ -28,6 +28,17 @@ def atomic_torch_save(obj: Any, path: Path) -> None:
     tmp.replace(path)
 
 
+def atomic_savez(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """``np.savez`` to a temporary file, then rename over ``path`` (creating its folder)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as fh:
+        np.savez(fh, **arrays)  # type: ignore[arg-type]
+        fh.flush()
+        os.fsync(fh.fileno())
+    tmp.replace(path)
+
+
 def safe_load(path: Path) -> dict[str, Any]:
     """Load a checkpoint written by herrank; any failure becomes a one-line :class:`UsageError`."""
     if not path.is_file():

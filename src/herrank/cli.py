@@ -1,4 +1,4 @@
-"""The ``herrank`` command: train, eval, plot (and record for the door env)."""
+"""The ``herrank`` command: train, eval, plot, record, dataset and fit-cnn."""
 
 from __future__ import annotations
 
@@ -87,6 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
         record = None  # type: ignore[assignment]
     if record is not None:
         record.add_parser(sub)
+    from herrank.vision.cli import add_parsers
+
+    add_parsers(sub)
     return parser
 
 

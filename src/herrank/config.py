@@ -77,6 +77,9 @@ class TrainConfig:
     rank_weights: str = _f("5,4,3,2,1", "soft rank priority: sampling weight of groups 0,1,2,3,4")
     energy_clip: float = _f(0.5, "EBP: clip of each step's energy increase")
     energy_temperature: float = _f(1.0, "EBP: episode probability ~ energy^(1/temperature)")
+    log_episodes: bool = _f(False, "record every training episode's final sim state, distance, "
+                            "opening and oracle group under RUN_DIR/episodes/ (what 'herrank "
+                            "dataset' replays); door and Fetch envs")
     vector_mode: str = _f("sync", "parallel envs: 'sync' (in-process) or 'async' (worker processes)")
     torch_threads: int = _f(1, "torch threads for updates; >1 only on otherwise idle cores")
     parallel_update: bool = _f(False, "compute critic and actor gradients on two threads at once "

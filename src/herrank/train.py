@@ -21,9 +21,10 @@ import torch
 from tqdm import tqdm
 
 from herrank.agent.ddpg import DDPG
-from herrank.checkpoint import BEST, LAST_POLICY, STATE, atomic_torch_save, safe_load
+from herrank.checkpoint import BEST, LAST_POLICY, STATE, atomic_savez, atomic_torch_save, safe_load
 from herrank.config import TrainConfig
 from herrank.envs.make import env_info, make_goal_env, make_vector_env
+from herrank.envs.state import SIM_STATE_KEY, supports_sim_state
 from herrank.errors import UsageError
 from herrank.logger import RunLogger, timed
 from herrank.ranking import N_GROUPS, Ranker, make_ranker
@@ -34,7 +35,9 @@ from herrank.replay.priority import SamplingScheme, trajectory_energy
 from herrank.rollout import RolloutWorker
 
 CKPT_FORMAT = 1
-RUN_MARKERS = ("config.json", "progress.csv", "checkpoints")
+RUN_MARKERS = ("config.json", "progress.csv", "checkpoints", "episodes")
+#: Where ``--log-episodes`` writes ``epoch_XXXXX.npz`` (one file per epoch).
+EPISODE_DIR = "episodes"
 
 
 def prepare_run_dir(run_dir: Path, resume: bool, force: bool) -> None:
@@ -92,12 +95,21 @@ class Trainer:
                                      rank_weights=cfg.weights, temperature=cfg.energy_temperature)
         # Without a ranker, the oracle (where the env has one) still ranks episodes for the
         # rank/ logs, so every run shows what a filter would have seen; it changes no sampling.
-        self.monitor = self.ranker
-        if self.monitor is None:
-            try:
-                self.monitor = make_ranker("oracle", cfg.env_id, cfg.edges)
-            except UsageError:
-                self.monitor = None
+        # With a learned ranker, the oracle's groups give rank/<name>_oracle_agreement.
+        try:
+            self.oracle: Ranker | None = make_ranker("oracle", cfg.env_id, cfg.edges)
+        except UsageError:
+            self.oracle = None
+        self.monitor = self.ranker if self.ranker is not None else self.oracle
+        self.compare = self.ranker is not None and self.oracle is not None and cfg.ranker != "oracle"
+        self.sim_state = cfg.log_episodes or bool(getattr(self.ranker, "needs_sim_state", False))
+        if self.sim_state and not supports_sim_state(reward_env):
+            reward_env.close()
+            raise UsageError(f"{cfg.env_id} cannot save its sim state, which --log-episodes and "
+                             "image rankers need (door and Fetch envs can)")
+        if cfg.log_episodes and not callable(getattr(self.oracle, "measure", None)):
+            reward_env.close()
+            raise UsageError(f"--log-episodes needs an oracle ranker with distances for {cfg.env_id}")
         if not resume:
             prepare_run_dir(self.run_dir, resume=False, force=force)
         self.cfg = cfg
@@ -106,6 +118,7 @@ class Trainer:
         self._episode_cdf: np.ndarray | None = None
         self._relabel_mask: np.ndarray | None = None
         self._rank_stats: defaultdict[str, float] = defaultdict(float)
+        self._episode_log: list[dict[str, np.ndarray]] = []
         self.info = env_info(reward_env)
         self.reward_fn = reward_env.unwrapped.compute_reward  # type: ignore[attr-defined]
         self._reward_env = reward_env
@@ -135,7 +148,8 @@ class Trainer:
         self.timers: defaultdict[str, float] = defaultdict(float)
         self.bar: tqdm | None = None
         self._new_chunk = (0, 0)
-        self.venv = make_vector_env(cfg.env_id, cfg.rollout_batch_size, cfg.vector_mode)
+        self.venv = make_vector_env(cfg.env_id, cfg.rollout_batch_size, cfg.vector_mode,
+                                    sim_state=self.sim_state)
         self.worker = RolloutWorker(self.venv, T, self.timers)
         self.messages = [
             f"env {cfg.env_id}: obs {self.info.obs_dim}, goal {self.info.goal_dim}, "
@@ -151,8 +165,15 @@ class Trainer:
         with timed(self.timers, "rank"):
             rank = self.monitor.rank(episodes) if self.monitor is not None else None
             energy = trajectory_energy(episodes.achieved_goal, self.dt, self.cfg.energy_clip)
-        self.buffer.store(episodes, rank=rank, priority=energy)
         st = self._rank_stats
+        oracle_rank = rank if self.monitor is self.oracle else None
+        if (self.compare or self.cfg.log_episodes) and self.oracle is not None:
+            oracle_rank = self.oracle.rank(episodes) if oracle_rank is None else oracle_rank
+        if self.compare and rank is not None and oracle_rank is not None:
+            st["agree"] += int(np.sum(rank == oracle_rank))
+        if self.cfg.log_episodes:
+            self._log_episodes(episodes, rank, oracle_rank)
+        self.buffer.store(episodes, rank=rank, priority=energy)
         st["episodes"] += episodes.n
         st["energy"] += float(energy.sum())
         if rank is not None:
@@ -169,6 +190,21 @@ class Trainer:
         self.agent.update_normalizers(tr["observation"], tr["desired_goal"])
         with timed(self.timers, "rank"):
             self._refresh_sampling()
+
+    def _log_episodes(self, episodes: Episodes, rank: np.ndarray | None,
+                      oracle_rank: np.ndarray | None) -> None:
+        """Keep what ``herrank dataset`` needs to re-render each episode's end (saved per epoch)."""
+        m = self.oracle.measure(episodes)  # type: ignore[union-attr]  # checked in __init__
+        first = self.counters["episodes"] + sum(len(x["episode"]) for x in self._episode_log)
+        n = episodes.n
+        self._episode_log.append({
+            "episode": np.arange(first, first + n, dtype=np.int64),
+            "sim_state": np.asarray(episodes.final_info[SIM_STATE_KEY], dtype=np.float64),
+            "distance": m.distance, "opening": m.opening, "opened": m.opened,
+            "group": oracle_rank if oracle_rank is not None else np.full(n, -1, np.int64),
+            "ranker_group": rank if rank is not None else np.full(n, -1, np.int64),
+            "success": np.asarray(episodes.final_info.get("is_success", np.zeros(n)), np.float64),
+        })
 
     def _refresh_sampling(self) -> None:
         """Recompute episode probabilities and the relabel mask after the buffer changed."""
@@ -197,6 +233,8 @@ class Trainer:
                 row[f"rank/group_{g}"] = st[f"group_{g}"] / n
             if self.ranker is not None:
                 row["rank/filtered_frac"] = st["filtered"] / n
+        if self.compare:
+            row[f"rank/{getattr(self.ranker, 'name', 'ranker')}_oracle_agreement"] = st["agree"] / n
         row["rank/relabelled_frac"] = st["relabelled"] / max(st["sampled"], 1.0)
         row["rank/energy_mean"] = st["energy"] / n
         st.clear()
@@ -292,6 +330,11 @@ class Trainer:
         if self.cfg.save_buffer:
             start, stop = self._new_chunk
             self.buffer.save_chunk(self.ckpt_dir / "buffer" / f"epoch_{self.epoch:05d}.npz", start, stop)
+        if self._episode_log:
+            log = {k: np.concatenate([x[k] for x in self._episode_log]) for k in self._episode_log[0]}
+            log["epoch"] = np.full(len(log["episode"]), self.epoch, np.int64)
+            atomic_savez(self.run_dir / EPISODE_DIR / f"epoch_{self.epoch:05d}.npz", log)
+            self._episode_log.clear()
         payload = self._policy_payload()
         atomic_torch_save(payload, self.ckpt_dir / LAST_POLICY)
         success = row["test/success_rate"]
@@ -335,8 +378,10 @@ class Trainer:
             self._refresh_sampling()
 
     def _drop_stale_chunks(self) -> None:
-        """Chunks newer than the checkpointed epoch come from a killed epoch: remove them."""
-        for p in (self.ckpt_dir / "buffer").glob("epoch_*.npz*"):
+        """Chunks (and episode logs) newer than the checkpointed epoch come from a killed epoch."""
+        stale = [*(self.ckpt_dir / "buffer").glob("epoch_*.npz*"),
+                 *(self.run_dir / EPISODE_DIR).glob("epoch_*.npz*")]
+        for p in stale:
             try:
                 e = int(p.name.split("_")[1].split(".")[0])
             except ValueError:
@@ -348,5 +393,8 @@ class Trainer:
         """Close envs and logs."""
         self.venv.close()
         self._reward_env.close()
+        close_ranker = getattr(self.ranker, "close", None)
+        if callable(close_ranker):
+            close_ranker()
         self.agent.close()
         self.logger.close()

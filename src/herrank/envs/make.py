@@ -86,12 +86,15 @@ def env_info(env: gym.Env) -> EnvInfo:
     )
 
 
-def make_vector_env(env_id: str, n: int, mode: str = "async") -> gym.vector.VectorEnv:
+def make_vector_env(env_id: str, n: int, mode: str = "async",
+                    sim_state: bool = False) -> gym.vector.VectorEnv:
     """``n`` copies of ``env_id`` in worker processes (``async``) or in-process (``sync``).
 
     Autoreset is disabled: the caller resets all envs at the start of every batch of episodes.
+    With ``sim_state``, each env is wrapped in :class:`~herrank.envs.state.SimStateInfo`, so the
+    last step's info carries the state needed to re-render the episode's end.
     """
-    fns = [_EnvFn(env_id) for _ in range(n)]
+    fns = [_EnvFn(env_id, sim_state) for _ in range(n)]
     mode_disabled = gym.vector.AutoresetMode.DISABLED
     if mode == "async" and n > 1:
         return gym.vector.AsyncVectorEnv(fns, context="fork", autoreset_mode=mode_disabled)
@@ -103,9 +106,15 @@ class _EnvFn:
     """Picklable env constructor for worker processes."""
 
     env_id: str
+    sim_state: bool = False
 
     def __call__(self) -> gym.Env:
         import herrank  # noqa: F401  (registers herrank envs in spawned workers)
 
         _ensure_registered(self.env_id)
-        return gym.make(self.env_id)
+        env = gym.make(self.env_id)
+        if self.sim_state:
+            from herrank.envs.state import SimStateInfo
+
+            env = SimStateInfo(env)
+        return env

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -22,6 +23,21 @@ class Ranker(Protocol):
     def rank(self, episodes: Episodes) -> np.ndarray:
         """Return an ``int64`` array of shape ``(episodes.n,)`` with a group per episode."""
         ...
+
+
+@dataclass(frozen=True)
+class FinalMeasures:
+    """What an oracle ranks from, per episode: the paper's two inputs of Algorithm 2.
+
+    Attributes:
+        distance: final end-effector-to-handle (or gripper-to-object) distance (m), ``(n,)``.
+        opening: final hinge angle (rad) for the door, object displacement (m) for Fetch, ``(n,)``.
+        opened: ``opening`` above the ranker's threshold (group 0), ``(n,)`` bool.
+    """
+
+    distance: np.ndarray
+    opening: np.ndarray
+    opened: np.ndarray
 
 
 def group_by_distance(

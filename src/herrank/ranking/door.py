@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from herrank.ranking.base import group_by_distance
+from herrank.ranking.base import FinalMeasures, group_by_distance
 from herrank.replay.episode import Episodes
 
 #: Hinge angle (rad) above which an episode counts as "door opened" (group 0), as in the paper.
@@ -44,8 +44,8 @@ class DoorOracleRanker:
         self.edges = edges
         self.open_angle = float(open_angle)
 
-    def rank(self, episodes: Episodes) -> np.ndarray:
-        """Return an ``int64`` group in 0..4 per episode."""
+    def measure(self, episodes: Episodes) -> FinalMeasures:
+        """Final ee-handle distance, hinge angle and door-opened flag per episode."""
         info = episodes.final_info
         missing = [k for k in ("hinge_angle", "ee_handle_distance") if k not in info]
         if missing:
@@ -55,4 +55,9 @@ class DoorOracleRanker:
             )
         hinge = np.asarray(info["hinge_angle"], dtype=np.float64).reshape(episodes.n)
         dist = np.asarray(info["ee_handle_distance"], dtype=np.float64).reshape(episodes.n)
-        return group_by_distance(hinge > self.open_angle, dist, self.edges)
+        return FinalMeasures(dist, hinge, hinge > self.open_angle)
+
+    def rank(self, episodes: Episodes) -> np.ndarray:
+        """Return an ``int64`` group in 0..4 per episode."""
+        m = self.measure(episodes)
+        return group_by_distance(m.opened, m.distance, self.edges)

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from herrank.ranking.base import group_by_distance
+from herrank.ranking.base import FinalMeasures, group_by_distance
 from herrank.replay.episode import Episodes
 
 #: Object displacement (m) from the first to the last step above which an episode counts as
@@ -72,9 +72,14 @@ class FetchOracleRanker:
         self.edges = edges
         self.move_threshold = float(move_threshold)
 
-    def rank(self, episodes: Episodes) -> np.ndarray:
-        """Return an ``int64`` group in 0..4 per episode."""
+    def measure(self, episodes: Episodes) -> FinalMeasures:
+        """Final gripper-object distance, object displacement and moved flag per episode."""
         if episodes.observation.shape[-1] < 9:
             raise ValueError("FetchOracleRanker needs the Fetch object observation (>= 9 dims)")
-        moved = object_displacement(episodes) > self.move_threshold
-        return group_by_distance(moved, final_distance(episodes), self.edges)
+        moved = object_displacement(episodes)
+        return FinalMeasures(final_distance(episodes), moved, moved > self.move_threshold)
+
+    def rank(self, episodes: Episodes) -> np.ndarray:
+        """Return an ``int64`` group in 0..4 per episode."""
+        m = self.measure(episodes)
+        return group_by_distance(m.opened, m.distance, self.edges)

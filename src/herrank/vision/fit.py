@@ -1,0 +1,284 @@
+"""Fit the paper's CNN on a herrank data set: presets, checkpoints and resume, held-out metrics.
+
+``OUT/model.pt`` is the deployable model (best validation accuracy), ``OUT/checkpoints/last.pt``
+the resumable state, ``OUT/progress.csv`` and ``OUT/tb`` the per-epoch logs, and
+``OUT/eval_test.json`` / ``OUT/confusion_test.png`` the held-out confusion matrix and per-class
+accuracy.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import random
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+from tqdm import tqdm
+
+from herrank.checkpoint import atomic_torch_save, safe_load
+from herrank.errors import UsageError
+from herrank.logger import RunLogger
+from herrank.vision.dataset import META, ImageSet, load_split
+from herrank.vision.model import PaperCNN, to_input
+
+#: Output width of each task's CNN.
+TASK_CLASSES = {"rank": 5, "handle": 2}
+MODEL_FILE = "model.pt"
+LAST = "last.pt"
+CNN_FORMAT = 1
+
+
+@dataclass(frozen=True)
+class FitConfig:
+    """Training settings; the presets are ``paper`` and ``cpu``."""
+
+    epochs: int = 500
+    batch_size: int = 16
+    samples_per_epoch: int = 1000
+    lr: float = 1e-3
+    optimizer: str = "sgd"
+    momentum: float = 0.0
+    weight_decay: float = 0.0
+    input_size: int = 256
+    batch_norm: bool = False
+    balanced: bool = False
+    threads: int = 1
+    seed: int = 0
+
+
+#: ``paper``: the paper's table (batch 16, SGD at 0.001, 1000 samples per epoch, 500 epochs,
+#: 256x256). ``cpu``: what reaches its accuracy in minutes on this 2-core CPU: 128x128 input (the
+#: CNN is fully convolutional; 4x fewer pixels), BatchNorm, Adam, class-balanced sampling.
+PRESETS: dict[str, FitConfig] = {
+    "paper": FitConfig(),
+    "cpu": FitConfig(epochs=12, batch_size=32, lr=1e-3, optimizer="adam", input_size=128,
+                     batch_norm=True, balanced=True, weight_decay=1e-4),
+}
+
+
+def make_optimizer(cfg: FitConfig, params: Any) -> torch.optim.Optimizer:
+    """SGD (the paper) or Adam."""
+    if cfg.optimizer == "sgd":
+        return torch.optim.SGD(params, lr=cfg.lr, momentum=cfg.momentum, weight_decay=cfg.weight_decay)
+    if cfg.optimizer == "adam":
+        return torch.optim.Adam(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
+    raise UsageError(f"unknown optimizer {cfg.optimizer!r}; choose sgd or adam")
+
+
+def validate(cfg: FitConfig) -> None:
+    """One-line errors for out-of-range settings."""
+    for name in ("epochs", "batch_size", "samples_per_epoch", "input_size", "threads"):
+        if getattr(cfg, name) <= 0:
+            raise UsageError(f"--{name.replace('_', '-')} must be a positive integer, got {getattr(cfg, name)}")
+    if cfg.input_size < 32:
+        raise UsageError(f"--input-size must be at least 32, got {cfg.input_size}")
+    if cfg.lr <= 0:
+        raise UsageError(f"--lr must be positive, got {cfg.lr}")
+    if cfg.optimizer not in ("sgd", "adam"):
+        raise UsageError(f"unknown optimizer {cfg.optimizer!r}; choose sgd or adam")
+
+
+@torch.no_grad()
+def predict(model: nn.Module, images: np.ndarray, batch: int = 64) -> np.ndarray:
+    """Class predictions for ``(N, S, S, 3)`` uint8 images."""
+    model.eval()
+    out = [model(to_input(torch.from_numpy(images[i:i + batch]))).argmax(-1).numpy()
+           for i in range(0, len(images), batch)]
+    return np.concatenate(out) if out else np.zeros(0, np.int64)
+
+
+def confusion(labels: np.ndarray, pred: np.ndarray, n: int) -> np.ndarray:
+    """``(n, n)`` counts, rows = true class, columns = predicted."""
+    m = np.zeros((n, n), np.int64)
+    np.add.at(m, (labels, pred), 1)
+    return m
+
+
+def metrics(labels: np.ndarray, pred: np.ndarray, n: int) -> dict[str, Any]:
+    """Accuracy, per-class accuracy (recall), precision and the confusion matrix."""
+    m = confusion(labels, pred, n)
+    support = m.sum(1)
+    predicted = m.sum(0)
+    out = {
+        "n": int(len(labels)), "accuracy": float(np.trace(m) / max(len(labels), 1)),
+        "per_class_accuracy": [float(m[k, k] / support[k]) if support[k] else None for k in range(n)],
+        "precision": [float(m[k, k] / predicted[k]) if predicted[k] else None for k in range(n)],
+        "support": support.tolist(), "confusion": m.tolist(),
+        "within_one_group": float(np.mean(np.abs(labels - pred) <= 1)) if len(labels) else 0.0,
+    }
+    return out
+
+
+def plot_confusion(m: np.ndarray, path: Path, title: str) -> None:
+    """Confusion matrix heat map with counts."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = m.shape[0]
+    rows = m / np.maximum(m.sum(1, keepdims=True), 1)
+    fig, ax = plt.subplots(figsize=(1.1 * n + 2, 1.1 * n + 1.5))
+    ax.imshow(rows, cmap="Blues", vmin=0, vmax=1)
+    for i in range(n):
+        for j in range(n):
+            ax.text(j, i, f"{m[i, j]}", ha="center", va="center",
+                    color="white" if rows[i, j] > 0.5 else "black")
+    ax.set_xticks(range(n))
+    ax.set_yticks(range(n))
+    ax.set_xlabel("predicted")
+    ax.set_ylabel("true")
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def model_payload(model: PaperCNN, cfg: FitConfig, task: str, meta: dict[str, Any],
+                  val_acc: float, epoch: int) -> dict[str, Any]:
+    """What ``model.pt`` holds: weights plus everything a ranker needs to use them."""
+    return {"format": CNN_FORMAT, "kind": "herrank-cnn", "task": task, "n_classes": model.n_classes,
+            "batch_norm": model.batch_norm, "input_size": cfg.input_size,
+            "image_size": int(meta.get("image_size", cfg.input_size)), "env_id": meta.get("env_id"),
+            "edges": meta.get("edges"), "state_dict": model.state_dict(), "val_accuracy": val_acc,
+            "epoch": epoch, "fit": dataclasses.asdict(cfg)}
+
+
+def load_cnn(path: str | Path, task: str | None = None) -> tuple[PaperCNN, dict[str, Any]]:
+    """A fitted model from ``model.pt``; corrupt files and task mismatches are one-line errors."""
+    path = Path(path)
+    state = safe_load(path)
+    if state.get("kind") != "herrank-cnn":
+        raise UsageError(f"{path} is not a herrank CNN model (fit one with 'herrank fit-cnn')")
+    n = int(state.get("n_classes", -1))
+    if task is not None and n != TASK_CLASSES[task]:
+        raise UsageError(f"{path} has {n} outputs; the {task} task needs {TASK_CLASSES[task]}")
+    model = PaperCNN(n, bool(state.get("batch_norm", False)))
+    try:
+        model.load_state_dict(state["state_dict"])
+    except (KeyError, RuntimeError) as exc:
+        first = str(exc).strip().splitlines()[0][:200]
+        raise UsageError(f"{path}: weights do not match the paper CNN: {first}") from None
+    model.eval()
+    return model, state
+
+
+def _report_skipped(sets: dict[str, ImageSet]) -> list[dict[str, str]]:
+    skipped = [{**s, "split": name} for name, ds in sets.items() for s in ds.skipped]
+    if skipped:
+        print(f"[herrank] skipped {len(skipped)} unreadable or mislabelled files "
+              f"(listed in skipped.json), e.g. {skipped[0]['file']}: {skipped[0]['why']}")
+    return skipped
+
+
+def fit_cnn(data_dir: Path, task: str, out: Path, cfg: FitConfig, resume: bool = False,
+            force: bool = False, progress: bool = True, tensorboard: bool = True) -> dict[str, Any]:
+    """Train, keep the best model by validation accuracy, evaluate it on the test split."""
+    if task not in TASK_CLASSES:
+        raise UsageError(f"unknown task {task!r}; choose {', '.join(TASK_CLASSES)}")
+    validate(cfg)
+    n_classes = TASK_CLASSES[task]
+    data_dir, out = Path(data_dir), Path(out)
+    meta_path = data_dir / META
+    if not meta_path.is_file():
+        raise UsageError(f"{data_dir} is not a herrank data set (no {META}); build one with 'herrank dataset'")
+    meta = json.loads(meta_path.read_text())
+    if meta.get("task", "rank") != task:
+        raise UsageError(f"{data_dir} is a {meta.get('task')!r} data set, not {task!r}")
+    last_path = out / "checkpoints" / LAST
+    state = None
+    if resume:
+        state = safe_load(last_path)
+        saved = FitConfig(**state["fit"])
+        cfg = dataclasses.replace(saved, epochs=cfg.epochs)
+    elif ((out / MODEL_FILE).exists() or last_path.exists()) and not force:
+        raise UsageError(f"{out} already holds a fitted model; pass --resume or --force")
+    torch.set_num_threads(cfg.threads)
+    sets = {s: load_split(data_dir, s, cfg.input_size, n_classes, progress) for s in ("train", "val", "test")}
+    skipped = _report_skipped(sets)
+    train, val, test = sets["train"], sets["val"], sets["test"]
+    for name, ds in sets.items():
+        if len(ds.labels) == 0:
+            raise UsageError(f"{data_dir}: the {name} split has no readable images")
+    missing = [k for k in range(n_classes) if not np.any(train.labels == k)]
+    if missing:
+        raise UsageError(f"{data_dir}: class(es) {missing} have no training examples")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "checkpoints").mkdir(exist_ok=True)
+    (out / "skipped.json").write_text(json.dumps(skipped, indent=1) + "\n")
+
+    torch.manual_seed(cfg.seed)
+    random.seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    model = PaperCNN(n_classes, cfg.batch_norm)
+    opt = make_optimizer(cfg, model.parameters())
+    epoch, best = 0, -1.0
+    if state is not None:
+        try:
+            model.load_state_dict(state["model"])
+            opt.load_state_dict(state["optimizer"])
+            epoch, best = int(state["epoch"]), float(state["best_val"])
+            rng.bit_generator.state = state["rng"]
+            torch.set_rng_state(state["torch_rng"])
+        except (KeyError, RuntimeError, ValueError) as exc:
+            raise UsageError(f"{last_path} does not match this model: {type(exc).__name__}: {exc}") from None
+    counts = np.bincount(train.labels, minlength=n_classes).astype(np.float64)
+    p = (1.0 / counts[train.labels]) if cfg.balanced else np.ones(len(train.labels))
+    p /= p.sum()
+    loss_fn = nn.CrossEntropyLoss()
+    logger = RunLogger(out, resume_epoch=epoch if resume else None, tensorboard=tensorboard)
+    steps = -(-cfg.samples_per_epoch // cfg.batch_size)
+    bar = tqdm(total=cfg.epochs * steps, initial=epoch * steps, desc="fit-cnn", unit="batch",
+               disable=not progress, dynamic_ncols=True)
+    try:
+        while epoch < cfg.epochs:
+            tic = time.perf_counter()
+            model.train()
+            losses, correct, seen = [], 0, 0
+            for _ in range(steps):
+                idx = rng.choice(len(train.labels), size=cfg.batch_size, p=p)
+                x = to_input(torch.from_numpy(train.images[idx]))
+                y = torch.from_numpy(train.labels[idx])
+                logits = model(x)
+                loss = loss_fn(logits, y)
+                opt.zero_grad(set_to_none=True)
+                loss.backward()
+                opt.step()
+                losses.append(loss.item())
+                correct += int((logits.argmax(-1) == y).sum())
+                seen += len(idx)
+                bar.update(1)
+            epoch += 1
+            val_pred = predict(model, val.images)
+            val_acc = float(np.mean(val_pred == val.labels))
+            row = {"epoch": epoch, "train/loss": float(np.mean(losses)), "train/accuracy": correct / seen,
+                   "val/accuracy": val_acc, "time/epoch_s": time.perf_counter() - tic}
+            if val_acc > best:
+                best = val_acc
+                atomic_torch_save(model_payload(model, cfg, task, meta, val_acc, epoch), out / MODEL_FILE)
+            row["val/best_accuracy"] = best
+            logger.log(row)
+            atomic_torch_save({"format": CNN_FORMAT, "model": model.state_dict(),
+                               "optimizer": opt.state_dict(), "epoch": epoch, "best_val": best,
+                               "rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+                               "fit": dataclasses.asdict(cfg)}, last_path)
+            bar.set_postfix(loss=f"{row['train/loss']:.3f}", val=f"{val_acc:.3f}")
+    finally:
+        bar.close()
+        logger.close()
+    best_model, _ = load_cnn(out / MODEL_FILE, task)
+    report: dict[str, Any] = {"task": task, "data": str(data_dir), "env_id": meta.get("env_id"),
+                              "fit": dataclasses.asdict(cfg), "epochs": epoch,
+                              "best_val_accuracy": best, "skipped": len(skipped)}
+    for name, ds in (("val", val), ("test", test)):
+        report[name] = metrics(ds.labels, predict(best_model, ds.images), n_classes)
+    (out / "eval_test.json").write_text(json.dumps(report, indent=2) + "\n")
+    plot_confusion(np.asarray(report["test"]["confusion"]), out / "confusion_test.png",
+                   f"{task} CNN, test accuracy {report['test']['accuracy']:.3f}")
+    return report

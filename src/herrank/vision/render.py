@@ -1,0 +1,97 @@
+"""Render the final state of a logged episode from a fixed scene camera (headless, EGL).
+
+The ER-CNN sees one image per episode: the door env's ``scene_cam``, or for the Fetch tasks a
+fixed free camera over the table, with a translucent marker where the object started, so that
+"the object was moved" (group 0) is visible in a single final-state image.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from collections.abc import Sequence  # noqa: E402
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from herrank.envs.make import make_goal_env  # noqa: E402
+from herrank.envs.state import set_sim_state, supports_sim_state  # noqa: E402
+from herrank.errors import UsageError  # noqa: E402
+
+#: Fixed free camera of the Fetch scenes: looks down at the table from the far side.
+FETCH_CAMERA = {"lookat": (1.3, 0.75, 0.42), "distance": 1.05, "azimuth": 180.0, "elevation": -55.0}
+#: RGBA of the marker drawn at the object's start position (Fetch).
+START_MARKER_RGBA = (0.1, 0.3, 1.0, 0.45)
+
+
+class SceneRenderer:
+    """Restores sim states (:mod:`herrank.envs.state`) into a private env and renders them.
+
+    Args:
+        env_id: a door or Fetch env id.
+        size: image width and height (pixels).
+    """
+
+    def __init__(self, env_id: str, size: int = 256) -> None:
+        os.environ.setdefault("MUJOCO_GL", "egl")
+        self.env_id = env_id
+        self.size = int(size)
+        self.env = make_goal_env(env_id)
+        if not supports_sim_state(self.env):
+            self.env.close()
+            raise UsageError(f"{env_id} has no sim state to render (door and Fetch envs do)")
+        from herrank.envs.door import AuboDoorEnv
+
+        self.env.reset(seed=0)
+        u = self.env.unwrapped
+        self._door = isinstance(u, AuboDoorEnv)
+        self._renderer: mujoco.Renderer | None = None
+        if not self._door:
+            model = u.model  # type: ignore[attr-defined]
+            if self.size > min(model.vis.global_.offwidth, model.vis.global_.offheight):
+                raise UsageError(f"image size {self.size} exceeds the model's offscreen buffer")
+            try:
+                self._renderer = mujoco.Renderer(model, height=self.size, width=self.size)
+            except mujoco.FatalError as exc:
+                raise UsageError(f"cannot create an OpenGL context (MUJOCO_GL="
+                                 f"{os.environ.get('MUJOCO_GL')!r}): {exc}") from None
+            cam = mujoco.MjvCamera()
+            cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+            cam.lookat[:] = FETCH_CAMERA["lookat"]
+            cam.distance = FETCH_CAMERA["distance"]
+            cam.azimuth = FETCH_CAMERA["azimuth"]
+            cam.elevation = FETCH_CAMERA["elevation"]
+            self._camera = cam
+            self._object_size = 0.025
+
+    def render(self, state: np.ndarray) -> np.ndarray:
+        """``(size, size, 3)`` uint8 image of ``state``."""
+        start = set_sim_state(self.env, state)
+        u = self.env.unwrapped
+        if self._door:
+            return u.render_camera("scene_cam", self.size, self.size)  # type: ignore[attr-defined, no-any-return]
+        assert self._renderer is not None
+        self._renderer.update_scene(u.data, camera=self._camera)  # type: ignore[attr-defined]
+        scene = self._renderer.scene
+        if scene.ngeom < scene.maxgeom:
+            geom = scene.geoms[scene.ngeom]
+            h = self._object_size
+            mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_BOX, np.array([h, h, h]),
+                                np.asarray(start, np.float64), np.eye(3).ravel(),
+                                np.asarray(START_MARKER_RGBA, np.float32))
+            scene.ngeom += 1
+        return self._renderer.render().copy()
+
+    def render_many(self, states: Sequence[np.ndarray] | np.ndarray) -> np.ndarray:
+        """``(n, size, size, 3)`` uint8 images."""
+        return np.stack([self.render(s) for s in states]) if len(states) else np.zeros(
+            (0, self.size, self.size, 3), np.uint8)
+
+    def close(self) -> None:
+        """Free the renderer and env."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        self.env.close()

@@ -1,0 +1,320 @@
+"""ER-CNN: naming and grouping, sim states, the data set and manifest, the CNN, fitting, and the
+CNN ranker agreeing with the oracle (on a model fitted here; nothing is downloaded)."""
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+import herrank  # noqa: F401  (registers the envs)
+from herrank.envs.door import scripted_door_action
+from herrank.envs.state import SimStateInfo, get_sim_state, set_sim_state
+from herrank.ranking import DoorOracleRanker
+from herrank.replay.episode import Episodes
+from herrank.vision.dataset import (
+    build_rank_dataset,
+    format_name,
+    group_from_name,
+    load_split,
+    parse_name,
+    stratified_splits,
+)
+from herrank.vision.fit import FitConfig, fit_cnn, load_cnn, metrics
+from herrank.vision.model import PaperCNN, feature_sizes, to_input
+
+DOOR = "herrank/AuboDoor-v0"
+EDGES = (0.28, 0.36, 0.44)
+
+
+def read_rows(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def herrank_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "herrank.cli", *args], capture_output=True,
+                          text=True, timeout=300)
+
+
+def one_error_line(r: subprocess.CompletedProcess, needle: str) -> None:
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip() and "Adroit" not in ln]
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    assert needle in lines[0], lines[0]
+
+
+# ----------------------------------------------------------------- naming and grouping
+def test_name_round_trip_and_groups_at_the_edges() -> None:
+    assert format_name(0.31274, False) == "0.3127.png"
+    assert format_name(0.31274, True) == "0.3127O.png"
+    assert parse_name("0.3127O.png") == (0.3127, True)
+    assert parse_name("0.3127-2.png") == (0.3127, False)
+    assert group_from_name("0.9000O.png", EDGES) == 0  # opened beats any distance
+    cases = {0.2799: 1, 0.28: 2, 0.3599: 2, 0.36: 3, 0.4399: 3, 0.44: 4, 1.5: 4, 0.0: 1}
+    for d, g in cases.items():
+        assert group_from_name(format_name(d, False), EDGES) == g, d
+    for bad in ("x.png", "0.31.jpg", "O0.31.png", "-0.3.png"):
+        with pytest.raises(ValueError):
+            parse_name(bad)
+    with pytest.raises(ValueError):
+        format_name(float("nan"), False)
+
+
+def test_stratified_splits_keep_every_group_in_proportion() -> None:
+    groups = np.repeat(np.arange(5), [100, 40, 20, 20, 20])
+    split = stratified_splits(groups, (0.7, 0.15, 0.15), seed=0)
+    for g, n in zip(range(5), (100, 40, 20, 20, 20), strict=True):
+        sel = split[groups == g]
+        assert abs(np.sum(sel == "test") - 0.15 * n) <= 1
+        assert abs(np.sum(sel == "val") - 0.15 * n) <= 1
+
+
+# ----------------------------------------------------------------- the CNN
+def test_paper_cnn_shapes() -> None:
+    assert feature_sizes(256) == [128, 64, 32, 16, 8, 4]
+    x = torch.zeros(2, 3, 256, 256)
+    assert PaperCNN(5)(x).shape == (2, 5)
+    assert PaperCNN(2, batch_norm=True)(x).shape == (2, 2)
+    assert PaperCNN(5)(torch.zeros(1, 3, 64, 64)).shape == (1, 5)
+    kernels = [m.kernel_size for m in PaperCNN(5).modules() if isinstance(m, torch.nn.Conv2d)]
+    assert kernels == [(20, 20), (15, 15), (10, 10), (1, 1)]
+    p = PaperCNN(5).predict_proba(torch.zeros(1, 3, 64, 64))
+    assert torch.allclose(p.sum(-1), torch.ones(1))
+
+
+def test_one_training_step_lowers_the_loss() -> None:
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    images = rng.integers(0, 60, size=(20, 64, 64, 3), dtype=np.uint8)
+    labels = np.arange(20) % 5
+    for i, k in enumerate(labels):  # a bright square whose corner tells the class
+        images[i, 8 * k:8 * k + 16, 8 * k:8 * k + 16] = 250
+    model = PaperCNN(5, batch_norm=True)
+    opt = torch.optim.SGD(model.parameters(), lr=0.05)
+    x, y = to_input(torch.from_numpy(images)), torch.from_numpy(labels)
+    loss0 = torch.nn.functional.cross_entropy(model(x), y)
+    opt.zero_grad()
+    loss0.backward()
+    opt.step()
+    loss1 = torch.nn.functional.cross_entropy(model(x), y)
+    assert loss1.item() < loss0.item()
+
+
+def test_metrics_confusion() -> None:
+    m = metrics(np.array([0, 0, 1, 2]), np.array([0, 1, 1, 2]), 3)
+    assert m["confusion"] == [[1, 1, 0], [0, 1, 0], [0, 0, 1]]
+    assert m["accuracy"] == 0.75
+    assert m["per_class_accuracy"] == [0.5, 1.0, 1.0]
+    assert m["precision"] == [1.0, 0.5, 1.0]
+
+
+# ----------------------------------------------------------------- sim states
+@pytest.mark.parametrize("env_id", [DOOR, "FetchPush-v4"])
+def test_sim_state_restores_the_final_state(env_id: str) -> None:
+    from herrank.envs.make import make_goal_env
+
+    env = SimStateInfo(make_goal_env(env_id))
+    obs, _ = env.reset(seed=3)
+    start = obs["achieved_goal"].copy()
+    rng = np.random.default_rng(0)
+    for _ in range(env.spec.max_episode_steps):  # type: ignore[union-attr]
+        obs, _, term, trunc, info = env.step(rng.uniform(-1, 1, 4))
+    assert trunc and "sim_state" in info
+    other = make_goal_env(env_id)
+    other.reset(seed=11)  # a different door position / object start
+    got_start = set_sim_state(other, info["sim_state"])
+    np.testing.assert_allclose(got_start, start)
+    again = other.unwrapped._get_obs()  # type: ignore[attr-defined]
+    for k in ("observation", "achieved_goal", "desired_goal"):
+        np.testing.assert_allclose(again[k], obs[k], atol=1e-9, err_msg=k)
+    np.testing.assert_allclose(get_sim_state(other, start), info["sim_state"])
+
+
+# ----------------------------------------------------------------- data set, fit, ranker
+def door_states(n: int, seed: int = 0) -> dict[str, np.ndarray]:
+    """Final states after a scripted approach of varying length: every group appears."""
+    env = gym.make(DOOR)
+    rng = np.random.default_rng(seed)
+    out: dict[str, list] = {k: [] for k in ("sim_state", "distance", "opening", "opened")}
+    for i in range(n):
+        obs, _ = env.reset(seed=seed * 1000 + i)
+        start = obs["achieved_goal"].copy()
+        info = env.unwrapped._get_info()  # type: ignore[attr-defined]
+        if i % 4 == 0:  # scripted: opens the door (group 0)
+            for _ in range(25):
+                obs, _, _, _, info = env.step(scripted_door_action(obs))
+        else:  # drift in a fixed random direction: any distance, door closed
+            direction = rng.uniform(-1, 1, 4)
+            for _ in range(int(rng.integers(0, 8))):
+                obs, _, _, _, info = env.step(direction)
+        out["sim_state"].append(get_sim_state(env, start))
+        out["distance"].append(info["ee_handle_distance"])
+        out["opening"].append(info["hinge_angle"])
+        out["opened"].append(info["hinge_angle"] > 0.05)
+    env.close()
+    return {k: np.asarray(v) for k, v in out.items()}
+
+
+@pytest.fixture(scope="module")
+def door_run(tmp_path_factory) -> Path:
+    """A fake run directory whose episode log holds scripted final states of the door env."""
+    run = tmp_path_factory.mktemp("door") / "run"
+    (run / "episodes").mkdir(parents=True)
+    (run / "config.json").write_text(json.dumps({"env_id": DOOR}))
+    s = door_states(70)
+    n = len(s["distance"])
+    np.savez(run / "episodes" / "epoch_00001.npz", **s, episode=np.arange(n), epoch=np.ones(n, int))
+    return run
+
+
+@pytest.fixture(scope="module")
+def door_data(door_run, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("data") / "ds"
+    meta = build_rank_dataset([door_run], out, size=48, splits=(0.6, 0.2, 0.2), progress=False)
+    assert meta["n_images"] == 70
+    return out
+
+
+def test_dataset_manifest_matches_the_oracle(door_run, door_data) -> None:
+    meta = json.loads((door_data / "dataset.json").read_text())
+    with np.load(door_run / "episodes" / "epoch_00001.npz") as z:
+        oracle = DoorOracleRanker().rank(Episodes(
+            np.zeros((70, 2, 20)), np.zeros((70, 2, 3)), np.zeros((70, 1, 3)), np.zeros((70, 1, 4)),
+            {"hinge_angle": z["opening"], "ee_handle_distance": z["distance"]}))
+    rows = read_rows(door_data / "manifest.csv")
+    assert len(rows) == 70 == len(list((door_data / "images").glob("*.png")))
+    assert all(h > 0 for h in meta["histogram"]), meta["histogram"]  # every group present
+    assert sorted(int(r["group"]) for r in rows) == sorted(oracle.tolist())
+    for r in rows:
+        assert int(r["group"]) == group_from_name(r["file"], EDGES)
+        assert int(r["group"]) == oracle[int(r["episode"])]
+        assert r["file"].endswith("O.png") == (float(r["opening"]) > 0.05)
+    assert {r["split"] for r in rows} == {"train", "val", "test"}
+    ds = load_split(door_data, "train", 48, 5)
+    assert ds.images.shape[1:] == (48, 48, 3) and not ds.skipped
+
+
+@pytest.fixture(scope="module")
+def door_model(door_data) -> Path:
+    """Fit the ER-CNN on the train split; the ranker test reuses it."""
+    out = door_data / "fit"
+    cfg = FitConfig(epochs=25, batch_size=16, samples_per_epoch=64, lr=3e-3, optimizer="adam",
+                    input_size=48, batch_norm=True, balanced=True)
+    report = fit_cnn(door_data, "rank", out, cfg, progress=False, tensorboard=False)
+    assert (out / "eval_test.json").is_file() and (out / "confusion_test.png").is_file()
+    assert len(report["test"]["confusion"]) == 5
+    return out / "model.pt"
+
+
+def test_cnn_ranker_agrees_with_the_oracle(door_run, door_model) -> None:
+    from herrank.vision.ranker import CNNRanker
+
+    with np.load(door_run / "episodes" / "epoch_00001.npz") as z:
+        n = len(z["distance"])
+        episodes = Episodes(np.zeros((n, 2, 20)), np.zeros((n, 2, 3)), np.zeros((n, 1, 3)),
+                            np.zeros((n, 1, 4)), {"sim_state": z["sim_state"],
+                                                  "hinge_angle": z["opening"],
+                                                  "ee_handle_distance": z["distance"]})
+    ranker = CNNRanker(door_model, DOOR)
+    got = ranker.rank(episodes)
+    ranker.close()
+    oracle = DoorOracleRanker().rank(episodes)
+    # Fitted on 60 % of these very states: it must have learnt them, and the ranker's
+    # render -> resize -> predict path must reproduce the data set's pixels.
+    assert np.mean(got == oracle) >= 0.8, (got, oracle)
+    assert np.mean(got[oracle == 0] == 0) >= 0.8
+
+
+def test_train_with_cnn_ranker_logs_agreement(door_model, tmp_path) -> None:
+    run = tmp_path / "run"
+    r = herrank_cli("train", "--env", DOOR, "--preset", "fast", "--epochs", "1", "--n-cycles", "2",
+                    "--ranker", f"cnn:{door_model}", "--log-episodes", "--run-dir", str(run),
+                    "--no-progress", "--no-tensorboard")
+    assert r.returncode == 0, r.stderr
+    row = read_rows(run / "progress.csv")[-1]
+    assert 0.0 <= float(row["rank/cnn_oracle_agreement"]) <= 1.0
+    with np.load(run / "episodes" / "epoch_00001.npz") as z:
+        assert z["sim_state"].shape[0] == 4 and np.all(z["ranker_group"] >= 0)
+
+
+def test_fit_resume_continues(door_data, tmp_path) -> None:
+    out = tmp_path / "fit"
+    cfg = FitConfig(epochs=1, batch_size=8, samples_per_epoch=16, optimizer="adam", input_size=48,
+                    batch_norm=True)
+    fit_cnn(door_data, "rank", out, cfg, progress=False, tensorboard=False)
+    fit_cnn(door_data, "rank", out, FitConfig(epochs=2), resume=True, progress=False, tensorboard=False)
+    rows = read_rows(out / "progress.csv")
+    assert [int(r["epoch"]) for r in rows] == [1, 2]
+    _, meta = load_cnn(out / "model.pt", "rank")
+    assert meta["input_size"] == 48  # the resumed fit kept its own settings
+
+
+# ----------------------------------------------------------------- bad input
+def test_bad_data_dirs_and_models(door_data, door_model, tmp_path) -> None:
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    one_error_line(herrank_cli("fit-cnn", "--data", str(empty), "--out", str(tmp_path / "f0"), "--no-progress"),
+                   "not a herrank data set")
+    # A copy whose images are all gone: no readable images.
+    import shutil
+
+    gone = tmp_path / "gone"
+    shutil.copytree(door_data, gone, ignore=shutil.ignore_patterns("fit"))
+    for p in (gone / "images").glob("*.png"):
+        p.unlink()
+    one_error_line(herrank_cli("fit-cnn", "--data", str(gone), "--out", str(tmp_path / "f1"), "--no-progress"),
+                   "no readable images")
+    # One class removed from the training split.
+    nogroup = tmp_path / "nogroup"
+    shutil.copytree(door_data, nogroup, ignore=shutil.ignore_patterns("fit"))
+    rows = read_rows(nogroup / "manifest.csv")
+    with open(nogroup / "manifest.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(r for r in rows if not (r["group"] == "2" and r["split"] == "train"))
+    one_error_line(herrank_cli("fit-cnn", "--data", str(nogroup), "--out", str(tmp_path / "f2"), "--no-progress"),
+                   "no training examples")
+    # A handle (2-output) task on a rank model: output width mismatch.
+    one_error_line(herrank_cli("train", "--env", DOOR, "--ranker", f"cnn:{tmp_path / 'nope.pt'}",
+                               "--run-dir", str(tmp_path / "r0")), "does not exist")
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a model")
+    one_error_line(herrank_cli("train", "--env", DOOR, "--ranker", f"cnn:{bad}",
+                               "--run-dir", str(tmp_path / "r1")), "corrupt or unreadable")
+    state = torch.load(door_model, weights_only=True)
+    state["n_classes"] = 2
+    two = tmp_path / "two.pt"
+    torch.save(state, two)
+    one_error_line(herrank_cli("train", "--env", DOOR, "--ranker", f"cnn:{two}",
+                               "--run-dir", str(tmp_path / "r2")), "needs 5")
+    one_error_line(herrank_cli("train", "--env", "FetchPush-v4", "--ranker", f"cnn:{door_model}",
+                               "--run-dir", str(tmp_path / "r3")), "was fitted on")
+    one_error_line(herrank_cli("dataset", "--from-run", str(tmp_path), "--out", str(tmp_path / "d")),
+                   "no herrank run")
+    assert not (tmp_path / "r1").exists() and not (tmp_path / "r2").exists()
+
+
+def test_unreadable_and_mislabelled_files_are_skipped_and_reported(door_data, tmp_path) -> None:
+    import shutil
+
+    copy = tmp_path / "copy"
+    shutil.copytree(door_data, copy, ignore=shutil.ignore_patterns("fit"))
+    rows = read_rows(copy / "manifest.csv")
+    train = [r for r in rows if r["split"] == "train"]
+    (copy / "images" / train[0]["file"]).write_bytes(b"garbage")
+    wrong = train[1]
+    wrong["group"] = str((int(wrong["group"]) + 1) % 5)
+    with open(copy / "manifest.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    ds = load_split(copy, "train", 48, 5)
+    assert len(ds.skipped) == 2
+    assert len(ds.labels) == len(train) - 2
+    assert {s["file"] for s in ds.skipped} == {train[0]["file"], wrong["file"]}
