@@ -189,7 +189,7 @@ def memory() -> str:
 
 RANK_VARIANTS = (("ddpg-her", "DDPG+HER"), ("ddpg-her-rank", "+ ranking (oracle, filter)"),
                  ("ddpg-her-ebp", "+ EBP"), ("ddpg-her-soft", "+ soft rank priority"),
-                 ("ddpg-her-rank-ebp", "+ ranking + EBP"))
+                 ("ddpg-her-rank-ebp", "+ ranking + EBP"), ("ddpg-her-ercnn", "+ ranking (ER-CNN, filter)"))
 
 
 def episodes_to(ep: np.ndarray, episodes: np.ndarray, med: np.ndarray, level: float) -> int | None:
@@ -198,18 +198,22 @@ def episodes_to(ep: np.ndarray, episodes: np.ndarray, med: np.ndarray, level: fl
     return int(episodes[hit[0]]) if len(hit) else None
 
 
-def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9)) -> str:
+def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9), base: Path | None = None,
+            command: str | None = None) -> str:
     """The ranking comparison on one task: plot and table of every variant present."""
-    base = RES / task
+    base = RES / task if base is None else base
     present = [(v, name) for v, name in RANK_VARIANTS if seeds(base / v)]
     if len(present) < 2:
         return ""
     dirs = [d for v, _ in present for d in longest_seeds(base / v)[0]]
-    plot_runs(dirs, base / f"ranking_{task}.png", title=f"{env_id}: experience ranking vs HER vs EBP", smooth=5)
+    plot_rel = base / f"ranking_{task}.png"
+    plot_runs(dirs, plot_rel, title=f"{env_id}: experience ranking vs HER" + (" vs EBP" if "ebp" in str(present) else ""),
+              smooth=5)
     head = "| variant | seeds (epochs reached) | " + " | ".join(
         f"episodes to median {x}" for x in levels) + " | " + " | ".join(
-        f"ratio vs DDPG+HER at {x}" for x in levels) + " | final median (IQR) | ranking cost per epoch | filtered (first 10 / last 10 epochs) |"
-    rows = [head, "|" + "---|" * (5 + 2 * len(levels))]
+        f"ratio vs DDPG+HER at {x}" for x in levels) + (" | final median (IQR) | mean success over the last 10 epochs, median (IQR) "
+                                                        "| ranking cost per epoch | filtered (first 10 / last 10 epochs) | CNN-oracle agreement |")
+    rows = [head, "|" + "---|" * (7 + 2 * len(levels))]
     ref: dict[float, int | None] = {}
     for v, name in present:
         done, behind = longest_seeds(base / v)
@@ -232,11 +236,16 @@ def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9)) -> s
         filt_txt = (f"{np.mean([np.mean(f[:10]) for f in filt]):.2f} / {np.mean([np.mean(f[-10:]) for f in filt]):.2f}"
                     if all(filt) else "-")
         cells = [f"{x:,}" if x else f"not by epoch {int(ep[-1])}" for x in reach.values()]
+        raw = np.stack([[r["test/success_rate"] for r in lg[:len(ep)]] for lg in logs])
+        tail = raw[:, -10:].mean(1)
+        agree = [r["rank/cnn_oracle_agreement"] for lg in logs for r in lg if "rank/cnn_oracle_agreement" in r]
+        agree_txt = f"{np.mean(agree):.3f}" if agree else "-"
         rows.append(f"| {name} | {len(ys)} ({', '.join(str(len(lg)) for lg in logs)}){behind_txt} | " + " | ".join(cells)
                     + " | " + " | ".join(ratios) + f" | {med[-1]:.2f} ({q1[-1]:.2f}-{q3[-1]:.2f}) at epoch {int(ep[-1])} | "
-                    + (f"{100 * cost:.2f} %" if cost == cost else "-") + f" | {filt_txt} |")
+                    + f"{np.median(tail):.2f} ({np.percentile(tail, 25):.2f}-{np.percentile(tail, 75):.2f}) | "
+                    + (f"{100 * cost:.2f} %" if cost == cost else "-") + f" | {filt_txt} | {agree_txt} |")
     cost_file = RES / "ranking_cost.json"
-    if cost_file.exists():
+    if cost_file.exists() and base == RES / task:
         c = json.loads(cost_file.read_text())
         full = c["sizes"][max(c["sizes"], key=int)]
         rows.append(f"\nAll that ranking adds to an epoch, weighted sampling included "
@@ -244,9 +253,47 @@ def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9)) -> s
                     f"{full['added_s_per_epoch']:.2f} s, {100 * full['share_of_epoch']:.2f} % of a "
                     f"{c['median_epoch_s_ddpg_her']:.0f} s DDPG+HER epoch. Ratios above 1 mean fewer episodes "
                     "than DDPG+HER; medians over the seeds listed, so a single seed is an anecdote, not a claim.")
+    command = command or f"python -m experiments.ranking --task {task}` (see docs/ranking.md"
     return (f"### Experience ranking on {env_id}\n\n"
-            f"`python -m experiments.ranking --task {task}` (see docs/ranking.md)\n\n"
-            f"![ranking](benchmarks/results/{task}/ranking_{task}.png)\n\n" + "\n".join(rows) + "\n")
+            f"`{command}`\n\n"
+            f"![ranking]({plot_rel.relative_to(ROOT)})\n\n" + "\n".join(rows) + "\n")
+
+
+def ercnn() -> str:
+    """ER-CNN data sets, held-out accuracy, ranking cost, and the door RL comparison."""
+    root = RES / "ercnn"
+    parts = []
+    for task, env_id in (("door", "herrank/AuboDoor-v0"), ("fetchpush", "FetchPush-v4")):
+        meta_f, ev_f = root / task / "dataset.json", root / task / "fit-cpu" / "eval_test.json"
+        if not meta_f.exists():
+            continue
+        meta = json.loads(meta_f.read_text())
+        text = (f"**{env_id}** data set (`python -m experiments.ercnn data --task {task}`): {meta['n_images']:,} "
+                f"images ({meta['image_size']}x{meta['image_size']}) from {meta['logged_episodes']:,} logged episodes, "
+                f"groups 0-4: {', '.join(f'{c:,}' for c in meta['histogram'])}; edges {meta['edges']} m; "
+                f"{len(meta['skipped'])} skipped.")
+        if ev_f.exists():
+            ev = json.loads(ev_f.read_text())
+            t = ev["test"]
+            pc = ", ".join(f"{a:.2f}" if a is not None else "-" for a in t["per_class_accuracy"])
+            text += (f" ER-CNN (`fit --task {task}`, preset cpu: {ev['fit']['input_size']}px, {ev['epochs']} epochs): "
+                     f"**test accuracy {100 * t['accuracy']:.1f} %** on {t['n']} held-out images (per group {pc}; "
+                     f"within one group {100 * t['within_one_group']:.1f} %); confusion matrix "
+                     f"![confusion](benchmarks/results/ercnn/{task}/fit-cpu/confusion_test.png)")
+        cost_f = root / task / "cost.json"
+        if cost_f.exists():
+            c = json.loads(cost_f.read_text())
+            ms = c["ms_per_episode"]
+            text += (f"\n\nRanking cost (`python benchmarks/ercnn_cost.py --task {task}`): {ms['rank_call_batch2_total']:.1f} ms "
+                     f"per episode as the trainer calls it (render {ms['render']:.1f} ms, resize {ms['resize']:.1f} ms, "
+                     f"inference {ms['inference_batch2']:.1f} ms in batches of 2, {ms['inference_batch100']:.1f} ms in "
+                     f"batches of 100); {c['rank_s_per_epoch_100_episodes']:.1f} s per 100-episode epoch.")
+        parts.append(text)
+    rl = ranking("door", "herrank/AuboDoor-v0", levels=(0.9,), base=root / "door" / "rl",
+                 command="python -m experiments.ercnn rl --task door --seeds 0 1 2 3 4` (see docs/ercnn.md")
+    if not parts and not rl:
+        return ""
+    return "### ER-CNN (see docs/ercnn.md)\n\n" + "\n\n".join(parts) + "\n\n" + rl
 
 
 def pointpush() -> str:
@@ -298,7 +345,7 @@ def door() -> str:
 def main() -> None:
     """Write the summary and splice it into README.md."""
     parts = [p for p in (fetchreach(), fetchpush(), ranking("fetchpush", "FetchPush-v4"),
-                         ranking("fetchpickandplace", "FetchPickAndPlace-v4"), pointpush(), throughput(), memory(), door()) if p]
+                         ranking("fetchpickandplace", "FetchPickAndPlace-v4"), pointpush(), ercnn(), throughput(), memory(), door()) if p]
     body = "\n".join(parts)
     (RES / "summary.md").write_text(body)
     readme = ROOT / "README.md"

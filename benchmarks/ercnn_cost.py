@@ -1,0 +1,99 @@
+"""What the ER-CNN ranker costs per episode on this CPU: rendering plus batched inference.
+
+The trainer ranks the 2 episodes of each cycle as they are stored (50 calls of 2 per epoch);
+this times that call shape and, for comparison, one batch of 100. Each piece (restoring the sim
+state and rendering the scene camera at the data set's resolution, resizing, the CNN forward) is
+timed on logged final states of a real run, one torch thread, medians of ``--reps``. The share of
+an epoch is set against the median epoch wall-clock (train + test) of the committed DDPG+HER runs
+of the same env. Result: ``benchmarks/results/ercnn/<task>/cost.json``.
+
+    python benchmarks/ercnn_cost.py --task door
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import time
+
+import numpy as np
+import torch
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from experiments.ercnn import TASKS, paths  # noqa: E402
+from herrank.logger import read_progress  # noqa: E402
+from herrank.replay.episode import Episodes  # noqa: E402
+from herrank.vision.dataset import read_episode_logs, resize  # noqa: E402
+from herrank.vision.fit import predict  # noqa: E402
+from herrank.vision.ranker import CNNRanker  # noqa: E402
+
+
+def episodes_of(states: np.ndarray) -> Episodes:
+    """Stand-in episodes that carry only the final sim states (all the CNN ranker reads)."""
+    n = len(states)
+    return Episodes(np.zeros((n, 2, 1)), np.zeros((n, 2, 3)), np.zeros((n, 1, 3)), np.zeros((n, 1, 4)),
+                    {"sim_state": states})
+
+
+def median_ms(fn, reps: int) -> float:  # noqa: ANN001 - any callable
+    """Median wall ms of ``fn()`` over ``reps`` calls."""
+    out = []
+    for _ in range(reps):
+        tic = time.perf_counter()
+        fn()
+        out.append(1e3 * (time.perf_counter() - tic))
+    return statistics.median(out)
+
+
+def main() -> None:
+    """Measure and write the JSON."""
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--task", choices=sorted(TASKS), default="door")
+    ap.add_argument("--reps", type=int, default=5)
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    p = paths(args.task)
+    log = read_episode_logs([p["log_run"]])
+    states = log.sim_state[np.random.default_rng(0).choice(len(log.sim_state), 100, replace=False)]
+    ranker = CNNRanker(p["fit"] / "model.pt", TASKS[args.task][0])
+    ranker.rank(episodes_of(states[:2]))  # warm-up: renderer and GL context
+    renderer = ranker._renderer
+    assert renderer is not None
+    imgs = np.stack([resize(renderer.render(s), ranker.input_size) for s in states])
+    render_ms = median_ms(lambda: [renderer.render(s) for s in states[:10]], args.reps) / 10
+    resize_ms = median_ms(lambda: [resize(renderer.render(s), ranker.input_size) for s in states[:10]],
+                          args.reps) / 10 - render_ms
+    infer_2 = median_ms(lambda: predict(ranker.model, imgs[:2]), args.reps * 10) / 2
+    infer_100 = median_ms(lambda: predict(ranker.model, imgs), args.reps) / 100
+    call_2 = median_ms(lambda: ranker.rank(episodes_of(states[:2])), args.reps * 4) / 2
+    per_epoch_s = 100 * call_2 / 1e3
+    base = p["runs"] / "ddpg-her"
+    walls = []
+    for run in sorted(base.glob("seed*")):
+        rows = read_progress(run / "progress.csv")
+        walls += [float(r["time/train_s"]) + float(r.get("time/test_s", 0.0)) for r in rows]
+    epoch_s = statistics.median(walls) if walls else float("nan")
+    out = {
+        "command": f"python benchmarks/ercnn_cost.py --task {args.task}",
+        "model": str(p["fit"] / "model.pt"), "image_size": ranker.image_size,
+        "input_size": ranker.input_size, "torch_threads": 1, "reps": args.reps,
+        "ms_per_episode": {"render": render_ms, "resize": resize_ms, "inference_batch2": infer_2,
+                           "inference_batch100": infer_100, "rank_call_batch2_total": call_2},
+        "rank_s_per_epoch_100_episodes": per_epoch_s,
+        "epoch_wall_s_median_ddpg_her": epoch_s,
+        "share_of_epoch": per_epoch_s / (epoch_s + per_epoch_s) if walls else None,
+        "note": "epoch wall-clock from the DDPG+HER runs' time/train_s + time/test_s (runs "
+                "that shared the 2 cores with others, so the share is a lower bound of what an "
+                "unloaded machine shows)",
+    }
+    p["results"].mkdir(parents=True, exist_ok=True)
+    (p["results"] / "cost.json").write_text(json.dumps(out, indent=2) + "\n")
+    print(json.dumps(out, indent=2))
+    ranker.close()
+
+
+if __name__ == "__main__":
+    main()

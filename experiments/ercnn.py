@@ -1,0 +1,121 @@
+"""The ER-CNN pipeline of issue 5: logs -> data set -> fitted CNN -> RL with the CNN as ranker.
+
+Every step skips what is already done, so the command can be re-run until it is complete::
+
+    python -m experiments.ercnn logs --task door            # DDPG+HER seed 0 with --log-episodes
+    python -m experiments.ercnn data --task door            # herrank dataset (Algorithm 2)
+    python -m experiments.ercnn fit --task door             # herrank fit-cnn --preset cpu
+    python -m experiments.ercnn rl --task door --seeds 0 1 2 3 4   # HER vs oracle vs ER-CNN
+
+``--task fetchpush`` does the same for FetchPush-v4 (a 20-epoch logging run, data and fit; the RL
+comparison on FetchPush is issue 4's). Runs live under ``runs/<task>-er`` and ``runs/ercnn/<task>``; the manifest, data set
+statistics, fit logs, confusion matrices and RL CSVs are copied to ``benchmarks/results/ercnn/``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+from experiments import sweep
+
+TASKS = {
+    # env id, epochs of the logging run, epochs of the RL comparison
+    "door": ("herrank/AuboDoor-v0", 30, 30),
+    "fetchpush": ("FetchPush-v4", 20, 150),
+}
+RUNS = Path("runs/ercnn")
+RESULTS = Path("benchmarks/results/ercnn")
+
+
+def paths(task: str) -> dict[str, Path]:
+    """Where each step of ``task`` writes (RL runs in ``runs/<task>-er``)."""
+    rl = Path(f"runs/{task}-er")
+    return {"runs": rl, "log_run": rl / "ddpg-her" / "seed0", "data": RUNS / task / "data",
+            "fit": RUNS / task / "fit-cpu", "results": RESULTS / task}
+
+
+def herrank(*args: str) -> None:
+    """Run a herrank subcommand; stop on failure."""
+    cmd = [sys.executable, "-m", "herrank.cli", *args]
+    print("[ercnn] " + " ".join(cmd), flush=True)
+    subprocess.run(cmd, check=True)
+
+
+def step_logs(task: str, parallel: int) -> int:
+    """The DDPG+HER run whose episode logs become the data set (also RL seed 0 for the door)."""
+    env, log_epochs, _ = TASKS[task]
+    p = paths(task)
+    return sweep.main(["--env", env, "--epochs", str(log_epochs), "--seeds", "0", "--runs",
+                       str(p["runs"]), "--results", str(p["results"] / "rl"), "--parallel",
+                       str(parallel), "--variant", "ddpg-her=--log-episodes"])
+
+
+def step_data(task: str, extra: list[str]) -> None:
+    """``herrank dataset`` from the logging run, unless it is built already."""
+    p = paths(task)
+    if not (p["data"] / "manifest.csv").exists():
+        herrank("dataset", "--from-run", str(p["log_run"]), "--out", str(p["data"]), *extra)
+    p["results"].mkdir(parents=True, exist_ok=True)
+    for name in ("manifest.csv", "dataset.json"):
+        shutil.copy2(p["data"] / name, p["results"] / name)
+
+
+def step_fit(task: str, extra: list[str]) -> None:
+    """``herrank fit-cnn --preset cpu`` (resumed if a checkpoint exists)."""
+    p = paths(task)
+    if not (p["fit"] / "eval_test.json").exists():
+        resume = ["--resume"] if (p["fit"] / "checkpoints" / "last.pt").exists() else []
+        herrank("fit-cnn", "--data", str(p["data"]), "--task", "rank", "--preset", "cpu",
+                "--out", str(p["fit"]), *resume, *extra)
+    dest = p["results"] / "fit-cpu"
+    dest.mkdir(parents=True, exist_ok=True)
+    for name in ("eval_test.json", "confusion_test.png", "progress.csv", "skipped.json"):
+        if (p["fit"] / name).exists():
+            shutil.copy2(p["fit"] / name, dest / name)
+
+
+def step_rl(task: str, seeds: list[int], parallel: int, variants: list[str]) -> int:
+    """DDPG+HER vs + oracle ranking vs + ER-CNN ranking, same schedule and seeds."""
+    env, _, epochs = TASKS[task]
+    p = paths(task)
+    model = p["fit"] / "model.pt"
+    table = {"ddpg-her": "--log-episodes", "ddpg-her-rank": "--ranker oracle",
+             "ddpg-her-ercnn": f"--ranker cnn:{model}"}
+    if "ddpg-her-ercnn" in variants and not model.exists():
+        print(f"[ercnn] no fitted model at {model}; run the fit step first", file=sys.stderr)
+        return 2
+    cmd = ["--env", env, "--epochs", str(epochs), "--seeds", *map(str, seeds), "--runs",
+           str(p["runs"]), "--results", str(p["results"] / "rl"), "--parallel", str(parallel),
+           "--seed-major"]
+    for v in variants:
+        cmd += ["--variant", f"{v}={table[v]}"]
+    return sweep.main(cmd)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse the step and run it."""
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("step", choices=("logs", "data", "fit", "rl"))
+    ap.add_argument("--task", choices=sorted(TASKS), default="door")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    ap.add_argument("--variants", nargs="+", default=["ddpg-her", "ddpg-her-rank", "ddpg-her-ercnn"],
+                    choices=["ddpg-her", "ddpg-her-rank", "ddpg-her-ercnn"])
+    ap.add_argument("--parallel", type=int, default=1, help="runs at a time (one per core)")
+    args, extra = ap.parse_known_args(argv)
+    if args.step == "logs":
+        return step_logs(args.task, args.parallel)
+    if args.step == "data":
+        step_data(args.task, extra)
+    elif args.step == "fit":
+        step_fit(args.task, extra)
+    else:
+        return step_rl(args.task, args.seeds, args.parallel, args.variants)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
