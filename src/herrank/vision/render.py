@@ -21,7 +21,7 @@ from herrank.envs.state import set_sim_state, supports_sim_state  # noqa: E402
 from herrank.errors import UsageError  # noqa: E402
 
 #: Fixed free camera of the Fetch scenes: looks down at the table from the far side.
-FETCH_CAMERA = {"lookat": (1.3, 0.75, 0.42), "distance": 1.05, "azimuth": 180.0, "elevation": -55.0}
+FETCH_CAMERA = {"lookat": (1.3, 0.75, 0.42), "distance": 0.95, "azimuth": 180.0, "elevation": -60.0}
 #: RGBA of the marker drawn at the object's start position (Fetch).
 START_MARKER_RGBA = (0.1, 0.3, 1.0, 0.45)
 
