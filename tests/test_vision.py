@@ -318,3 +318,20 @@ def test_unreadable_and_mislabelled_files_are_skipped_and_reported(door_data, tm
     assert len(ds.skipped) == 2
     assert len(ds.labels) == len(train) - 2
     assert {s["file"] for s in ds.skipped} == {train[0]["file"], wrong["file"]}
+
+
+def test_log_episodes_resume_drops_logs_of_a_killed_epoch(tmp_path) -> None:
+    run = tmp_path / "run"
+    base = ["--preset", "fast", "--n-cycles", "2", "--no-progress", "--no-tensorboard"]
+    r = herrank_cli("train", "--env", DOOR, "--epochs", "1", "--log-episodes", "--run-dir", str(run), *base)
+    assert r.returncode == 0, r.stderr
+    stale = run / "episodes" / "epoch_00002.npz"
+    stale.write_bytes(b"half-written by a killed epoch")
+    r = herrank_cli("train", "--resume", str(run), "--epochs", "2", "--no-progress", "--no-tensorboard")
+    assert r.returncode == 0, r.stderr
+    with np.load(stale) as z:  # rewritten by the resumed epoch 2
+        assert z["episode"].tolist() == [4, 5, 6, 7] and np.all(z["epoch"] == 2)
+    r = herrank_cli("train", "--env", "herrank/PointGoal-v0", "--log-episodes", "--run-dir",
+                    str(tmp_path / "p"), *base)
+    one_error_line(r, "cannot save its sim state")
+    assert not (tmp_path / "p").exists()
