@@ -59,22 +59,31 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         "Writes OUT/model.pt (best by validation accuracy), OUT/checkpoints/last.pt, "
         "OUT/progress.csv, OUT/tb, OUT/eval_test.json and OUT/confusion_test.png.")
     f.add_argument("--data", type=Path, required=True, metavar="DIR", help="from 'herrank dataset'")
-    f.add_argument("--task", choices=("rank", "handle"), default="rank")
+    f.add_argument("--task", choices=("rank",), default="rank",
+                   help="rank: the ER-CNN, 5 groups (default)")
     f.add_argument("--out", type=Path, default=None, metavar="DIR", help="default: DATA/fit-<preset>")
     f.add_argument("--preset", choices=tuple(PRESETS), default="cpu", help="default: cpu")
     f.add_argument("--resume", action="store_true", help="continue OUT's last checkpoint")
     f.add_argument("--force", action="store_true", help="replace a model already in OUT")
     f.add_argument("--no-progress", action="store_true")
     f.add_argument("--no-tensorboard", action="store_true")
+    helps = {"epochs": "epochs", "batch_size": "images per SGD step",
+             "samples_per_epoch": "images drawn per epoch", "lr": "learning rate",
+             "optimizer": "sgd or adam", "momentum": "SGD momentum",
+             "weight_decay": "L2 weight decay", "input_size": "CNN input size (images are resized)",
+             "batch_norm": "BatchNorm after each ReLU conv",
+             "balanced": "draw training images class-balanced", "threads": "torch threads",
+             "seed": "seed of sampling and initialisation"}
     for field in dataclasses.fields(FitConfig):
         kind = {"int": int, "float": float, "str": str, "bool": None}[str(field.type)]
         flag = "--" + field.name.replace("_", "-")
+        text = (f"{helps.get(field.name, field.name)} (paper {getattr(PRESETS['paper'], field.name)}, "
+                f"cpu {getattr(PRESETS['cpu'], field.name)})")
         if kind is None:
             f.add_argument(flag, dest=field.name, action=argparse.BooleanOptionalAction,
-                           default=argparse.SUPPRESS, help="override the preset")
+                           default=argparse.SUPPRESS, help=text)
         else:
-            f.add_argument(flag, dest=field.name, type=kind, default=argparse.SUPPRESS,
-                           help="override the preset")
+            f.add_argument(flag, dest=field.name, type=kind, default=argparse.SUPPRESS, help=text)
     f.set_defaults(func=_cmd_fit)
 
 
