@@ -62,9 +62,9 @@ def main() -> None:
     ranker.rank(episodes_of(states[:2]))  # warm-up: renderer and GL context
     renderer = ranker._renderer
     assert renderer is not None
-    imgs = np.stack([resize(renderer.render(s), ranker.input_size) for s in states])
+    imgs = np.stack([resize(renderer.render(s), ranker.input_size, ranker.crop) for s in states])
     render_ms = median_ms(lambda: [renderer.render(s) for s in states[:10]], args.reps) / 10
-    resize_ms = median_ms(lambda: [resize(renderer.render(s), ranker.input_size) for s in states[:10]],
+    resize_ms = median_ms(lambda: [resize(renderer.render(s), ranker.input_size, ranker.crop) for s in states[:10]],
                           args.reps) / 10 - render_ms
     infer_2 = median_ms(lambda: predict(ranker.model, imgs[:2]), args.reps * 10) / 2
     infer_100 = median_ms(lambda: predict(ranker.model, imgs), args.reps) / 100

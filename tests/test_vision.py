@@ -335,3 +335,22 @@ def test_log_episodes_resume_drops_logs_of_a_killed_epoch(tmp_path) -> None:
                     str(tmp_path / "p"), *base)
     one_error_line(r, "cannot save its sim state")
     assert not (tmp_path / "p").exists()
+
+
+def test_crop_then_resize_is_the_same_in_loader_and_ranker(tmp_path) -> None:
+    from PIL import Image
+
+    from herrank.errors import UsageError
+    from herrank.vision.dataset import parse_crop, read_image, resize
+
+    img = np.zeros((64, 64, 3), np.uint8)
+    img[16:48, 8:40] = 200
+    assert parse_crop("16,8,32") == (16, 8, 32) and parse_crop("") is None
+    out = resize(img, 16, parse_crop("16,8,32"))
+    assert out.shape == (16, 16, 3) and np.all(out == 200)
+    Image.fromarray(img).save(tmp_path / "a.png")
+    np.testing.assert_array_equal(read_image(tmp_path / "a.png", 16, (16, 8, 32)), out)
+    with pytest.raises(ValueError):
+        resize(img, 16, (40, 40, 32))
+    with pytest.raises(UsageError):
+        parse_crop("1,2")

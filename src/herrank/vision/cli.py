@@ -71,6 +71,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
              "samples_per_epoch": "images drawn per epoch", "lr": "learning rate",
              "optimizer": "sgd or adam", "momentum": "SGD momentum",
              "weight_decay": "L2 weight decay", "input_size": "CNN input size (images are resized)",
+             "crop": "square 'top,left,side' (pixels) cut from each image before resizing; '' = all",
              "batch_norm": "BatchNorm after each ReLU conv",
              "balanced": "draw training images class-balanced", "threads": "torch threads",
              "seed": "seed of sampling and initialisation"}

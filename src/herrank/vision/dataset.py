@@ -226,8 +226,9 @@ class ImageSet:
 
 
 def load_split(data_dir: Path, split: str, input_size: int, n_classes: int,
-               progress: bool = False) -> ImageSet:
-    """Read one split listed in ``data_dir/manifest.csv``, resized to ``input_size``.
+               progress: bool = False, crop: tuple[int, int, int] | None = None) -> ImageSet:
+    """Read one split listed in ``data_dir/manifest.csv``, cropped (see :func:`resize`) and
+    resized to ``input_size``.
 
     Unreadable images and files whose name disagrees with their manifest group are skipped and
     listed in ``ImageSet.skipped`` (never silently dropped).
@@ -251,7 +252,7 @@ def load_split(data_dir: Path, split: str, input_size: int, n_classes: int,
             if edges is not None and group_from_name(r["file"], edges) != label:
                 raise ValueError(f"named as group {group_from_name(r['file'], edges)}, "
                                  f"listed as {label}")
-            images.append(read_image(path, input_size))
+            images.append(read_image(path, input_size, crop))
         except Exception as exc:  # noqa: BLE001 - every bad file is skipped and reported
             skipped.append({"file": r["file"], "why": f"{type(exc).__name__}: {exc}"})
             continue
@@ -261,17 +262,36 @@ def load_split(data_dir: Path, split: str, input_size: int, n_classes: int,
     return ImageSet(arr, np.asarray(labels, dtype=np.int64), files, skipped)
 
 
-def read_image(path: Path, size: int) -> np.ndarray:
+def read_image(path: Path, size: int, crop: tuple[int, int, int] | None = None) -> np.ndarray:
     """An RGB image file as ``(size, size, 3)`` uint8 (see :func:`resize`)."""
     from PIL import Image
 
     with Image.open(path) as im:
-        return resize(np.asarray(im.convert("RGB")), size)
+        return resize(np.asarray(im.convert("RGB")), size, crop)
 
 
-def resize(image: np.ndarray, size: int) -> np.ndarray:
-    """Area-average (PIL ``BOX``) resize of an ``(H, W, 3)`` uint8 image to ``size``; the data
-    set loader and the CNN ranker both use it, so training and ranking see the same pixels."""
+def parse_crop(text: str) -> tuple[int, int, int] | None:
+    """``"top,left,side"`` (pixels) -> a square crop box; ``""`` -> None (the whole image)."""
+    if not text:
+        return None
+    try:
+        top, left, side = (int(x) for x in text.split(","))
+    except ValueError:
+        raise UsageError(f"--crop must be 'top,left,side' in pixels, got {text!r}") from None
+    if top < 0 or left < 0 or side <= 0:
+        raise UsageError(f"--crop needs top, left >= 0 and side > 0, got {text!r}")
+    return top, left, side
+
+
+def resize(image: np.ndarray, size: int, crop: tuple[int, int, int] | None = None) -> np.ndarray:
+    """Crop the square ``crop = (top, left, side)`` (if given), then area-average (PIL ``BOX``)
+    resize an ``(H, W, 3)`` uint8 image to ``size``; the data set loader and the CNN ranker both
+    use it, so training and ranking see the same pixels."""
+    if crop is not None:
+        top, left, side = crop
+        if top + side > image.shape[0] or left + side > image.shape[1]:
+            raise ValueError(f"crop {crop} exceeds the {image.shape[0]}x{image.shape[1]} image")
+        image = image[top:top + side, left:left + side]
     if image.shape[0] == size and image.shape[1] == size:
         return np.ascontiguousarray(image[..., :3])
     from PIL import Image

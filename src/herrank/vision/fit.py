@@ -24,7 +24,7 @@ from tqdm import tqdm
 from herrank.checkpoint import atomic_torch_save, safe_load
 from herrank.errors import UsageError
 from herrank.logger import RunLogger
-from herrank.vision.dataset import META, ImageSet, load_split
+from herrank.vision.dataset import META, ImageSet, load_split, parse_crop
 from herrank.vision.model import PaperCNN, to_input
 
 #: Output width of each task's CNN.
@@ -46,6 +46,7 @@ class FitConfig:
     momentum: float = 0.0
     weight_decay: float = 0.0
     input_size: int = 256
+    crop: str = ""
     batch_norm: bool = False
     balanced: bool = False
     threads: int = 1
@@ -82,6 +83,7 @@ def validate(cfg: FitConfig) -> None:
         raise UsageError(f"--lr must be positive, got {cfg.lr}")
     if cfg.optimizer not in ("sgd", "adam"):
         raise UsageError(f"unknown optimizer {cfg.optimizer!r}; choose sgd or adam")
+    parse_crop(cfg.crop)
 
 
 @torch.no_grad()
@@ -200,7 +202,12 @@ def fit_cnn(data_dir: Path, task: str, out: Path, cfg: FitConfig, resume: bool =
     elif ((out / MODEL_FILE).exists() or last_path.exists()) and not force:
         raise UsageError(f"{out} already holds a fitted model; pass --resume or --force")
     torch.set_num_threads(cfg.threads)
-    sets = {s: load_split(data_dir, s, cfg.input_size, n_classes, progress) for s in ("train", "val", "test")}
+    crop = parse_crop(cfg.crop)
+    size = int(meta.get("image_size", 0))
+    if crop is not None and size and (crop[0] + crop[2] > size or crop[1] + crop[2] > size):
+        raise UsageError(f"--crop {cfg.crop} exceeds the data set's {size}x{size} images")
+    sets = {s: load_split(data_dir, s, cfg.input_size, n_classes, progress, crop)
+            for s in ("train", "val", "test")}
     skipped = _report_skipped(sets)
     train, val, test = sets["train"], sets["val"], sets["test"]
     for name, ds in sets.items():

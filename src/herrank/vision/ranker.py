@@ -12,7 +12,7 @@ from herrank.envs.state import SIM_STATE_KEY
 from herrank.errors import UsageError
 from herrank.ranking.fetch import fetch_task
 from herrank.replay.episode import Episodes
-from herrank.vision.dataset import resize
+from herrank.vision.dataset import parse_crop, resize
 from herrank.vision.fit import load_cnn, predict
 
 if TYPE_CHECKING:
@@ -48,6 +48,7 @@ class CNNRanker:
             raise UsageError(f"CNN ranker {path} was fitted on {fitted_on}, not {env_id}")
         self.input_size = int(meta["input_size"])
         self.image_size = int(meta.get("image_size", self.input_size))
+        self.crop = parse_crop(str(meta.get("fit", {}).get("crop", "")))
         self.env_id = env_id
         self.batch = int(batch)
         self._renderer: SceneRenderer | None = None
@@ -61,7 +62,7 @@ class CNNRanker:
 
             self._renderer = SceneRenderer(self.env_id, self.image_size)
         states = np.asarray(episodes.final_info[SIM_STATE_KEY])
-        return np.stack([resize(self._renderer.render(s), self.input_size) for s in states])
+        return np.stack([resize(self._renderer.render(s), self.input_size, self.crop) for s in states])
 
     def rank(self, episodes: Episodes) -> np.ndarray:
         """An ``int64`` group per episode."""
