@@ -16,12 +16,15 @@ import argparse
 import json
 import os
 import statistics
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the repo root, for experiments/
 
 from experiments.ercnn import TASKS, paths  # noqa: E402
 from herrank.logger import read_progress  # noqa: E402

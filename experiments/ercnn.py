@@ -27,6 +27,10 @@ TASKS = {
     "door": ("herrank/AuboDoor-v0", 30, 30),
     "fetchpush": ("FetchPush-v4", 20, 150),
 }
+#: Settings on top of ``fit-cnn --preset cpu`` per task: 30 epochs (the 12-epoch preset was still
+#: improving on the door data), and for the door a 216-pixel square around the arm and every door
+#: position the 30 cm cube allows (1.2x finer pixels at 128x128 input than the whole frame).
+FIT_ARGS = {"door": ["--epochs", "30", "--crop", "32,32,216"], "fetchpush": ["--epochs", "30"]}
 RUNS = Path("runs/ercnn")
 RESULTS = Path("benchmarks/results/ercnn")
 
@@ -69,8 +73,9 @@ def step_fit(task: str, extra: list[str]) -> None:
     p = paths(task)
     if not (p["fit"] / "eval_test.json").exists():
         resume = ["--resume"] if (p["fit"] / "checkpoints" / "last.pt").exists() else []
+        settings = [] if resume else FIT_ARGS[task]
         herrank("fit-cnn", "--data", str(p["data"]), "--task", "rank", "--preset", "cpu",
-                "--out", str(p["fit"]), *resume, *extra)
+                "--out", str(p["fit"]), *resume, *settings, *extra)
     dest = p["results"] / "fit-cpu"
     dest.mkdir(parents=True, exist_ok=True)
     for name in ("eval_test.json", "confusion_test.png", "progress.csv", "skipped.json"):
