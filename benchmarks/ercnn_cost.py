@@ -88,9 +88,8 @@ def main() -> None:
         "rank_s_per_epoch_100_episodes": per_epoch_s,
         "epoch_wall_s_median_ddpg_her": epoch_s,
         "share_of_epoch": per_epoch_s / (epoch_s + per_epoch_s) if walls else None,
-        "note": "epoch wall-clock from the DDPG+HER runs' time/train_s + time/test_s (runs "
-                "that shared the 2 cores with others, so the share is a lower bound of what an "
-                "unloaded machine shows)",
+        "note": "epoch wall-clock: median time/train_s + time/test_s of the DDPG+HER runs; "
+                "those runs, like this measurement, shared the 2 cores with other runs",
     }
     p["results"].mkdir(parents=True, exist_ok=True)
     (p["results"] / "cost.json").write_text(json.dumps(out, indent=2) + "\n")

@@ -199,7 +199,7 @@ def episodes_to(ep: np.ndarray, episodes: np.ndarray, med: np.ndarray, level: fl
 
 
 def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9), base: Path | None = None,
-            command: str | None = None) -> str:
+            command: str | None = None, doc: str = "docs/ranking.md") -> str:
     """The ranking comparison on one task: plot and table of every variant present."""
     base = RES / task if base is None else base
     present = [(v, name) for v, name in RANK_VARIANTS if seeds(base / v)]
@@ -253,9 +253,9 @@ def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9), base
                     f"{full['added_s_per_epoch']:.2f} s, {100 * full['share_of_epoch']:.2f} % of a "
                     f"{c['median_epoch_s_ddpg_her']:.0f} s DDPG+HER epoch. Ratios above 1 mean fewer episodes "
                     "than DDPG+HER; medians over the seeds listed, so a single seed is an anecdote, not a claim.")
-    command = command or f"python -m experiments.ranking --task {task}` (see docs/ranking.md"
+    command = command or f"python -m experiments.ranking --task {task}"
     return (f"### Experience ranking on {env_id}\n\n"
-            f"`{command}`\n\n"
+            f"`{command}` (see {doc})\n\n"
             f"![ranking]({plot_rel.relative_to(ROOT)})\n\n" + "\n".join(rows) + "\n")
 
 
@@ -276,10 +276,19 @@ def ercnn() -> str:
             ev = json.loads(ev_f.read_text())
             t = ev["test"]
             pc = ", ".join(f"{a:.2f}" if a is not None else "-" for a in t["per_class_accuracy"])
-            text += (f" ER-CNN (`fit --task {task}`, preset cpu: {ev['fit']['input_size']}px, {ev['epochs']} epochs): "
-                     f"**test accuracy {100 * t['accuracy']:.1f} %** on {t['n']} held-out images (per group {pc}; "
+            bal = np.mean([x for x in t["per_class_accuracy"] if x is not None])
+            crop = f", crop {ev['fit']['crop']}" if ev["fit"].get("crop") else ""
+            text += (f" ER-CNN (`fit --task {task}`, preset cpu: {ev['fit']['input_size']}px{crop}, {ev['epochs']} epochs): "
+                     f"**test accuracy {100 * t['accuracy']:.1f} %**, mean per-group accuracy {100 * bal:.1f} %, "
+                     f"on {t['n']} held-out images (per group {pc}; "
                      f"within one group {100 * t['within_one_group']:.1f} %); confusion matrix "
                      f"![confusion](benchmarks/results/ercnn/{task}/fit-cpu/confusion_test.png)")
+        abl = root / task / "ablation-12ep-nocrop" / "eval_test.json"
+        if abl.exists():
+            a = json.loads(abl.read_text())["test"]
+            pcs = [x for x in a["per_class_accuracy"] if x is not None]
+            text += (f" Ablation, the plain cpu preset (12 epochs, whole frame): test accuracy {100 * a['accuracy']:.1f} %, "
+                     f"mean per-group accuracy {100 * np.mean(pcs):.1f} %.")
         cost_f = root / task / "cost.json"
         if cost_f.exists():
             c = json.loads(cost_f.read_text())
@@ -290,7 +299,7 @@ def ercnn() -> str:
                      f"batches of 100); {c['rank_s_per_epoch_100_episodes']:.1f} s per 100-episode epoch.")
         parts.append(text)
     rl = ranking("door", "herrank/AuboDoor-v0", levels=(0.9,), base=root / "door" / "rl",
-                 command="python -m experiments.ercnn rl --task door --seeds 0 1 2 3 4` (see docs/ercnn.md")
+                 command="python -m experiments.ercnn rl --task door --seeds 0 1 2 3 4", doc="docs/ercnn.md")
     if not parts and not rl:
         return ""
     return "### ER-CNN (see docs/ercnn.md)\n\n" + "\n\n".join(parts) + "\n\n" + rl
