@@ -80,6 +80,21 @@ class TrainConfig:
     log_episodes: bool = _f(False, "record every training episode's final sim state, distance, "
                             "opening and oracle group under RUN_DIR/episodes/ (what 'herrank "
                             "dataset' replays); door and Fetch envs")
+    handle_detector: str = _f("", "a fitted handle detector (herrank fit-cnn --task handle; "
+                              "model.pt): the door env's end-effector camera is rendered every "
+                              "--detector-every steps, labelled by the simulator, and the detector's "
+                              "accuracy on a held-out part of that stream is logged as "
+                              "vision/handle_acc")
+    detector_online: bool = _f(False, "fine-tune the handle detector online on the RL image stream "
+                               "(SGD, lr = detector_lr / (1 + detector_decay * step)); the result is "
+                               "saved as RUN_DIR/handle_detector.pt")
+    detector_every: int = _f(5, "render and label one end-effector frame every this many env steps")
+    detector_lr: float = _f(1e-3, "online fine-tuning: initial SGD learning rate")
+    detector_decay: float = _f(2e-3, "online fine-tuning: learning-rate decay per SGD step")
+    detector_momentum: float = _f(0.9, "online fine-tuning: SGD momentum")
+    detector_steps: int = _f(2, "online fine-tuning: SGD steps (batch 16) per rollout cycle")
+    detector_holdout: int = _f(300, "frames of the stream held out (every 4th frame, until full) "
+                               "to measure the detector before and after fine-tuning")
     vector_mode: str = _f("sync", "parallel envs: 'sync' (in-process) or 'async' (worker processes)")
     torch_threads: int = _f(1, "torch threads for updates; >1 only on otherwise idle cores")
     parallel_update: bool = _f(False, "compute critic and actor gradients on two threads at once "
@@ -127,6 +142,13 @@ class TrainConfig:
             _floats(self.rank_edges, "--rank-edges", 3)
         if self.energy_clip <= 0 or self.energy_temperature <= 0:
             raise UsageError("--energy-clip and --energy-temperature must be positive")
+        for name in ("detector_every", "detector_steps", "detector_holdout"):
+            if getattr(self, name) <= 0:
+                raise UsageError(f"--{name.replace('_', '-')} must be a positive integer, got {getattr(self, name)}")
+        if self.detector_lr <= 0 or self.detector_decay < 0 or not 0 <= self.detector_momentum < 1:
+            raise UsageError("--detector-lr must be > 0, --detector-decay >= 0, --detector-momentum in [0, 1)")
+        if self.detector_online and not self.handle_detector:
+            raise UsageError("--detector-online needs --handle-detector PATH")
         if self.noise_eps < 0 or self.action_l2 < 0:
             raise UsageError("--noise-eps and --action-l2 must be >= 0")
 

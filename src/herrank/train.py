@@ -110,6 +110,18 @@ class Trainer:
         if cfg.log_episodes and not callable(getattr(self.oracle, "measure", None)):
             reward_env.close()
             raise UsageError(f"--log-episodes needs an oracle ranker with distances for {cfg.env_id}")
+        self.detector = None
+        if cfg.handle_detector:
+            from herrank.vision.online import HandleFrames, OnlineDetector
+
+            self.detector = OnlineDetector(cfg.handle_detector, cfg.detector_online, cfg.detector_lr,
+                                           cfg.detector_decay, cfg.detector_momentum, cfg.detector_steps,
+                                           holdout=cfg.detector_holdout, seed=cfg.seed)
+            try:
+                HandleFrames(make_goal_env(cfg.env_id)).close()  # the env must have the camera
+            except (UsageError, TypeError) as exc:
+                reward_env.close()
+                raise UsageError(f"--handle-detector: {exc}") from None
         if not resume:
             prepare_run_dir(self.run_dir, resume=False, force=force)
         self.cfg = cfg
@@ -148,8 +160,12 @@ class Trainer:
         self.timers: defaultdict[str, float] = defaultdict(float)
         self.bar: tqdm | None = None
         self._new_chunk = (0, 0)
+        if self.detector is not None and resume:
+            self.detector.restore(self.run_dir)
         self.venv = make_vector_env(cfg.env_id, cfg.rollout_batch_size, cfg.vector_mode,
-                                    sim_state=self.sim_state)
+                                    sim_state=self.sim_state,
+                                    handle_every=cfg.detector_every if self.detector else 0,
+                                    handle_size=self.detector.input_size if self.detector else 128)
         self.worker = RolloutWorker(self.venv, T, self.timers)
         self.messages = [
             f"env {cfg.env_id}: obs {self.info.obs_dim}, goal {self.info.goal_dim}, "
@@ -255,6 +271,8 @@ class Trainer:
             train_return.append(stats.returns)
             with timed(timers, "store"):
                 self._store(episodes)
+            if self.detector is not None:
+                self._detect(episodes)
             for _ in range(cfg.n_batches):
                 with timed(timers, "sample"):
                     batch = self._sample()
@@ -284,6 +302,10 @@ class Trainer:
                                "train/mean_return": float(np.concatenate(train_return).mean())}
         row.update({f"train/{k}": float(np.mean(v)) for k, v in losses.items()})
         row.update(self._rank_row())
+        if self.detector is not None:
+            row.update(self.detector.log_row())
+            row["time/detector_s"] = timers["detector"]
+            row["time/handle_render_s"] = timers["handle_render"]
         row["buffer/episodes"] = self.buffer.size
         row["time/env_steps_per_s"] = steps / train_s
         row["time/updates_per_s"] = n_upd / max(timers["update"], 1e-9)
@@ -293,6 +315,17 @@ class Trainer:
         row["sys/peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         self._new_chunk = (start_stored, self.buffer.total_stored)
         return row
+
+    def _detect(self, episodes: Episodes) -> None:
+        """Feed the episodes' labelled end-effector frames to the handle detector (and train it)."""
+        from herrank.vision.online import FRAMES_KEY, LABELS_KEY, RENDER_S_KEY
+
+        info = episodes.final_info
+        assert self.detector is not None
+        self.timers["handle_render"] += float(np.sum(info.get(RENDER_S_KEY, 0.0)))
+        with timed(self.timers, "detector"):
+            self.detector.observe(np.asarray(info[FRAMES_KEY]), np.asarray(info[LABELS_KEY]))
+            self.detector.train()
 
     def run(self) -> dict[str, float]:
         """Train until ``cfg.epochs``; returns the last log row."""
@@ -335,6 +368,8 @@ class Trainer:
             log["epoch"] = np.full(len(log["episode"]), self.epoch, np.int64)
             atomic_savez(self.run_dir / EPISODE_DIR / f"epoch_{self.epoch:05d}.npz", log)
             self._episode_log.clear()
+        if self.detector is not None:
+            self.detector.save(self.run_dir)
         payload = self._policy_payload()
         atomic_torch_save(payload, self.ckpt_dir / LAST_POLICY)
         success = row["test/success_rate"]

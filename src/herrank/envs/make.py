@@ -86,15 +86,17 @@ def env_info(env: gym.Env) -> EnvInfo:
     )
 
 
-def make_vector_env(env_id: str, n: int, mode: str = "async",
-                    sim_state: bool = False) -> gym.vector.VectorEnv:
+def make_vector_env(env_id: str, n: int, mode: str = "async", sim_state: bool = False,
+                    handle_every: int = 0, handle_size: int = 128) -> gym.vector.VectorEnv:
     """``n`` copies of ``env_id`` in worker processes (``async``) or in-process (``sync``).
 
     Autoreset is disabled: the caller resets all envs at the start of every batch of episodes.
     With ``sim_state``, each env is wrapped in :class:`~herrank.envs.state.SimStateInfo`, so the
-    last step's info carries the state needed to re-render the episode's end.
+    last step's info carries the state needed to re-render the episode's end. With
+    ``handle_every > 0``, each env is wrapped in :class:`~herrank.vision.online.HandleFrames`
+    (labelled end-effector frames at ``handle_size`` pixels, every ``handle_every`` steps).
     """
-    fns = [_EnvFn(env_id, sim_state) for _ in range(n)]
+    fns = [_EnvFn(env_id, sim_state, handle_every, handle_size) for _ in range(n)]
     mode_disabled = gym.vector.AutoresetMode.DISABLED
     if mode == "async" and n > 1:
         return gym.vector.AsyncVectorEnv(fns, context="fork", autoreset_mode=mode_disabled)
@@ -107,6 +109,8 @@ class _EnvFn:
 
     env_id: str
     sim_state: bool = False
+    handle_every: int = 0
+    handle_size: int = 128
 
     def __call__(self) -> gym.Env:
         import herrank  # noqa: F401  (registers herrank envs in spawned workers)
@@ -117,4 +121,8 @@ class _EnvFn:
             from herrank.envs.state import SimStateInfo
 
             env = SimStateInfo(env)
+        if self.handle_every > 0:
+            from herrank.vision.online import HandleFrames
+
+            env = HandleFrames(env, self.handle_every, self.handle_size)
         return env

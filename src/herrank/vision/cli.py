@@ -27,16 +27,34 @@ def _fractions(text: str) -> tuple[float, ...]:
 def add_parsers(sub: argparse._SubParsersAction) -> None:
     """Add ``dataset`` and ``fit-cnn`` to the ``herrank`` subcommands."""
     d = sub.add_parser(
-        "dataset", help="render an ER-CNN data set from training logs (Algorithm 2)",
-        description="Replay the episode logs of runs trained with --log-episodes, render each "
-        "episode's final state from the scene camera, name the image <distance>.png or "
-        "<distance>O.png (door hinge open > 0.05 rad; Fetch object moved > 2 cm), group the images "
-        "0-4 from their names with the oracle ranker's bin edges, and split them train/val/test, "
-        "stratified by group. Writes OUT/images/, OUT/manifest.csv and OUT/dataset.json.")
-    d.add_argument("--from-run", type=Path, nargs="+", required=True, metavar="RUN_DIR",
-                   help="runs trained with --log-episodes (one env)")
+        "dataset", help="render an ER-CNN (rank) or handle-detector (handle) data set",
+        description="--task rank (Algorithm 2): replay the episode logs of runs trained with "
+        "--log-episodes, render each episode's final state from the scene camera, name the image "
+        "<distance>.png or <distance>O.png (door hinge open > 0.05 rad; Fetch object moved > 2 cm), "
+        "group the images 0-4 from their names with the oracle ranker's bin edges, and split them "
+        "train/val/test, stratified by group. --task handle: render the door env's end-effector "
+        "camera during random, scripted and (--policy) trained approaches from random starts, "
+        "label each frame handle / no_handle by segmentation (visible handle pixels and the "
+        "unoccluded fraction; partly visible frames are dropped), until each class has its quota; "
+        "--randomize renders the domain-randomised 'outside' scene instead; --from-photos imports a "
+        "class-per-folder photo set (handle/, no_handle/). Writes OUT/images/, OUT/manifest.csv "
+        "(with the labelling evidence) and OUT/dataset.json.")
+    d.add_argument("--from-run", type=Path, nargs="+", default=None, metavar="RUN_DIR",
+                   help="rank: runs trained with --log-episodes (one env)")
     d.add_argument("--out", type=Path, required=True, metavar="DIR")
-    d.add_argument("--task", choices=("rank",), default="rank", help="data set kind (default: rank)")
+    d.add_argument("--task", choices=("rank", "handle"), default="rank",
+                   help="data set kind (default: rank)")
+    d.add_argument("--env", default="herrank/AuboDoor-v0", help="handle: the door env id")
+    d.add_argument("--camera", default="ee_cam", help="handle: camera to render (default: ee_cam)")
+    d.add_argument("--per-class", type=_positive, nargs=2, default=(1484, 1500),
+                   metavar=("NO_HANDLE", "HANDLE"),
+                   help="handle: frames per class (default: 1484 1500, the paper's counts)")
+    d.add_argument("--randomize", action="store_true",
+                   help="handle: domain-randomised scene (the 'outside' stand-in set)")
+    d.add_argument("--policy", type=Path, default=None, metavar="RUN_DIR",
+                   help="handle: also approach with this run's trained policy")
+    d.add_argument("--from-photos", type=Path, default=None, metavar="DIR",
+                   help="handle: import a class-per-folder photo set instead of rendering")
     d.add_argument("--size", type=_positive, default=256, help="image size in pixels (default: 256)")
     d.add_argument("--max-images", type=_positive, default=None,
                    help="render at most this many (stratified by group; default: every episode)")
@@ -59,8 +77,14 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         "Writes OUT/model.pt (best by validation accuracy), OUT/checkpoints/last.pt, "
         "OUT/progress.csv, OUT/tb, OUT/eval_test.json and OUT/confusion_test.png.")
     f.add_argument("--data", type=Path, required=True, metavar="DIR", help="from 'herrank dataset'")
-    f.add_argument("--task", choices=("rank",), default="rank",
-                   help="rank: the ER-CNN, 5 groups (default)")
+    f.add_argument("--task", choices=("rank", "handle"), default="rank",
+                   help="rank: the ER-CNN, 5 groups (default); handle: the handle detector, 2 classes")
+    f.add_argument("--eval-data", action="append", default=[], metavar="NAME=DIR",
+                   help="also evaluate on this data set's test split (or photo folder), reported "
+                   "as eval:NAME; repeatable (e.g. outside=runs/handle/data-outside)")
+    f.add_argument("--real", type=Path, default=None, metavar="DIR",
+                   help="handle: also evaluate on a folder of real photos (DIR/handle/, "
+                   "DIR/no_handle/), reported as eval:real")
     f.add_argument("--out", type=Path, default=None, metavar="DIR", help="default: DATA/fit-<preset>")
     f.add_argument("--preset", choices=tuple(PRESETS), default="cpu", help="default: cpu")
     f.add_argument("--resume", action="store_true", help="continue OUT's last checkpoint")
@@ -74,6 +98,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
              "crop": "square 'top,left,side' (pixels) cut from each image before resizing; '' = all",
              "batch_norm": "BatchNorm after each ReLU conv",
              "balanced": "draw training images class-balanced", "threads": "torch threads",
+             "augment": "augmentation: auto (paper for handle, none for rank), none, paper, or "
+             "overrides like 'paper,rotation=10' (keys flip rotation translate brightness "
+             "contrast saturation hue color_p)",
              "seed": "seed of sampling and initialisation"}
     for field in dataclasses.fields(FitConfig):
         kind = {"int": int, "float": float, "str": str, "bool": None}[str(field.type)]
@@ -87,9 +114,37 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
             f.add_argument(flag, dest=field.name, type=kind, default=argparse.SUPPRESS, help=text)
     f.set_defaults(func=_cmd_fit)
 
+    r = sub.add_parser(
+        "run", help="run a door policy behind a handle-detection gate; prints JSON",
+        description="Detection-gated pushing: each of --episodes seeded episodes starts the tool at "
+        "a random point in front of the door; the controller scans a fixed serpentine around the "
+        "door's nominal handle position until the gate fires on the end-effector camera, then "
+        "hands over to the policy for --push-steps steps. Success needs the door at its goal and a "
+        "hand-over while the handle really was in view (a false positive counts as a failure). "
+        "Gates: 'none' (the policy acts from the start for the whole scan+push budget), 'oracle' "
+        "(the simulator's label) or a handle detector model.pt. Give several to compare them on "
+        "the same episodes.")
+    r.add_argument("--env", default="herrank/AuboDoor-v0")
+    r.add_argument("--policy", type=Path, required=True, metavar="RUN_DIR", help="a trained door run")
+    r.add_argument("--gate", nargs="+", required=True, metavar="GATE", help="none, oracle or PATH")
+    r.add_argument("--episodes", type=_positive, default=100)
+    r.add_argument("--seed", type=int, default=0, help="episode i uses seed SEED + i")
+    r.add_argument("--scan-steps", type=_positive, default=60, help="longest scan (steps)")
+    r.add_argument("--push-steps", type=_positive, default=50, help="policy steps after hand-over")
+    r.add_argument("--threshold", type=float, default=0.5, help="detector probability that fires")
+    r.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="write summary.json and episodes_<gate>.csv here")
+    r.add_argument("--no-progress", action="store_true")
+    r.set_defaults(func=_cmd_run)
+
 
 def _cmd_dataset(args: argparse.Namespace) -> int:
     from herrank.vision.dataset import build_rank_dataset, format_histogram
+
+    if args.task == "handle":
+        return _cmd_handle_dataset(args)
+    if not args.from_run:
+        raise UsageError("--task rank needs --from-run RUN_DIR...")
 
     meta = build_rank_dataset(args.from_run, args.out, size=args.size, max_images=args.max_images,
                               per_group=args.per_group, splits=args.splits, seed=args.seed,
@@ -97,6 +152,48 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
     print(f"{meta['n_images']} images of {meta['env_id']} in {args.out} "
           f"(edges {meta['edges']}; {len(meta['skipped'])} skipped)")
     print(format_histogram(meta))
+    return 0
+
+
+def _cmd_handle_dataset(args: argparse.Namespace) -> int:
+    from herrank.vision.handle_data import build_handle_dataset, import_folder
+
+    if args.from_photos is not None:
+        meta = import_folder(args.from_photos, args.out, args.splits, args.seed, args.size, args.force)
+    else:
+        meta = build_handle_dataset(args.out, args.env, tuple(args.per_class), args.randomize,
+                                    args.policy, size=args.size, splits=args.splits, seed=args.seed,
+                                    camera=args.camera, progress=not args.no_progress,
+                                    force=args.force)
+    print(f"{meta['n_images']} handle-detector images in {args.out}: "
+          f"no_handle {meta['histogram'][0]}, handle {meta['histogram'][1]}"
+          + (f"; {meta['ambiguous_dropped']} partly visible frames dropped" if "ambiguous_dropped" in meta else "")
+          + (f"; {len(meta['skipped'])} unreadable files skipped" if meta.get("skipped") else ""))
+    for split, c in meta["splits"].items():
+        print(f"  {split:5s} no_handle {c[0]:5d}  handle {c[1]:5d}")
+    return 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from herrank.vision.gate import run_gated, write_results
+
+    for g in args.gate:  # every gate is checked before any episode runs
+        if g not in ("none", "oracle"):
+            from herrank.vision.gate import CNNGate
+
+            CNNGate(g)
+    summaries = []
+    for g in args.gate:
+        summary, results = run_gated(args.policy, g, args.episodes, args.seed, args.scan_steps,
+                                     args.push_steps, args.env, args.threshold,
+                                     progress=not args.no_progress)
+        summaries.append(summary)
+        if args.out is not None:
+            name = g if g in ("none", "oracle") else "cnn-" + Path(g).parent.name
+            write_results(results, args.out / f"episodes_{name}.csv")
+    if args.out is not None:
+        (args.out / "summary.json").write_text(json.dumps(summaries, indent=2) + "\n")
+    print(json.dumps(summaries, indent=1))
     return 0
 
 
@@ -108,8 +205,21 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         raise UsageError("--resume continues a fit as configured; only --epochs may change")
     cfg = dataclasses.replace(PRESETS[args.preset], **overrides)
     out = args.out if args.out is not None else args.data / f"fit-{args.preset}"
+    evals: dict[str, Path] = {}
+    for item in args.eval_data:
+        name, sep, path = item.partition("=")
+        if not sep or not name or not path:
+            raise UsageError(f"--eval-data needs NAME=DIR, got {item!r}")
+        evals[name] = Path(path)
+    if args.real is not None:
+        if args.task != "handle":
+            raise UsageError("--real is for --task handle")
+        evals["real"] = args.real
     report = fit_cnn(args.data, args.task, out, cfg, resume=args.resume, force=args.force,
-                     progress=not args.no_progress, tensorboard=not args.no_tensorboard)
-    print(json.dumps({"out": str(out), "test_accuracy": report["test"]["accuracy"],
-                      "per_class_accuracy": report["test"]["per_class_accuracy"]}))
+                     progress=not args.no_progress, tensorboard=not args.no_tensorboard,
+                     eval_sets=evals)
+    summary = {"out": str(out), "test_accuracy": report["test"]["accuracy"],
+               "per_class_accuracy": report["test"]["per_class_accuracy"]}
+    summary.update({k: v["accuracy"] for k, v in report.items() if k.startswith("eval:")})
+    print(json.dumps(summary))
     return 0

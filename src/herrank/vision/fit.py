@@ -24,6 +24,7 @@ from tqdm import tqdm
 from herrank.checkpoint import atomic_torch_save, safe_load
 from herrank.errors import UsageError
 from herrank.logger import RunLogger
+from herrank.vision.augment import augment_batch, make_augmenter, parse_augment, sample_grid
 from herrank.vision.dataset import META, ImageSet, load_split, parse_crop
 from herrank.vision.model import PaperCNN, to_input
 
@@ -49,6 +50,7 @@ class FitConfig:
     crop: str = ""
     batch_norm: bool = False
     balanced: bool = False
+    augment: str = "auto"
     threads: int = 1
     seed: int = 0
 
@@ -84,6 +86,30 @@ def validate(cfg: FitConfig) -> None:
     if cfg.optimizer not in ("sgd", "adam"):
         raise UsageError(f"unknown optimizer {cfg.optimizer!r}; choose sgd or adam")
     parse_crop(cfg.crop)
+    if cfg.augment != "auto":
+        parse_augment(cfg.augment)
+
+
+def resolve_augment(cfg: FitConfig, task: str) -> str:
+    """``auto`` is the paper's augmentation for the handle detector and none for the ER-CNN
+    (the paper augmented only its handle photos)."""
+    if cfg.augment != "auto":
+        return cfg.augment
+    return "paper" if task == "handle" else "none"
+
+
+def load_eval_set(path: Path, input_size: int, n_classes: int,
+                  crop: tuple[int, int, int] | None = None) -> ImageSet:
+    """An extra evaluation set: a herrank data set's test split, or a class-per-folder photo
+    folder (every readable image)."""
+    path = Path(path)
+    if (path / META).is_file():
+        return load_split(path, "test", input_size, n_classes, crop=crop)
+    from herrank.vision.handle_data import load_folder
+
+    if n_classes != 2:
+        raise UsageError(f"{path} is not a herrank data set (photo folders are for --task handle)")
+    return load_folder(path, input_size, crop)
 
 
 @torch.no_grad()
@@ -114,6 +140,12 @@ def metrics(labels: np.ndarray, pred: np.ndarray, n: int) -> dict[str, Any]:
         "support": support.tolist(), "confusion": m.tolist(),
         "within_one_group": float(np.mean(np.abs(labels - pred) <= 1)) if len(labels) else 0.0,
     }
+    if n == 2:  # the handle detector: positive class = handle
+        tp, fp, fn = int(m[1, 1]), int(m[0, 1]), int(m[1, 0])
+        prec = tp / (tp + fp) if tp + fp else 0.0
+        rec = tp / (tp + fn) if tp + fn else 0.0
+        out.update({"handle_precision": prec, "handle_recall": rec,
+                    "handle_f1": 2 * prec * rec / (prec + rec) if prec + rec else 0.0})
     return out
 
 
@@ -180,8 +212,10 @@ def _report_skipped(sets: dict[str, ImageSet]) -> list[dict[str, str]]:
 
 
 def fit_cnn(data_dir: Path, task: str, out: Path, cfg: FitConfig, resume: bool = False,
-            force: bool = False, progress: bool = True, tensorboard: bool = True) -> dict[str, Any]:
-    """Train, keep the best model by validation accuracy, evaluate it on the test split."""
+            force: bool = False, progress: bool = True, tensorboard: bool = True,
+            eval_sets: dict[str, Path] | None = None) -> dict[str, Any]:
+    """Train, keep the best model by validation accuracy, evaluate it on the test split and on
+    each of ``eval_sets`` (name -> data set or class-per-folder photo folder)."""
     if task not in TASK_CLASSES:
         raise UsageError(f"unknown task {task!r}; choose {', '.join(TASK_CLASSES)}")
     validate(cfg)
@@ -208,7 +242,12 @@ def fit_cnn(data_dir: Path, task: str, out: Path, cfg: FitConfig, resume: bool =
         raise UsageError(f"--crop {cfg.crop} exceeds the data set's {size}x{size} images")
     sets = {s: load_split(data_dir, s, cfg.input_size, n_classes, progress, crop)
             for s in ("train", "val", "test")}
-    skipped = _report_skipped(sets)
+    extra = {name: load_eval_set(p, cfg.input_size, n_classes, crop)
+             for name, p in (eval_sets or {}).items()}
+    for name, ds in extra.items():
+        if len(ds.labels) == 0:
+            raise UsageError(f"evaluation set {name} ({(eval_sets or {})[name]}) has no readable images")
+    skipped = _report_skipped({**sets, **{f"eval:{k}": v for k, v in extra.items()}})
     train, val, test = sets["train"], sets["val"], sets["test"]
     for name, ds in sets.items():
         if len(ds.labels) == 0:
@@ -239,6 +278,12 @@ def fit_cnn(data_dir: Path, task: str, out: Path, cfg: FitConfig, resume: bool =
     p = (1.0 / counts[train.labels]) if cfg.balanced else np.ones(len(train.labels))
     p /= p.sum()
     loss_fn = nn.CrossEntropyLoss()
+    aug_cfg = parse_augment(resolve_augment(cfg, task))
+    augmenter = make_augmenter(aug_cfg) if aug_cfg is not None else None
+    if augmenter is not None and not resume:
+        show = np.concatenate([np.flatnonzero(train.labels == k)[:2] for k in range(n_classes)])
+        sample_grid(train.images[show], augmenter, out / "augment_grid.png",
+                    title=f"augmentation {resolve_augment(cfg, task)!r}: {aug_cfg}")
     logger = RunLogger(out, resume_epoch=epoch if resume else None, tensorboard=tensorboard)
     steps = -(-cfg.samples_per_epoch // cfg.batch_size)
     bar = tqdm(total=cfg.epochs * steps, initial=epoch * steps, desc="fit-cnn", unit="batch",
@@ -250,7 +295,8 @@ def fit_cnn(data_dir: Path, task: str, out: Path, cfg: FitConfig, resume: bool =
             losses, correct, seen = [], 0, 0
             for _ in range(steps):
                 idx = rng.choice(len(train.labels), size=cfg.batch_size, p=p)
-                x = to_input(torch.from_numpy(train.images[idx]))
+                x = (augment_batch(augmenter, train.images[idx]) if augmenter is not None
+                     else to_input(torch.from_numpy(train.images[idx])))
                 y = torch.from_numpy(train.labels[idx])
                 logits = model(x)
                 loss = loss_fn(logits, y)
@@ -282,9 +328,15 @@ def fit_cnn(data_dir: Path, task: str, out: Path, cfg: FitConfig, resume: bool =
     best_model, _ = load_cnn(out / MODEL_FILE, task)
     report: dict[str, Any] = {"task": task, "data": str(data_dir), "env_id": meta.get("env_id"),
                               "fit": dataclasses.asdict(cfg), "epochs": epoch,
-                              "best_val_accuracy": best, "skipped": len(skipped)}
+                              "best_val_accuracy": best, "skipped": len(skipped),
+                              "augment": resolve_augment(cfg, task)}
     for name, ds in (("val", val), ("test", test)):
         report[name] = metrics(ds.labels, predict(best_model, ds.images), n_classes)
+    for name, ds in extra.items():
+        report[f"eval:{name}"] = {"path": str((eval_sets or {})[name]),
+                                  **metrics(ds.labels, predict(best_model, ds.images), n_classes)}
+        plot_confusion(np.asarray(report[f"eval:{name}"]["confusion"]), out / f"confusion_{name}.png",
+                       f"{task} CNN on {name}, accuracy {report[f'eval:{name}']['accuracy']:.3f}")
     (out / "eval_test.json").write_text(json.dumps(report, indent=2) + "\n")
     plot_confusion(np.asarray(report["test"]["confusion"]), out / "confusion_test.png",
                    f"{task} CNN, test accuracy {report['test']['accuracy']:.3f}")

@@ -144,11 +144,11 @@
         <geom name="hinge_barrel" type="cylinder" pos="0 0 0" size="0.012 0.29" mass="0.05" class="frame"
               rgba="0.5 0.5 0.5 1"/>
         <!-- Vertical bar handle on the robot side, 0.37 m from the hinge axis. -->
-        <geom name="handle_post_top" type="box" pos="-0.025 -0.37 0.06" size="0.025 0.008 0.008"
+        <geom name="handle_post_top" type="box" group="1" pos="-0.025 -0.37 0.06" size="0.025 0.008 0.008"
               mass="0.02" class="door" rgba="0.75 0.75 0.78 1"/>
-        <geom name="handle_post_bottom" type="box" pos="-0.025 -0.37 -0.06" size="0.025 0.008 0.008"
+        <geom name="handle_post_bottom" type="box" group="1" pos="-0.025 -0.37 -0.06" size="0.025 0.008 0.008"
               mass="0.02" class="door" rgba="0.75 0.75 0.78 1"/>
-        <geom name="handle_bar" type="box" pos="-0.06 -0.37 0" size="0.012 0.012 0.08" mass="0.1"
+        <geom name="handle_bar" type="box" group="1" pos="-0.06 -0.37 0" size="0.012 0.012 0.08" mass="0.1"
               class="door" rgba="0.75 0.75 0.78 1"/>
         <site name="handle" pos="-0.06 -0.37 0" size="0.01" rgba="0 1 0 1"/>
       </body>

@@ -1,0 +1,126 @@
+"""The handle-detector pipeline of issue 6: data -> fit -> online fine-tuning in RL -> gated pushing.
+
+Every step skips what is already done, so the command can be re-run until it is complete::
+
+    python -m experiments.handle data     # simulated and domain-randomised ("outside") frames
+    python -m experiments.handle fit      # herrank fit-cnn --task handle, cpu preset, each set
+    python -m experiments.handle online   # door RL with --detector-online (two start detectors)
+    python -m experiments.handle gate     # herrank run: ungated vs oracle gate vs detector gates
+
+Runs live under ``runs/handle``; manifests, data set statistics, fit reports, confusion matrices,
+augmentation grids, RL CSVs and gate results are copied to ``benchmarks/results/handle/``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+RUNS = Path("runs/handle")
+RESULTS = Path("benchmarks/results/handle")
+#: The trained door policy whose approaches are one of the data sources: issue 5's DDPG+HER
+#: logging run (seed 0, 30 epochs).
+DATA_POLICY = Path("runs/door-er/ddpg-her/seed0")
+#: The policy that pushes behind the gate: issue 5's oracle-ranked door run, seed 0.
+POLICY = Path("runs/door-er/ddpg-her-rank/seed0")
+DATA = {"sim": ["--seed", "0"], "outside": ["--randomize", "--seed", "1"]}
+#: Online fine-tuning runs: name -> detector it starts from (a DDPG+HER door run, 15 epochs).
+ONLINE = {"from-sim": "sim", "from-outside": "outside"}
+ONLINE_EPOCHS = 15
+
+
+def herrank(*args: str) -> None:
+    """Run a herrank subcommand; stop on failure."""
+    cmd = [sys.executable, "-m", "herrank.cli", *args]
+    print("[handle] " + " ".join(cmd), flush=True)
+    subprocess.run(cmd, check=True)
+
+
+def copy(src: Path, dest: Path) -> None:
+    """Copy a file into the results tree (creating folders)."""
+    if src.exists():
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(src, dest)
+
+
+def step_data() -> None:
+    """The plain simulated and the domain-randomised data sets (1484 / 1500 frames each)."""
+    for name, extra in DATA.items():
+        out = RUNS / f"data-{name}"
+        if not (out / "manifest.csv").exists():
+            herrank("dataset", "--task", "handle", "--out", str(out), "--policy", str(DATA_POLICY),
+                    "--no-progress", "--force", *extra)
+        for f in ("manifest.csv", "dataset.json"):
+            copy(out / f, RESULTS / f"data-{name}" / f)
+
+
+def step_fit() -> None:
+    """A detector per training set, each also evaluated on the other set's test split."""
+    for name in DATA:
+        out = RUNS / f"fit-{name}"
+        other = [o for o in DATA if o != name][0]
+        if not (out / "eval_test.json").exists():
+            resume = ["--resume"] if (out / "checkpoints" / "last.pt").exists() else []
+            herrank("fit-cnn", "--task", "handle", "--data", str(RUNS / f"data-{name}"), "--preset", "cpu",
+                    "--out", str(out), "--eval-data", f"{other}={RUNS / f'data-{other}'}",
+                    "--no-progress", *resume)
+        for f in ("eval_test.json", "progress.csv", "confusion_test.png", f"confusion_{other}.png",
+                  "augment_grid.png", "skipped.json"):
+            copy(out / f, RESULTS / f"fit-{name}" / f)
+
+
+def step_online() -> None:
+    """Door DDPG+HER runs that fine-tune a detector online on the end-effector stream."""
+    for name, start in ONLINE.items():
+        run = RUNS / "online" / name
+        done = (run / "progress.csv").exists() and sum(1 for _ in open(run / "progress.csv")) > ONLINE_EPOCHS
+        if not done:
+            if (run / "checkpoints" / "state.pt").exists():
+                herrank("train", "--resume", str(run), "--no-progress")
+            else:
+                herrank("train", "--env", "herrank/AuboDoor-v0", "--epochs", str(ONLINE_EPOCHS), "--seed", "0",
+                        "--run-dir", str(run), "--force", "--no-progress", "--label", f"online-{name}",
+                        "--handle-detector", str(RUNS / f"fit-{start}" / "model.pt"), "--detector-online")
+        for f in ("progress.csv", "config.json"):
+            copy(run / f, RESULTS / "online" / name / f)
+
+
+def step_gate(episodes: int) -> None:
+    """Ungated vs oracle gate vs the fitted and the fine-tuned detectors, same 100 episodes."""
+    out = RUNS / "gate"
+    if not (out / "summary.json").exists():
+        gates = ["none", "oracle", str(RUNS / "fit-sim" / "model.pt"),
+                 str(RUNS / "fit-outside" / "model.pt")]
+        tuned = RUNS / "online" / "from-outside" / "handle_detector.pt"
+        if tuned.exists():
+            gates.append(str(tuned))
+        herrank("run", "--policy", str(POLICY), "--gate", *gates, "--episodes", str(episodes),
+                "--out", str(out), "--no-progress")
+    for p in out.glob("*"):
+        copy(p, RESULTS / "gate" / p.name)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point."""
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("step", choices=("data", "fit", "online", "gate", "all"))
+    ap.add_argument("--episodes", type=int, default=100, help="gate: seeded episodes per gate")
+    args = ap.parse_args(argv)
+    steps = ["data", "fit", "online", "gate"] if args.step == "all" else [args.step]
+    for s in steps:
+        if s == "data":
+            step_data()
+        elif s == "fit":
+            step_fit()
+        elif s == "online":
+            step_online()
+        else:
+            step_gate(args.episodes)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
