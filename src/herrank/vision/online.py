@@ -224,10 +224,11 @@ class OnlineDetector:
                    "state_dict": self.model.state_dict(), "fine_tuned_from": str(self.path),
                    "sgd_steps": self.sgd_steps, "online_frames": self.seen}
         atomic_torch_save(payload, Path(run_dir) / DETECTOR_FILE)
-        atomic_torch_save({"model": self.model.state_dict(), "opt": self.opt.state_dict(),
+        (Path(run_dir) / "checkpoints").mkdir(parents=True, exist_ok=True)
+        atomic_torch_save({"format": 1, "model": self.model.state_dict(), "opt": self.opt.state_dict(),
                            "sched": self.sched.state_dict(), "sgd_steps": self.sgd_steps,
-                           "seen": self.seen, "before": self.before, "hold_x": self.hold_x,
-                           "hold_y": self.hold_y, "rng": self.rng.bit_generator.state},
+                           "seen": self.seen, "before": self.before,
+                           "hold_x": torch.from_numpy(self.hold_x), "hold_y": torch.from_numpy(self.hold_y), "rng": self.rng.bit_generator.state},
                           Path(run_dir) / "checkpoints" / DETECTOR_STATE)
 
     def restore(self, run_dir: Path) -> None:
@@ -241,7 +242,7 @@ class OnlineDetector:
             self.opt.load_state_dict(st["opt"])
             self.sched.load_state_dict(st["sched"])
             self.sgd_steps, self.seen, self.before = int(st["sgd_steps"]), int(st["seen"]), st["before"]
-            self.hold_x, self.hold_y = st["hold_x"], st["hold_y"]
+            self.hold_x, self.hold_y = st["hold_x"].numpy(), st["hold_y"].numpy()
             self.rng.bit_generator.state = st["rng"]
         except (KeyError, RuntimeError, ValueError) as exc:
             raise UsageError(f"{path} does not match this detector: {type(exc).__name__}: {exc}") from None
