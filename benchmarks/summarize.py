@@ -305,6 +305,83 @@ def ercnn() -> str:
     return "### ER-CNN (see docs/ercnn.md)\n\n" + "\n\n".join(parts) + "\n\n" + rl
 
 
+def handle() -> str:
+    """Handle detector: data sets, held-out accuracy per set, cost, online fine-tuning, gating."""
+    root = RES / "handle"
+    if not root.exists():
+        return ""
+    parts = []
+    for name, what in (("sim", "simulated"), ("outside", "domain-randomised 'outside'")):
+        f = root / f"data-{name}" / "dataset.json"
+        if f.exists():
+            m = json.loads(f.read_text())
+            src = ", ".join(f"{k} {sum(v):,}" for k, v in m["by_source"].items())
+            parts.append(f"- {what} set (`python -m experiments.handle data`): {m['n_images']:,} frames "
+                         f"({m['histogram'][1]:,} handle / {m['histogram'][0]:,} no handle) from {m['episodes']} "
+                         f"approach episodes ({src}); {m['ambiguous_dropped']} partly visible frames dropped.")
+    rows = ["| detector trained on | test set | frames | accuracy | handle precision | handle recall |",
+            "|---|---|---|---|---|---|"]
+    for name in ("sim", "outside"):
+        f = root / f"fit-{name}" / "eval_test.json"
+        if not f.exists():
+            continue
+        ev = json.loads(f.read_text())
+        for key, label in (("test", f"{name} (held out)"), *[(k, f"{k[5:]} (test split)") for k in ev if k.startswith("eval:")]):
+            t = ev[key]
+            rows.append(f"| {name} (cpu preset, {ev['epochs']} epochs, augment {ev['augment']}) | {label} | {t['n']} | "
+                        f"**{100 * t['accuracy']:.1f} %** | {100 * t['handle_precision']:.1f} % | {100 * t['handle_recall']:.1f} % |")
+    if len(rows) > 2:
+        parts.append("\nAccuracy (`python -m experiments.handle fit`; paper: 95.1 % simulated, 94.5 % real photos; "
+                     "goal >= 97 % simulated):\n\n" + "\n".join(rows))
+    cost_f = root / "cost.json"
+    if cost_f.exists():
+        c = json.loads(cost_f.read_text())
+        ms = c["ms_per_frame"]
+        batch = next(k for k in ms if k.startswith("inference_batch") and k != "inference_batch1")
+        parts.append(f"\nCost on this CPU, one thread (`python benchmarks/handle_cost.py --model runs/handle/fit-sim/model.pt "
+                     f"--out benchmarks/results/handle/cost.json`): detector inference **{ms['inference_batch1']:.2f} ms per frame** "
+                     f"at {c['input_size']}x{c['input_size']} (batch 1), {ms[batch]:.2f} ms batched ({batch[15:]}); rendering the "
+                     f"256x256 frame {ms['render_256']:.1f} ms, labelling it (two segmentation renders) "
+                     f"{ms['label_segmentation_x2']:.1f} ms; one SGD step (batch 16) {c['ms_per_sgd_step_batch16']:.0f} ms.")
+    online = root / "online"
+    rows = ["| run (starts from) | epochs | hold-out frames (handle share) | accuracy before | accuracy after | "
+            "SGD steps | final lr | detector + frames share of RL wall-clock | test success, last epoch |",
+            "|---|---|---|---|---|---|---|---|---|"]
+    for run in sorted(online.glob("*/progress.csv")):
+        import csv as _csv
+
+        with open(run, newline="") as fh:
+            r = list(_csv.DictReader(fh))
+        if not r:
+            continue
+        last = r[-1]
+        cost = sum(float(x["time/detector_s"]) + float(x["time/handle_render_s"]) for x in r)
+        wall = sum(float(x["time/train_s"]) for x in r)
+        rows.append(f"| {run.parent.name} | {len(r)} | {int(float(last['vision/holdout']))} "
+                    f"({float(last['vision/holdout_handle_frac']):.2f}) | {100 * float(last['vision/handle_acc_before']):.1f} % | "
+                    f"**{100 * float(last['vision/handle_acc']):.1f} %** | {int(float(last['vision/sgd_steps']))} | "
+                    f"{float(last['vision/lr']):.2e} | {100 * cost / wall:.1f} % | {float(last['test/success_rate']):.2f} |")
+    if len(rows) > 2:
+        parts.append("\nOnline fine-tuning on the RL stream (`python -m experiments.handle online`; door DDPG+HER, seed 0, "
+                     "frames every 5 steps, labelled by the simulator):\n\n" + "\n".join(rows))
+    g = root / "gate" / "summary.json"
+    if g.exists():
+        rows = ["| gate | success | hand-over rate | false hand-overs | door at goal | median steps to hand-over |",
+                "|---|---|---|---|---|---|"]
+        for s_ in json.loads(g.read_text()):
+            gate = s_["gate"] if s_["gate"] in ("none", "oracle") else "detector " + "/".join(Path(s_["gate"]).parts[-2:])
+            rows.append(f"| {gate} | **{s_['success_rate']:.2f}** | {s_['handover_rate']:.2f} | {s_['false_handover_rate']:.2f} | "
+                        f"{s_['door_at_goal_rate']:.2f} | {s_['median_handover_step']} |")
+        first = json.loads(g.read_text())[0]
+        parts.append(f"\nDetection-gated pushing (`python -m experiments.handle gate`), {first['episodes']} seeded episodes "
+                     f"per gate, the same for every gate; the handle is in view at the start in "
+                     f"{100 * first['start_sees_handle_rate']:.0f} % of them; scan at most {first['scan_steps']} steps, "
+                     f"then {first['push_steps']} policy steps:\n\n" + "\n".join(rows))
+    if not parts:
+        return ""
+    return "### Handle detector (see docs/handle.md)\n\n" + "\n".join(parts) + "\n"
+
+
 def pointpush() -> str:
     """The 5-seed ranking comparison on the tiny PointPush env."""
     f = RES / "pointpush" / "ranking.json"
@@ -354,7 +431,7 @@ def door() -> str:
 def main() -> None:
     """Write the summary and splice it into README.md."""
     parts = [p for p in (fetchreach(), fetchpush(), ranking("fetchpush", "FetchPush-v4"),
-                         ranking("fetchpickandplace", "FetchPickAndPlace-v4"), pointpush(), ercnn(), throughput(), memory(), door()) if p]
+                         ranking("fetchpickandplace", "FetchPickAndPlace-v4"), pointpush(), ercnn(), handle(), throughput(), memory(), door()) if p]
     body = "\n".join(parts)
     (RES / "summary.md").write_text(body)
     readme = ROOT / "README.md"

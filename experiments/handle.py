@@ -76,7 +76,8 @@ def step_online() -> None:
     """Door DDPG+HER runs that fine-tune a detector online on the end-effector stream."""
     for name, start in ONLINE.items():
         run = RUNS / "online" / name
-        done = (run / "progress.csv").exists() and sum(1 for _ in open(run / "progress.csv")) > ONLINE_EPOCHS
+        csv_path = run / "progress.csv"
+        done = csv_path.exists() and len(csv_path.read_text().splitlines()) > ONLINE_EPOCHS
         if not done:
             if (run / "checkpoints" / "state.pt").exists():
                 herrank("train", "--resume", str(run), "--no-progress")
