@@ -183,6 +183,8 @@ class Trainer:
             energy = trajectory_energy(episodes.achieved_goal, self.dt, self.cfg.energy_clip)
         st = self._rank_stats
         oracle_rank = rank if self.monitor is self.oracle else None
+        # The oracle's second opinion (agreement logs, episode logs) is instrumentation, not the
+        # ranker's cost, so it is left out of time/rank_s.
         if (self.compare or self.cfg.log_episodes) and self.oracle is not None:
             oracle_rank = self.oracle.rank(episodes) if oracle_rank is None else oracle_rank
         if self.compare and rank is not None and oracle_rank is not None:

@@ -88,17 +88,17 @@ class EpisodeBuffer:
     def save_chunk(self, path: Path, start: int, stop: int) -> None:
         """Write the episodes stored between global counts ``start`` and ``stop`` to ``path``.
 
-        The file is written beside ``path`` and renamed, so a crash never leaves half a chunk.
+        The file is written beside ``path``, synced and renamed, so a crash never leaves half a
+        chunk (:func:`herrank.checkpoint.atomic_savez`).
         """
+        from herrank.checkpoint import atomic_savez
+
         idx = self.stored_range(start, stop)
         arrays = {name: self.data[name][idx] for name in FIELDS}
         arrays.update({f"info.{k}": v[idx] for k, v in self.final_info.items()})
         arrays.update(rank=self.rank[idx], priority=self.priority[idx],
                       range=np.array([start, stop], np.int64))
-        tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "wb") as fh:
-            np.savez(fh, **arrays)
-        tmp.replace(path)
+        atomic_savez(path, arrays)
 
     def load_chunk(self, path: Path) -> None:
         """Append the episodes of a chunk written by :meth:`save_chunk`."""
