@@ -27,9 +27,11 @@ DATA_POLICY = Path("runs/door-er/ddpg-her/seed0")
 #: The policy that pushes behind the gate: issue 5's oracle-ranked door run, seed 0.
 POLICY = Path("runs/door-er/ddpg-her-rank/seed0")
 DATA = {"sim": ["--seed", "0"], "outside": ["--randomize", "--seed", "1"]}
-#: Online fine-tuning runs: name -> detector it starts from (a DDPG+HER door run, 15 epochs).
+#: Online fine-tuning runs: name -> detector it starts from (a DDPG+HER door run, 12 epochs).
 ONLINE = {"from-sim": "sim", "from-outside": "outside"}
-ONLINE_EPOCHS = 15
+ONLINE_EPOCHS = 12
+#: On top of ``fit-cnn --preset cpu``: 20 epochs (12 still improved on the first data sets).
+FIT_ARGS = ["--epochs", "20"]
 
 
 def herrank(*args: str) -> None:
@@ -46,9 +48,11 @@ def copy(src: Path, dest: Path) -> None:
         shutil.copy2(src, dest)
 
 
-def step_data() -> None:
+def step_data(only: str | None = None) -> None:
     """The plain simulated and the domain-randomised data sets (1484 / 1500 frames each)."""
     for name, extra in DATA.items():
+        if only is not None and name != only:
+            continue
         out = RUNS / f"data-{name}"
         if not (out / "manifest.csv").exists():
             herrank("dataset", "--task", "handle", "--out", str(out), "--policy", str(DATA_POLICY),
@@ -57,13 +61,15 @@ def step_data() -> None:
             copy(out / f, RESULTS / f"data-{name}" / f)
 
 
-def step_fit() -> None:
+def step_fit(only: str | None = None) -> None:
     """A detector per training set, each also evaluated on the other set's test split."""
     for name in DATA:
+        if only is not None and name != only:
+            continue
         out = RUNS / f"fit-{name}"
         other = [o for o in DATA if o != name][0]
         if not (out / "eval_test.json").exists():
-            resume = ["--resume"] if (out / "checkpoints" / "last.pt").exists() else []
+            resume = ["--resume"] if (out / "checkpoints" / "last.pt").exists() else FIT_ARGS
             herrank("fit-cnn", "--task", "handle", "--data", str(RUNS / f"data-{name}"), "--preset", "cpu",
                     "--out", str(out), "--eval-data", f"{other}={RUNS / f'data-{other}'}",
                     "--no-progress", *resume)
@@ -109,13 +115,14 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("step", choices=("data", "fit", "online", "gate", "all"))
     ap.add_argument("--episodes", type=int, default=100, help="gate: seeded episodes per gate")
+    ap.add_argument("--only", choices=tuple(DATA), default=None, help="data, fit: just this set")
     args = ap.parse_args(argv)
     steps = ["data", "fit", "online", "gate"] if args.step == "all" else [args.step]
     for s in steps:
         if s == "data":
-            step_data()
+            step_data(args.only)
         elif s == "fit":
-            step_fit()
+            step_fit(args.only)
         elif s == "online":
             step_online()
         else:

@@ -90,6 +90,8 @@ def test_label_rule_edges() -> None:
     rule = LabelRule(min_pixels=100, min_fraction=0.5, max_negative_pixels=10)
     assert rule.label(100, 200) == 1 and rule.label(99, 100) == -1
     assert rule.label(150, 301) == -1  # visible but mostly occluded: ambiguous
+    assert rule.label(500, 500, in_fov=False) == -1  # centre outside the frame: ambiguous
+    assert LabelRule(min_pixels=100, require_centre=False).label(500, 500, in_fov=False) == 1
     assert rule.label(9, 100) == 0 and rule.label(10, 100) == -1 and rule.label(0, 0) == 0
 
 
@@ -110,9 +112,9 @@ def test_dataset_is_balanced_with_evidence(handle_data) -> None:
     for r in rows:
         assert (handle_data / "images" / r["file"]).is_file()
         assert r["file"].startswith(r["class"] + "/")
-        assert rule.label(int(r["visible_px"]), int(r["full_px"])) == int(r["group"])
-        if r["group"] == "1":  # (the centre may be just outside the frame: in_fov is the centre's)
-            assert int(r["visible_px"]) >= 10 and float(r["visible_frac"]) >= 0.5
+        assert rule.label(int(r["visible_px"]), int(r["full_px"]), r["in_fov"] == "1") == int(r["group"])
+        if r["group"] == "1":
+            assert r["in_fov"] == "1" and float(r["visible_frac"]) >= 0.5
     assert {r["split"] for r in rows} == {"train", "val", "test"}
     meta = json.loads((handle_data / "dataset.json").read_text())
     assert meta["task"] == "handle" and sum(sum(c) for c in meta["by_source"].values()) == 48

@@ -4,10 +4,11 @@ domain-randomised "outside" scene (issue 6).
 Labels come from segmentation rendering of the end-effector camera (``ee_cam``): the handle's
 three geoms (group 1 in ``aubo_door.xml``) are counted twice, once in the full scene (what is
 *visible*, occlusion included) and once with every other geom hidden (its *full* projected area).
-A frame is ``handle`` (1) when at least ``min_pixels`` of the handle are visible and at least
-``min_fraction`` of its projected area is unoccluded; it is ``no_handle`` (0) when fewer than
-``max_negative_pixels`` are visible; anything in between is *ambiguous* (-1) and left out of data
-sets and of online training. The handle's projected pixel position and depth are recorded too, as
+A frame is ``handle`` (1) when at least ``min_pixels`` of the handle are visible, at least
+``min_fraction`` of its projected area is unoccluded and its centre projects inside the frame; it
+is ``no_handle`` (0) when fewer than ``max_negative_pixels`` are visible; anything in between
+(a small, cut or mostly hidden handle) is *ambiguous* (-1) and left out of data sets and of
+online training. The handle's projected pixel position and depth are recorded too, as
 evidence in the manifest.
 """
 
@@ -41,14 +42,16 @@ EVIDENCE_FIELDS = ("label", "visible_px", "full_px", "visible_frac", "u", "v", "
 class LabelRule:
     """When a frame counts as showing the handle (pixel counts are at the render size)."""
 
-    min_pixels: int = 150
+    min_pixels: int = 600
     min_fraction: float = 0.5
     max_negative_pixels: int = 10
+    require_centre: bool = True
 
-    def label(self, visible_px: int, full_px: int) -> int:
-        """1 (handle), 0 (no handle) or -1 (ambiguous: partly visible)."""
+    def label(self, visible_px: int, full_px: int, in_fov: bool = True) -> int:
+        """1 (handle), 0 (no handle) or -1 (ambiguous: small, cut by the frame or hidden)."""
         frac = visible_px / full_px if full_px else 0.0
-        if visible_px >= self.min_pixels and frac >= self.min_fraction:
+        if (visible_px >= self.min_pixels and frac >= self.min_fraction
+                and (in_fov or not self.require_centre)):
             return 1
         if visible_px < self.max_negative_pixels:
             return 0
@@ -116,7 +119,7 @@ class HandleLabeler:
         full = self._count(data, self._only)
         u, v, depth = self.project(data)
         in_fov = bool(depth > 0 and 0 <= u < self.size and 0 <= v < self.size)
-        return {"label": self.rule.label(visible, full), "visible_px": visible, "full_px": full,
+        return {"label": self.rule.label(visible, full, in_fov), "visible_px": visible, "full_px": full,
                 "visible_frac": round(visible / full, 4) if full else 0.0,
                 "u": round(u, 2), "v": round(v, 2), "depth": round(depth, 4), "in_fov": int(in_fov)}
 

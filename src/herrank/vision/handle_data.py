@@ -8,6 +8,7 @@ Both kinds end up as a herrank data set (``images/<class>/*.png``, ``manifest.cs
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import shutil
 from collections.abc import Sequence
@@ -130,8 +131,7 @@ def build_handle_dataset(out: Path, env_id: str = "herrank/AuboDoor-v0", per_cla
     meta = {"task": "handle", "env_id": env_id, "camera": camera, "image_size": size,
             "randomized": randomize, "class_names": list(CLASS_NAMES), "n_images": len(rows),
             "histogram": counts, "ambiguous_dropped": ambiguous, "episodes": episode,
-            "by_source": by_mode, "label_rule": {"min_pixels": r_.min_pixels, "min_fraction": r_.min_fraction,
-                                                 "max_negative_pixels": r_.max_negative_pixels},
+            "by_source": by_mode, "label_rule": dataclasses.asdict(r_),
             "splits": {s: [int(np.sum((labels == k) & (split == s))) for k in range(2)] for s in SPLITS},
             "policy_run": str(policy_run) if policy_run else None, "seed": seed, "skipped": []}
     (out / META).write_text(json.dumps(meta, indent=2) + "\n")
