@@ -330,6 +330,12 @@ def handle() -> str:
             t = ev[key]
             rows.append(f"| {name} (cpu preset, {ev['epochs']} epochs, augment {ev['augment']}) | {label} | {t['n']} | "
                         f"**{100 * t['accuracy']:.1f} %** | {100 * t['handle_precision']:.1f} % | {100 * t['handle_recall']:.1f} % |")
+    abl = root / "ablation-rule150" / "eval_test.json"
+    if abl.exists():
+        a = json.loads(abl.read_text())
+        rows.append(f"| ablation: first label rule (150 px, centre anywhere), sim, {a['epochs']} epochs | sim (held out) | "
+                    f"{a['test']['n']} | {100 * a['test']['accuracy']:.1f} % | {100 * a['test']['handle_precision']:.1f} % | "
+                    f"{100 * a['test']['handle_recall']:.1f} % |")
     if len(rows) > 2:
         parts.append("\nAccuracy (`python -m experiments.handle fit`; paper: 95.1 % simulated, 94.5 % real photos; "
                      "goal >= 97 % simulated):\n\n" + "\n".join(rows))
