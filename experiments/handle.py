@@ -62,7 +62,13 @@ def step_data(only: str | None = None) -> None:
 
 
 def step_fit(only: str | None = None) -> None:
-    """A detector per training set, each also evaluated on the other set's test split."""
+    """A detector per training set, each also evaluated on the other set's test split.
+
+    The simulated detector was then fitted on to 40 epochs (it was still improving at 20) in
+    ``fit-sim-e40``: a copy of ``fit-sim`` resumed with
+    ``herrank fit-cnn --task handle --data runs/handle/data-sim --out runs/handle/fit-sim-e40
+    --resume --epochs 40 --eval-data outside=runs/handle/data-outside``.
+    """
     for name in DATA:
         if only is not None and name != only:
             continue
@@ -73,6 +79,15 @@ def step_fit(only: str | None = None) -> None:
             herrank("fit-cnn", "--task", "handle", "--data", str(RUNS / f"data-{name}"), "--preset", "cpu",
                     "--out", str(out), "--eval-data", f"{other}={RUNS / f'data-{other}'}",
                     "--no-progress", *resume)
+    e40 = RUNS / "fit-sim-e40"
+    if only in (None, "sim") and not (e40 / "eval_test.json").exists():
+        if not (e40 / "checkpoints" / "last.pt").exists():
+            shutil.copytree(RUNS / "fit-sim", e40, dirs_exist_ok=True)
+        herrank("fit-cnn", "--task", "handle", "--data", str(RUNS / "data-sim"), "--out", str(e40),
+                "--resume", "--epochs", "40", "--eval-data", f"outside={RUNS / 'data-outside'}", "--no-progress")
+    for name in ("sim", "outside", "sim-e40"):
+        out = RUNS / f"fit-{name}"
+        other = "sim" if name == "outside" else "outside"
         for f in ("eval_test.json", "progress.csv", "confusion_test.png", f"confusion_{other}.png",
                   "augment_grid.png", "skipped.json"):
             copy(out / f, RESULTS / f"fit-{name}" / f)
@@ -99,8 +114,8 @@ def step_gate(episodes: int) -> None:
     """Ungated vs oracle gate vs the fitted and the fine-tuned detectors, same 100 episodes."""
     out = RUNS / "gate"
     if not (out / "summary.json").exists():
-        gates = ["none", "oracle", str(RUNS / "fit-sim" / "model.pt"),
-                 str(RUNS / "fit-outside" / "model.pt")]
+        sim = RUNS / "fit-sim-e40" if (RUNS / "fit-sim-e40" / "eval_test.json").exists() else RUNS / "fit-sim"
+        gates = ["none", "oracle", str(sim / "model.pt"), str(RUNS / "fit-outside" / "model.pt")]
         tuned = RUNS / "online" / "from-outside" / "handle_detector.pt"
         if tuned.exists():
             gates.append(str(tuned))
