@@ -27,9 +27,10 @@ DATA_POLICY = Path("runs/door-er/ddpg-her/seed0")
 #: The policy that pushes behind the gate: issue 5's oracle-ranked door run, seed 0.
 POLICY = Path("runs/door-er/ddpg-her-rank/seed0")
 DATA = {"sim": ["--seed", "0"], "outside": ["--randomize", "--seed", "1"]}
-#: Online fine-tuning runs: name -> detector it starts from (a DDPG+HER door run, 12 epochs).
+#: Online fine-tuning runs: name -> detector it starts from (a DDPG+HER door run, 6 epochs: with
+#: frames every 5 steps and 2 SGD steps per cycle an epoch costs about 3x a plain one here).
 ONLINE = {"from-sim": "sim", "from-outside": "outside"}
-ONLINE_EPOCHS = 12
+ONLINE_EPOCHS = 6
 #: On top of ``fit-cnn --preset cpu``: 20 epochs (12 still improved on the first data sets).
 FIT_ARGS = ["--epochs", "20"]
 
@@ -101,7 +102,7 @@ def step_online() -> None:
         done = csv_path.exists() and len(csv_path.read_text().splitlines()) > ONLINE_EPOCHS
         if not done:
             if (run / "checkpoints" / "state.pt").exists():
-                herrank("train", "--resume", str(run), "--no-progress")
+                herrank("train", "--resume", str(run), "--epochs", str(ONLINE_EPOCHS), "--no-progress")
             else:
                 herrank("train", "--env", "herrank/AuboDoor-v0", "--epochs", str(ONLINE_EPOCHS), "--seed", "0",
                         "--run-dir", str(run), "--force", "--no-progress", "--label", f"online-{name}",

@@ -1,7 +1,11 @@
-"""Vision: the paper's CNN, ER-CNN data sets (Algorithm 2), fitting, and the CNN ranker.
+"""Vision: the paper's CNN, ER-CNN data sets (Algorithm 2), fitting, the CNN ranker, and the
+door-handle detector (segmentation labels, domain randomisation, augmentation, online
+fine-tuning, the detection-gated controller).
 
-``herrank dataset`` builds data sets from training logs; ``herrank fit-cnn`` fits the CNN;
-``--ranker cnn:PATH`` ranks episodes with it inside RL.
+``herrank dataset`` builds data sets (``--task rank`` from training logs, ``--task handle`` from
+the end-effector camera); ``herrank fit-cnn`` fits the CNN; ``--ranker cnn:PATH`` ranks episodes
+with it inside RL; ``--handle-detector PATH --detector-online`` fine-tunes a detector during RL;
+``herrank run --gate`` pushes only once the detector sees the handle.
 """
 
 from herrank.vision.model import PaperCNN, feature_sizes
