@@ -370,6 +370,20 @@ def handle() -> str:
     if len(rows) > 2:
         parts.append("\nOnline fine-tuning on the RL stream (`python -m experiments.handle online`; door DDPG+HER, seed 0, "
                      "frames every 5 steps, labelled by the simulator):\n\n" + "\n".join(rows))
+    oe = root / "online_eval.json"
+    if oe.exists():
+        rows = ["| run | set | frames (handle / no handle) | accuracy before -> after | balanced accuracy before -> after |",
+                "|---|---|---|---|---|"]
+        for run, v in json.loads(oe.read_text()).items():
+            for key, label in (("holdout", "RL-stream hold-out"), ("sim_test", "simulated test split")):
+                b, a = v[f"{key}_before"], v[f"{key}_after"]
+                cm = np.asarray(b["confusion"])
+                rows.append(f"| {run} | {label} | {int(cm[1].sum())} / {int(cm[0].sum())} | "
+                            f"{100 * b['accuracy']:.1f} % -> **{100 * a['accuracy']:.1f} %** | "
+                            f"{100 * b['balanced_accuracy']:.1f} % -> {100 * a['balanced_accuracy']:.1f} % |")
+        parts.append("\nBefore and after fine-tuning, per class (`python benchmarks/handle_online_eval.py --runs "
+                     "runs/handle/online/* --sim-data runs/handle/data-sim --out benchmarks/results/handle/online_eval.json`):"
+                     "\n\n" + "\n".join(rows))
     g = root / "gate" / "summary.json"
     if g.exists():
         rows = ["| gate | success | hand-over rate | false hand-overs | door at goal | median steps to hand-over |",

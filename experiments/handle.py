@@ -109,6 +109,9 @@ def step_online() -> None:
                         "--handle-detector", str(RUNS / f"fit-{start}" / "model.pt"), "--detector-online")
         for f in ("progress.csv", "config.json"):
             copy(run / f, RESULTS / "online" / name / f)
+    subprocess.run([sys.executable, "benchmarks/handle_online_eval.py", "--runs",
+                    *(str(RUNS / "online" / n) for n in ONLINE), "--sim-data", str(RUNS / "data-sim"),
+                    "--out", str(RESULTS / "online_eval.json")], check=True)
 
 
 def step_gate(episodes: int) -> None:
