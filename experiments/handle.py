@@ -120,9 +120,10 @@ def step_gate(episodes: int) -> None:
     if not (out / "summary.json").exists():
         sim = RUNS / "fit-sim-e40" if (RUNS / "fit-sim-e40" / "eval_test.json").exists() else RUNS / "fit-sim"
         gates = ["none", "oracle", str(sim / "model.pt"), str(RUNS / "fit-outside" / "model.pt")]
-        tuned = RUNS / "online" / "from-outside" / "handle_detector.pt"
-        if tuned.exists():
-            gates.append(str(tuned))
+        for name in ONLINE:  # the detectors fine-tuned online
+            tuned = RUNS / "online" / name / "handle_detector.pt"
+            if tuned.exists():
+                gates.append(str(tuned))
         herrank("run", "--policy", str(POLICY), "--gate", *gates, "--episodes", str(episodes),
                 "--out", str(out), "--no-progress")
     for p in out.glob("*"):
