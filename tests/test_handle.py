@@ -4,8 +4,6 @@ detectors here are built or fitted in the tests."""
 
 import csv
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import gymnasium as gym
@@ -22,20 +20,9 @@ from herrank.vision.handle import HandleLabeler, LabelRule, place_tool
 from herrank.vision.handle_data import build_handle_dataset, load_folder
 from herrank.vision.model import PaperCNN
 from herrank.vision.online import OnlineDetector
+from tests.cli_helpers import herrank_cli, one_error_line
 
 DOOR = "herrank/AuboDoor-v0"
-
-
-def herrank_cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "herrank.cli", *args], capture_output=True,
-                          text=True, timeout=300)
-
-
-def one_error_line(r: subprocess.CompletedProcess, needle: str) -> None:
-    assert r.returncode == 2, (r.returncode, r.stderr)
-    lines = [ln for ln in r.stderr.splitlines() if ln.strip() and "Adroit" not in ln]
-    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
-    assert needle in lines[0], lines[0]
 
 
 def aim_camera_at_handle(env, depth: float) -> None:

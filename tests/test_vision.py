@@ -3,8 +3,6 @@ CNN ranker agreeing with the oracle (on a model fitted here; nothing is download
 
 import csv
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import gymnasium as gym
@@ -27,6 +25,7 @@ from herrank.vision.dataset import (
 )
 from herrank.vision.fit import FitConfig, fit_cnn, load_cnn, metrics
 from herrank.vision.model import PaperCNN, feature_sizes, to_input
+from tests.cli_helpers import herrank_cli, one_error_line
 
 DOOR = "herrank/AuboDoor-v0"
 EDGES = (0.28, 0.36, 0.44)
@@ -35,18 +34,6 @@ EDGES = (0.28, 0.36, 0.44)
 def read_rows(path: Path) -> list[dict[str, str]]:
     with open(path, newline="") as fh:
         return list(csv.DictReader(fh))
-
-
-def herrank_cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "herrank.cli", *args], capture_output=True,
-                          text=True, timeout=300)
-
-
-def one_error_line(r: subprocess.CompletedProcess, needle: str) -> None:
-    assert r.returncode == 2, (r.returncode, r.stderr)
-    lines = [ln for ln in r.stderr.splitlines() if ln.strip() and "Adroit" not in ln]
-    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
-    assert needle in lines[0], lines[0]
 
 
 # ----------------------------------------------------------------- naming and grouping

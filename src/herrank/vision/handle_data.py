@@ -52,7 +52,7 @@ def build_handle_dataset(out: Path, env_id: str = "herrank/AuboDoor-v0", per_cla
     from PIL import Image
 
     from herrank.envs.make import make_goal_env
-    from herrank.vision.handle import DomainRandomizer, HandleLabeler, approach_frames
+    from herrank.vision.handle import DomainRandomizer, HandleLabeler, approach_frames, check_camera
 
     out = Path(out)
     if (out / MANIFEST).exists() and not force:
@@ -64,8 +64,6 @@ def build_handle_dataset(out: Path, env_id: str = "herrank/AuboDoor-v0", per_cla
     if not hasattr(u, "render_camera") or not hasattr(u, "handle_position"):
         env.close()
         raise UsageError(f"{env_id} is not a door env; the handle data set needs herrank/AuboDoor-v0")
-    from herrank.vision.handle import check_camera
-
     try:
         check_camera(u.model, camera)
     except UsageError:
