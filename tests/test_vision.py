@@ -13,6 +13,7 @@ import torch
 import herrank  # noqa: F401  (registers the envs)
 from herrank.envs.door import scripted_door_action
 from herrank.envs.state import SimStateInfo, get_sim_state, set_sim_state
+from herrank.errors import UsageError
 from herrank.ranking import DoorOracleRanker
 from herrank.replay.episode import Episodes
 from herrank.vision.dataset import (
@@ -23,7 +24,7 @@ from herrank.vision.dataset import (
     parse_name,
     stratified_splits,
 )
-from herrank.vision.fit import FitConfig, fit_cnn, load_cnn, metrics
+from herrank.vision.fit import FitConfig, fit_cnn, load_cnn, lr_at, metrics, validate
 from herrank.vision.model import PaperCNN, feature_sizes, to_input
 from tests.cli_helpers import herrank_cli, one_error_line
 
@@ -99,6 +100,14 @@ def test_metrics_confusion() -> None:
     assert m["accuracy"] == 0.75
     assert m["per_class_accuracy"] == [0.5, 1.0, 1.0]
     assert m["precision"] == [1.0, 0.5, 1.0]
+
+
+def test_cosine_lr_schedule() -> None:
+    cfg = FitConfig(epochs=4, lr=0.1, lr_schedule="cosine")
+    assert [round(lr_at(cfg, e), 6) for e in range(4)] == [0.1, 0.085355, 0.05, 0.014645]
+    assert lr_at(FitConfig(epochs=4, lr=0.1), 3) == 0.1  # constant is the default
+    with pytest.raises(UsageError, match="lr-schedule"):
+        validate(FitConfig(lr_schedule="step"))
 
 
 # ----------------------------------------------------------------- sim states
@@ -233,11 +242,13 @@ def test_train_with_cnn_ranker_logs_agreement(door_model, tmp_path) -> None:
 def test_fit_resume_continues(door_data, tmp_path) -> None:
     out = tmp_path / "fit"
     cfg = FitConfig(epochs=1, batch_size=8, samples_per_epoch=16, optimizer="adam", input_size=48,
-                    batch_norm=True)
+                    batch_norm=True, lr_schedule="cosine")
     fit_cnn(door_data, "rank", out, cfg, progress=False, tensorboard=False)
     fit_cnn(door_data, "rank", out, FitConfig(epochs=2), resume=True, progress=False, tensorboard=False)
     rows = read_rows(out / "progress.csv")
     assert [int(r["epoch"]) for r in rows] == [1, 2]
+    # the schedule is a function of the epoch: after resume epoch 2 of 2 runs at lr/2
+    assert [float(r["train/lr"]) for r in rows] == [1e-3, 5e-4]
     _, meta = load_cnn(out / "model.pt", "rank")
     assert meta["input_size"] == 48  # the resumed fit kept its own settings
 

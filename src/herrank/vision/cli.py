@@ -93,6 +93,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     f.add_argument("--no-tensorboard", action="store_true")
     helps = {"epochs": "epochs", "batch_size": "images per SGD step",
              "samples_per_epoch": "images drawn per epoch", "lr": "learning rate",
+             "lr_schedule": "constant, or cosine (anneal lr to 0 over --epochs)",
              "optimizer": "sgd or adam", "momentum": "SGD momentum",
              "weight_decay": "L2 weight decay", "input_size": "CNN input size (images are resized)",
              "crop": "square 'top,left,side' (pixels) cut from each image before resizing; '' = all",

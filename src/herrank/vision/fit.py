@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import random
 import time
 from dataclasses import dataclass
@@ -43,6 +44,7 @@ class FitConfig:
     batch_size: int = 16
     samples_per_epoch: int = 1000
     lr: float = 1e-3
+    lr_schedule: str = "constant"
     optimizer: str = "sgd"
     momentum: float = 0.0
     weight_decay: float = 0.0
@@ -74,6 +76,14 @@ def make_optimizer(cfg: FitConfig, params: Any) -> torch.optim.Optimizer:
     raise UsageError(f"unknown optimizer {cfg.optimizer!r}; choose sgd or adam")
 
 
+def lr_at(cfg: FitConfig, epoch: int) -> float:
+    """The learning rate of epoch ``epoch`` (0-based): ``constant``, or ``cosine`` annealing from
+    ``lr`` to 0 over ``epochs`` (a pure function of the epoch, so resume needs no state)."""
+    if cfg.lr_schedule == "cosine":
+        return 0.5 * cfg.lr * (1.0 + math.cos(math.pi * epoch / cfg.epochs))
+    return cfg.lr
+
+
 def validate(cfg: FitConfig) -> None:
     """One-line errors for out-of-range settings."""
     for name in ("epochs", "batch_size", "samples_per_epoch", "input_size", "threads"):
@@ -85,6 +95,8 @@ def validate(cfg: FitConfig) -> None:
         raise UsageError(f"--lr must be positive, got {cfg.lr}")
     if cfg.optimizer not in ("sgd", "adam"):
         raise UsageError(f"unknown optimizer {cfg.optimizer!r}; choose sgd or adam")
+    if cfg.lr_schedule not in ("constant", "cosine"):
+        raise UsageError(f"unknown --lr-schedule {cfg.lr_schedule!r}; choose constant or cosine")
     parse_crop(cfg.crop)
     if cfg.augment != "auto":
         parse_augment(cfg.augment)
@@ -291,6 +303,9 @@ def fit_cnn(data_dir: Path, task: str, out: Path, cfg: FitConfig, resume: bool =
     try:
         while epoch < cfg.epochs:
             tic = time.perf_counter()
+            lr = lr_at(cfg, epoch)
+            for group in opt.param_groups:
+                group["lr"] = lr
             model.train()
             losses, correct, seen = [], 0, 0
             for _ in range(steps):
@@ -311,7 +326,7 @@ def fit_cnn(data_dir: Path, task: str, out: Path, cfg: FitConfig, resume: bool =
             val_pred = predict(model, val.images)
             val_acc = float(np.mean(val_pred == val.labels))
             row = {"epoch": epoch, "train/loss": float(np.mean(losses)), "train/accuracy": correct / seen,
-                   "val/accuracy": val_acc, "time/epoch_s": time.perf_counter() - tic}
+                   "val/accuracy": val_acc, "train/lr": lr, "time/epoch_s": time.perf_counter() - tic}
             if val_acc > best:
                 best = val_acc
                 atomic_torch_save(model_payload(model, cfg, task, meta, val_acc, epoch), out / MODEL_FILE)
