@@ -321,14 +321,15 @@ def handle() -> str:
                          f"approach episodes ({src}); {m['ambiguous_dropped']} partly visible frames dropped.")
     rows = ["| detector trained on | test set | frames | accuracy | handle precision | handle recall |",
             "|---|---|---|---|---|---|"]
-    for name in ("sim", "sim-e40", "outside"):
+    for name in ("sim", "sim-e40", "sim-cos", "outside"):
         f = root / f"fit-{name}" / "eval_test.json"
         if not f.exists():
             continue
         ev = json.loads(f.read_text())
         for key, label in (("test", f"{name.split('-')[0]} (held out)"), *[(k, f"{k[5:]} (test split)") for k in ev if k.startswith("eval:")]):
             t = ev[key]
-            rows.append(f"| {name} (cpu preset, {ev['epochs']} epochs, augment {ev['augment']}) | {label} | {t['n']} | "
+            sched = "" if ev["fit"].get("lr_schedule", "constant") == "constant" else ", cosine lr"
+            rows.append(f"| {name} (cpu preset, {ev['epochs']} epochs{sched}, augment {ev['augment']}) | {label} | {t['n']} | "
                         f"**{100 * t['accuracy']:.1f} %** | {100 * t['handle_precision']:.1f} % | {100 * t['handle_recall']:.1f} % |")
     abl = root / "ablation-rule150" / "eval_test.json"
     if abl.exists():

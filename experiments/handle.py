@@ -33,6 +33,12 @@ ONLINE = {"from-sim": "sim", "from-outside": "outside"}
 ONLINE_EPOCHS = 6
 #: On top of ``fit-cnn --preset cpu``: 20 epochs (12 still improved on the first data sets).
 FIT_ARGS = ["--epochs", "20"]
+#: Further fits from scratch: name -> (training set, flags on top of the cpu preset). ``sim-cos``:
+#: 40 epochs with the learning rate annealed to 0 (cosine); the constant-lr 40-epoch fit still
+#: oscillated at the end (validation 96.7-98.4 % over its last 3 epochs).
+FIT_VARIANTS: dict[str, tuple[str, list[str]]] = {
+    "sim-cos": ("sim", ["--epochs", "40", "--lr-schedule", "cosine"]),
+}
 
 
 def herrank(*args: str) -> None:
@@ -86,9 +92,17 @@ def step_fit(only: str | None = None) -> None:
             shutil.copytree(RUNS / "fit-sim", e40, dirs_exist_ok=True)
         herrank("fit-cnn", "--task", "handle", "--data", str(RUNS / "data-sim"), "--out", str(e40),
                 "--resume", "--epochs", "40", "--eval-data", f"outside={RUNS / 'data-outside'}", "--no-progress")
-    for name in ("sim", "outside", "sim-e40"):
+    for name, (data, extra) in FIT_VARIANTS.items():
         out = RUNS / f"fit-{name}"
-        other = "sim" if name == "outside" else "outside"
+        if only in (None, data) and not (out / "eval_test.json").exists():
+            other = [o for o in DATA if o != data][0]
+            resume = ["--resume"] if (out / "checkpoints" / "last.pt").exists() else ["--force", *extra]
+            herrank("fit-cnn", "--task", "handle", "--data", str(RUNS / f"data-{data}"), "--preset", "cpu",
+                    "--out", str(out), "--eval-data", f"{other}={RUNS / f'data-{other}'}",
+                    "--no-progress", *resume)
+    for name in ("sim", "outside", "sim-e40", *FIT_VARIANTS):
+        out = RUNS / f"fit-{name}"
+        other = "sim" if name.startswith("outside") else "outside"
         for f in ("eval_test.json", "progress.csv", "confusion_test.png", f"confusion_{other}.png",
                   "augment_grid.png", "skipped.json"):
             copy(out / f, RESULTS / f"fit-{name}" / f)
