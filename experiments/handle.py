@@ -14,6 +14,7 @@ augmentation grids, RL CSVs and gate results are copied to ``benchmarks/results/
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
 import subprocess
 import sys
@@ -131,13 +132,12 @@ def step_online() -> None:
 def step_gate(episodes: int) -> None:
     """Ungated vs oracle gate vs the fitted and the fine-tuned detectors, same 100 episodes."""
     out = RUNS / "gate"
-    if not (out / "summary.json").exists():
-        sim = RUNS / "fit-sim-e40" if (RUNS / "fit-sim-e40" / "eval_test.json").exists() else RUNS / "fit-sim"
-        gates = ["none", "oracle", str(sim / "model.pt"), str(RUNS / "fit-outside" / "model.pt")]
-        for name in ONLINE:  # the detectors fine-tuned online
-            tuned = RUNS / "online" / name / "handle_detector.pt"
-            if tuned.exists():
-                gates.append(str(tuned))
+    fitted = [RUNS / f"fit-{n}" / "model.pt" for n in ("sim-e40", "sim-cos", "outside")]
+    tuned = [RUNS / "online" / n / "handle_detector.pt" for n in ONLINE]  # fine-tuned online
+    gates = ["none", "oracle", *(str(p) for p in fitted + tuned if p.exists())]
+    summary = out / "summary.json"
+    done = summary.exists() and [r["gate"] for r in json.loads(summary.read_text())] == gates
+    if not done:
         herrank("run", "--policy", str(POLICY), "--gate", *gates, "--episodes", str(episodes),
                 "--out", str(out), "--no-progress")
     for p in out.glob("*"):
