@@ -198,6 +198,23 @@ def episodes_to(ep: np.ndarray, episodes: np.ndarray, med: np.ndarray, level: fl
     return int(episodes[hit[0]]) if len(hit) else None
 
 
+def per_seed_table(base: Path, present: list[tuple[str, str]], levels: tuple[float, ...]) -> str:
+    """Episodes to each level per finished seed: with few seeds the median hides the spread."""
+    all_seeds = sorted({d.name for v, _ in present for d in longest_seeds(base / v)[0]},
+                       key=lambda n: int(n.removeprefix("seed")))
+    lines = ["Per finished seed, episodes to a 5-epoch mean success of " + " / ".join(map(str, levels))
+             + " (the same smoothing):", "",
+             "| variant | " + " | ".join(all_seeds) + " |", "|---|" + "---|" * len(all_seeds)]
+    for v, name in present:
+        cells = {}
+        for d in longest_seeds(base / v)[0]:
+            ep, episodes, ys = curves(base / v, [d])
+            cells[d.name] = " / ".join(f"{x:,}" if (x := episodes_to(ep, episodes, ys[0], lv)) else "-"
+                                       for lv in levels)
+        lines.append(f"| {name} | " + " | ".join(cells.get(n, "unfinished") for n in all_seeds) + " |")
+    return "\n".join(lines)
+
+
 def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9), base: Path | None = None,
             command: str | None = None, doc: str = "docs/ranking.md") -> str:
     """The ranking comparison on one task: plot and table of every variant present."""
@@ -244,6 +261,7 @@ def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9), base
                     + " | " + " | ".join(ratios) + f" | {med[-1]:.2f} ({q1[-1]:.2f}-{q3[-1]:.2f}) at epoch {int(ep[-1])} | "
                     + f"{np.median(tail):.2f} ({np.percentile(tail, 25):.2f}-{np.percentile(tail, 75):.2f}) | "
                     + (f"{100 * cost:.2f} %" if cost == cost else "-") + f" | {filt_txt} | {agree_txt} |")
+    rows.append("\n" + per_seed_table(base, present, levels))
     cost_file = RES / "ranking_cost.json"
     if cost_file.exists() and base == RES / task:
         c = json.loads(cost_file.read_text())
