@@ -42,11 +42,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     p.add_argument("--variants", nargs="+", choices=sorted(VARIANTS), default=list(DEFAULT_VARIANTS))
     p.add_argument("--parallel", type=int, default=2, help="runs at a time (one per core)")
+    p.add_argument("--torch-threads", type=int, default=1, help="torch threads per run (see experiments.sweep)")
     args = p.parse_args(argv)
     env_id, default_epochs = TASKS[args.task]
     cmd = ["--env", env_id, "--epochs", str(args.epochs or default_epochs), "--seeds",
            *map(str, args.seeds), "--runs", f"runs/{args.task}", "--results",
-           f"benchmarks/results/{args.task}", "--parallel", str(args.parallel), "--seed-major"]
+           f"benchmarks/results/{args.task}", "--parallel", str(args.parallel), "--seed-major",
+           "--torch-threads", str(args.torch_threads)]
     for v in args.variants:
         cmd += ["--variant", f"{v}={VARIANTS[v]}"]
     return sweep.main(cmd)

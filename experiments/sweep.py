@@ -35,13 +35,14 @@ def run_done(run_dir: Path, epochs: int) -> bool:
     return bool(rows) and int(rows[-1]["epoch"]) >= epochs
 
 
-def train_cmd(env: str, epochs: int, seed: int, run_dir: Path, extra: list[str]) -> list[str]:
+def train_cmd(env: str, epochs: int, seed: int, run_dir: Path, extra: list[str],
+              threads: int = 1) -> list[str]:
     """The ``herrank train`` command for one run (``--resume`` when a checkpoint exists)."""
-    base = [sys.executable, "-m", "herrank.cli", "train", "--no-progress"]
+    base = [sys.executable, "-m", "herrank.cli", "train", "--no-progress", "--torch-threads", str(threads)]
     if (run_dir / "checkpoints" / "state.pt").exists():
         return [*base, "--resume", str(run_dir), "--epochs", str(epochs)]
     return [*base, "--env", env, "--epochs", str(epochs), "--seed", str(seed),
-            "--run-dir", str(run_dir), "--torch-threads", "1", "--force", *extra]
+            "--run-dir", str(run_dir), "--force", *extra]
 
 
 def collect(run_dir: Path, dest: Path) -> None:
@@ -72,6 +73,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--runs", type=Path, required=True, help="root of the run directories")
     p.add_argument("--results", type=Path, required=True, help="where finished CSVs are copied")
     p.add_argument("--parallel", type=int, default=2)
+    p.add_argument("--torch-threads", type=int, default=1,
+                   help="torch threads per run (default 1: one run per core; with --parallel 1 on "
+                   "two idle cores, 2 finishes a run sooner). May change when a run is resumed")
     p.add_argument("--seed-major", action="store_true",
                    help="run every variant of a seed before the next seed (default: variant by variant)")
     args = p.parse_args(argv)
@@ -91,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"[sweep] skip finished {run_dir}", flush=True)
             continue
         extra_l = [*extra, "--label", name]
-        todo.append((run_dir, train_cmd(args.env, args.epochs, seed, run_dir, extra_l),
+        todo.append((run_dir, train_cmd(args.env, args.epochs, seed, run_dir, extra_l, args.torch_threads),
                      args.results / name / f"seed{seed}"))
     running: list[tuple[subprocess.Popen, Path, Path]] = []
     failed = polls = 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 
 import numpy as np
 
@@ -54,8 +55,11 @@ def test_resume_restores_ranks(tmp_path) -> None:
     args = ["train", "--env", "herrank/PointPush-v0", "--preset", "fast", "--no-progress", "--no-tensorboard",
             "--ranker", "oracle", "--priority", "energy", "--run-dir", str(run)]
     assert main([*args, "--epochs", "1"]) == 0
-    assert main(["train", "--resume", str(run), "--epochs", "2", "--no-progress", "--no-tensorboard"]) == 0
+    assert main(["train", "--resume", str(run), "--epochs", "2", "--torch-threads", "2",
+                 "--no-progress", "--no-tensorboard"]) == 0
     assert [r["epoch"] for r in rows(run)] == ["1", "2"]
+    assert json.loads((run / "config.json").read_text())["torch_threads"] == 2  # a resource setting
+    assert main(["train", "--resume", str(run), "--epochs", "3", "--batch-size", "8"]) == 2
     assert "rank/energy_mean" in rows(run)[-1]
 
 

@@ -40,6 +40,9 @@ def _add_config_flags(p: argparse.ArgumentParser) -> None:
         group.add_argument(flag, **kw)
 
 
+RESUME_MAY_CHANGE = ("epochs", "torch_threads")  # the schedule's length and a pure resource setting
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The full CLI parser."""
     parser = _Parser(prog="herrank", description=__doc__ + " Run 'herrank CMD --help' for details.")
@@ -52,7 +55,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--run-dir", type=Path, help="output directory (required unless --resume)")
     t.add_argument("--resume", type=Path, metavar="RUN_DIR",
                    help="continue the run in RUN_DIR from its last completed epoch "
-                   "(only --epochs may change)")
+                   "(only --epochs and --torch-threads may change: a run moved to a machine "
+                   "with more idle cores can use them)")
     t.add_argument("--force", action="store_true", help="replace a run already in --run-dir")
     t.add_argument("--preset", choices=PRESETS, default="baselines",
                    help="named defaults, applied before explicit flags (default: baselines)")
@@ -99,9 +103,11 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
     given = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig) if hasattr(args, f.name)}
     if args.resume is not None:
-        extra = set(given) - {"epochs"}
+        extra = set(given) - set(RESUME_MAY_CHANGE)
         if extra:
-            raise UsageError(f"--resume continues a run as configured; only --epochs may change (got {sorted(extra)})")
+            raise UsageError("--resume continues a run as configured; only "
+                             f"{', '.join('--' + f.replace('_', '-') for f in RESUME_MAY_CHANGE)} "
+                             f"may change (got {sorted(extra)})")
         cfg = TrainConfig.from_json(args.resume / "config.json") if (args.resume / "config.json").is_file() else None
         if cfg is None:
             raise UsageError(f"cannot resume: {args.resume} holds no herrank run (no config.json)")

@@ -172,8 +172,10 @@ class TrainConfig:
         return dataclasses.replace(self, **changes)
 
     def to_json(self, path: Path) -> None:
-        """Write the config as JSON."""
-        path.write_text(json.dumps(dataclasses.asdict(self), indent=2) + "\n")
+        """Write the config as JSON (atomically: a kill mid-write leaves the old file)."""
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(json.dumps(dataclasses.asdict(self), indent=2) + "\n")
+        tmp.replace(path)
 
     @classmethod
     def from_json(cls, path: Path) -> TrainConfig:

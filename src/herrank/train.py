@@ -85,7 +85,8 @@ class Trainer:
         if resume:
             prepare_run_dir(self.run_dir, resume=True, force=False)
             saved = TrainConfig.from_json(self.run_dir / "config.json")
-            cfg = saved.replace(epochs=cfg.epochs) if cfg.epochs != saved.epochs else saved
+            # Only the schedule's length and the thread count may differ from the saved run.
+            cfg = saved.replace(epochs=cfg.epochs, torch_threads=cfg.torch_threads)
             state_path = self.run_dir / "checkpoints" / STATE
             resume_state = safe_load(state_path) if state_path.exists() else None
         # Rankers are built before any file is touched, so a bad name loses no data.
@@ -150,7 +151,7 @@ class Trainer:
         self.wall_offset = 0.0
         if resume_state is not None:
             self._restore(resume_state)
-        else:
+        if resume_state is None or cfg != saved:
             cfg.to_json(self.run_dir / "config.json")
         self.ckpt_dir = self.run_dir / "checkpoints"
         (self.ckpt_dir / "buffer").mkdir(parents=True, exist_ok=True)
