@@ -145,6 +145,7 @@ def save_still(path: Path) -> float:
 
 
 def main() -> None:
+    """Measure and write the JSON."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=2000, help="steps per speed repeat")
     ap.add_argument("--repeats", type=int, default=5)

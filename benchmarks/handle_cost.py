@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +26,7 @@ from herrank.vision.handle import HandleLabeler, random_start
 from herrank.vision.model import to_input
 
 
-def median_ms(fn, n: int, repeats: int) -> float:
+def median_ms(fn: Callable[[], object], n: int, repeats: int) -> float:
     """Median over ``repeats`` of the mean milliseconds per item of ``fn()`` doing ``n`` items."""
     out = []
     for _ in range(repeats):

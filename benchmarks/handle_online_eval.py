@@ -13,13 +13,14 @@ import json
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from herrank.checkpoint import safe_load
 from herrank.vision.dataset import load_split
 from herrank.vision.fit import load_cnn, metrics, predict
 
 
-def score(model, x: np.ndarray, y: np.ndarray) -> dict:
+def score(model: torch.nn.Module, x: np.ndarray, y: np.ndarray) -> dict:
     """Accuracy, per-class accuracy and balanced accuracy."""
     m = metrics(y, predict(model, x), 2)
     per = [a for a in m["per_class_accuracy"] if a is not None]

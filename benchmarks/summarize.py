@@ -70,6 +70,7 @@ def first_reach(ep: np.ndarray, episodes: np.ndarray, med: np.ndarray, level: fl
 
 
 def fetchreach() -> str:
+    """The FetchReach-v4 table: test success per epoch and seed."""
     vdir = RES / "fetchreach" / "ddpg-her"
     rows = []
     for d in seeds(vdir):
@@ -86,6 +87,7 @@ def fetchreach() -> str:
 
 
 def fetchpush() -> str:
+    """The FetchPush-v4 DDPG+HER curves and table, with the SB3 peer."""
     base = RES / "fetchpush"
     ours = base / "ddpg-her"
     if not seeds(ours):
@@ -130,6 +132,7 @@ def fetchpush() -> str:
 
 
 def throughput() -> str:
+    """The throughput table against SB3, from benchmarks/results/throughput*.json."""
     out = []
     labels = {"t1": "1 thread", "t2": "2 intra-op threads", "t1_par": "parallel update (2 threads)",
               "t1_par_async": "parallel update + async envs"}
@@ -173,6 +176,7 @@ def update_kernels() -> str:
 
 
 def memory() -> str:
+    """The memory table: peak RSS and replay-buffer bytes."""
     f = RES / "memory.json"
     if not f.exists():
         return ""
@@ -441,6 +445,7 @@ def pointpush() -> str:
 
 
 def door() -> str:
+    """The door env facts and its DDPG+HER curve."""
     f = RES / "door_env.json"
     if not f.exists():
         return ""

@@ -17,7 +17,9 @@ class Actor(Protocol):
     """Anything with ``act(o, g, explore, rng) -> actions`` (the DDPG learner or a Policy)."""
 
     def act(self, o: np.ndarray, g: np.ndarray, explore: bool,
-            rng: np.random.Generator | None = None) -> np.ndarray: ...
+            rng: np.random.Generator | None = None) -> np.ndarray:
+        """Actions for observations ``o`` and goals ``g``; ``explore`` adds the training noise."""
+        ...
 
 
 @dataclass

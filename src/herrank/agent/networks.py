@@ -44,6 +44,7 @@ class Actor(nn.Module):
         self.max_u = max_u
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Actions in ``[-max_u, max_u]`` for normalised inputs ``x = [o, g]``."""
         return self.max_u * torch.tanh(self.net(x))
 
 
@@ -56,4 +57,5 @@ class Critic(nn.Module):
         self.max_u = max_u
 
     def forward(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        """Q values, shape ``(batch, 1)``, for normalised ``x = [o, g]`` and actions ``u``."""
         return self.net(torch.cat([x, u / self.max_u], dim=-1))

@@ -52,12 +52,14 @@ class PointGoalEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Start an episode (gymnasium API): random start and goal."""
         super().reset(seed=seed)
         self._pos = self.np_random.uniform(-1.0, 1.0, size=2)
         self._goal = self.np_random.uniform(-1.0, 1.0, size=2)
         return self._obs(), {"is_success": 0.0}
 
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict]:
+        """Move by ``step_size * clip(action, -1, 1)`` (gymnasium API)."""
         a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
         self._pos = np.clip(self._pos + self.step_size * a, -1.0, 1.0)
         reward = float(self.compute_reward(self._pos, self._goal))
@@ -119,6 +121,7 @@ class PointPushEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Start an episode (gymnasium API): random start and goal."""
         super().reset(seed=seed)
         rng = self.np_random
         self._puck = rng.uniform(-0.5, 0.5, size=2)
@@ -127,6 +130,7 @@ class PointPushEnv(gym.Env):
         return self._obs(), {"is_success": 0.0}
 
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict]:
+        """Move by ``step_size * clip(action, -1, 1)`` (gymnasium API)."""
         a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
         self._pos = np.clip(self._pos + self.step_size * a, -1.0, 1.0)
         rel = self._puck - self._pos
