@@ -198,9 +198,14 @@ def test_dataset_manifest_matches_the_oracle(door_run, door_data) -> None:
 
 @pytest.fixture(scope="module")
 def door_model(door_data) -> Path:
-    """Fit the ER-CNN on the train split; the ranker test reuses it."""
+    """Fit the ER-CNN on the train split; the ranker test reuses it.
+
+    40 epochs: at 25 the oracle agreement passed 0.8 on the host this was written on and was
+    0.79 on another (the logged door episodes differ in the last bits between CPUs); at 40 it
+    was 0.89 there.
+    """
     out = door_data / "fit"
-    cfg = FitConfig(epochs=25, batch_size=16, samples_per_epoch=64, lr=3e-3, optimizer="adam",
+    cfg = FitConfig(epochs=40, batch_size=16, samples_per_epoch=64, lr=3e-3, optimizer="adam",
                     input_size=48, batch_norm=True, balanced=True)
     report = fit_cnn(door_data, "rank", out, cfg, progress=False, tensorboard=False)
     assert (out / "eval_test.json").is_file() and (out / "confusion_test.png").is_file()
