@@ -204,14 +204,15 @@ def episodes_to(ep: np.ndarray, episodes: np.ndarray, med: np.ndarray, level: fl
 
 def per_seed_table(base: Path, present: list[tuple[str, str]], levels: tuple[float, ...]) -> str:
     """Episodes to each level per finished seed: with few seeds the median hides the spread."""
-    all_seeds = sorted({d.name for v, _ in present for d in longest_seeds(base / v)[0]},
+    done = {v: longest_seeds(base / v)[0] for v, _ in present}
+    all_seeds = sorted({d.name for dirs in done.values() for d in dirs},
                        key=lambda n: int(n.removeprefix("seed")))
     lines = ["Per finished seed, episodes to a 5-epoch mean success of " + " / ".join(map(str, levels))
              + " (the same smoothing):", "",
              "| variant | " + " | ".join(all_seeds) + " |", "|---|" + "---|" * len(all_seeds)]
     for v, name in present:
         cells = {}
-        for d in longest_seeds(base / v)[0]:
+        for d in done[v]:
             ep, episodes, ys = curves(base / v, [d])
             cells[d.name] = " / ".join(f"{x:,}" if (x := episodes_to(ep, episodes, ys[0], lv)) else "-"
                                        for lv in levels)

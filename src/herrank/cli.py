@@ -8,7 +8,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from herrank.config import PRESETS, TrainConfig, preset
+from herrank.config import PRESETS, RESUME_MAY_CHANGE, TrainConfig, preset
 from herrank.errors import UsageError
 
 
@@ -38,9 +38,6 @@ def _add_config_flags(p: argparse.ArgumentParser) -> None:
             kw["type"] = {"int": int, "float": float, "str": str}[str(f.type)]
             kw["metavar"] = f.name.upper() if f.type != "str" else "STR"
         group.add_argument(flag, **kw)
-
-
-RESUME_MAY_CHANGE = ("epochs", "torch_threads")  # the schedule's length and a pure resource setting
 
 
 def build_parser() -> argparse.ArgumentParser:

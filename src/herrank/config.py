@@ -203,3 +203,5 @@ def preset(name: str, env_id: str) -> dict[str, Any]:
 
 
 PRESETS = ("baselines", "fast")
+#: The fields ``--resume`` may change: the schedule's length and a pure resource setting.
+RESUME_MAY_CHANGE = ("epochs", "torch_threads")

@@ -22,7 +22,7 @@ from tqdm import tqdm
 
 from herrank.agent.ddpg import DDPG
 from herrank.checkpoint import BEST, LAST_POLICY, STATE, atomic_savez, atomic_torch_save, safe_load
-from herrank.config import TrainConfig
+from herrank.config import RESUME_MAY_CHANGE, TrainConfig
 from herrank.envs.make import env_info, make_goal_env, make_vector_env
 from herrank.envs.state import SIM_STATE_KEY, supports_sim_state
 from herrank.errors import UsageError
@@ -81,12 +81,11 @@ class Trainer:
         self.run_dir = Path(run_dir)
         self.progress = progress
         reward_env = make_goal_env(cfg.env_id)  # validates the id before any file is touched
-        resume_state = None
+        resume_state = saved = None
         if resume:
             prepare_run_dir(self.run_dir, resume=True, force=False)
             saved = TrainConfig.from_json(self.run_dir / "config.json")
-            # Only the schedule's length and the thread count may differ from the saved run.
-            cfg = saved.replace(epochs=cfg.epochs, torch_threads=cfg.torch_threads)
+            cfg = saved.replace(**{f: getattr(cfg, f) for f in RESUME_MAY_CHANGE})
             state_path = self.run_dir / "checkpoints" / STATE
             resume_state = safe_load(state_path) if state_path.exists() else None
         # Rankers are built before any file is touched, so a bad name loses no data.
@@ -151,7 +150,7 @@ class Trainer:
         self.wall_offset = 0.0
         if resume_state is not None:
             self._restore(resume_state)
-        if resume_state is None or cfg != saved:
+        if cfg != saved:  # a new run, or a resumed one with a changed length or thread count
             cfg.to_json(self.run_dir / "config.json")
         self.ckpt_dir = self.run_dir / "checkpoints"
         (self.ckpt_dir / "buffer").mkdir(parents=True, exist_ok=True)
