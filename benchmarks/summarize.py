@@ -90,15 +90,17 @@ def fetchpush() -> str:
     """The FetchPush-v4 DDPG+HER curves and table, with the SB3 peer."""
     base = RES / "fetchpush"
     ours = base / "ddpg-her"
-    if not seeds(ours):
+    done, behind = longest_seeds(ours)  # a seed still running would cut every curve short
+    if not done:
         return ""
-    dirs = seeds(ours) + seeds(base / "sb3-ddpg-her") + seeds(base / "ddpg-her-xavier")
+    dirs = done + seeds(base / "sb3-ddpg-her") + seeds(base / "ddpg-her-xavier")
     plot_runs(dirs, base / "fetchpush.png", title="FetchPush-v4, baselines single-worker schedule",
               smooth=5)
-    ep, episodes, ys = curves(ours)
+    ep, episodes, ys = curves(ours, done)
     med = np.median(ys, 0)
     q1, q3 = np.percentile(ys, 25, 0), np.percentile(ys, 75, 0)
-    last = [read_progress(d / "progress.csv")[-1] for d in seeds(ours)]
+    last = [read_progress(d / "progress.csv")[-1] for d in done]
+    running = "".join(f"; in progress: {d.name} at epoch {n_epochs(d)}" for d in behind)
     lines = [
         "### FetchPush-v4 (baselines single-worker schedule: 50 cycles x 2 episodes, 40 updates of 256)\n",
         "`python -m experiments.sweep --env FetchPush-v4 --epochs 150 --seeds 0 1 2 --variant ddpg-her= "
@@ -106,12 +108,12 @@ def fetchpush() -> str:
         "`python benchmarks/fetchpush_sb3.py --steps 750000 --seed 0 --run-dir runs/fetchpush/sb3-ddpg-her/seed0` (add `--resume` to continue it)\n",
         "![FetchPush](benchmarks/results/fetchpush/fetchpush.png)\n",
         "| | herrank DDPG+HER |\n|---|---|",
-        f"| seeds | {len(ys)} (epochs reached: {', '.join(str(int(r['epoch'])) for r in last)}) |",
+        f"| seeds | {len(ys)} (epochs reached: {', '.join(str(int(r['epoch'])) for r in last)}){running} |",
         f"| median success 0.5 | {first_reach(ep, episodes, med, 0.5)} |",
         f"| median success 0.9 | {first_reach(ep, episodes, med, 0.9)} |",
         f"| median (IQR) at epoch {int(ep[-1])} | {med[-1]:.2f} ({q1[-1]:.2f}-{q3[-1]:.2f}) |",
         f"| wall-clock per epoch (median over epochs and seeds) | "
-        f"{np.median([x['time/train_s'] + x['time/test_s'] for d in seeds(ours) for x in read_progress(d / 'progress.csv')]):.0f} s |",
+        f"{np.median([x['time/train_s'] + x['time/test_s'] for d in done for x in read_progress(d / 'progress.csv')]):.0f} s |",
     ]
     xav = seeds(base / "ddpg-her-xavier")
     if xav:
