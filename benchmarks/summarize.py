@@ -42,6 +42,12 @@ def n_epochs(seed_dir: Path) -> int:
     return len(read_progress(seed_dir / "progress.csv"))
 
 
+def in_progress(behind: list[Path]) -> str:
+    """'; in progress: seedN at epoch E, ...' for seeds still running, or ''."""
+    return ("; in progress: " + ", ".join(f"{d.name} at epoch {n_epochs(d)}" for d in behind)
+            if behind else "")
+
+
 def longest_seeds(variant_dir: Path) -> tuple[list[Path], list[Path]]:
     """(seeds that reached the variant's furthest epoch, seeds still behind them)."""
     ds = seeds(variant_dir)
@@ -100,7 +106,7 @@ def fetchpush() -> str:
     med = np.median(ys, 0)
     q1, q3 = np.percentile(ys, 25, 0), np.percentile(ys, 75, 0)
     last = [read_progress(d / "progress.csv")[-1] for d in done]
-    running = "".join(f"; in progress: {d.name} at epoch {n_epochs(d)}" for d in behind)
+    running = in_progress(behind)
     lines = [
         "### FetchPush-v4 (baselines single-worker schedule: 50 cycles x 2 episodes, 40 updates of 256)\n",
         "`python -m experiments.sweep --env FetchPush-v4 --epochs 150 --seeds 0 1 2 --variant ddpg-her= "
@@ -245,8 +251,7 @@ def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9), base
         med = np.median(ys, 0)
         q1, q3 = np.percentile(ys, 25, 0), np.percentile(ys, 75, 0)
         logs = [read_progress(d / "progress.csv") for d in done]
-        behind_txt = ("; in progress: " + ", ".join(f"{d.name} at epoch {n_epochs(d)}" for d in behind)
-                      if behind else "")
+        behind_txt = in_progress(behind)
         reach = {x: episodes_to(ep, episodes, med, x) for x in levels}
         if v == "ddpg-her":
             ref = reach
