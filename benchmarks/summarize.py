@@ -106,7 +106,6 @@ def fetchpush() -> str:
     med = np.median(ys, 0)
     q1, q3 = np.percentile(ys, 25, 0), np.percentile(ys, 75, 0)
     last = [read_progress(d / "progress.csv")[-1] for d in done]
-    running = in_progress(behind)
     lines = [
         "### FetchPush-v4 (baselines single-worker schedule: 50 cycles x 2 episodes, 40 updates of 256)\n",
         "`python -m experiments.sweep --env FetchPush-v4 --epochs 150 --seeds 0 1 2 --variant ddpg-her= "
@@ -114,7 +113,7 @@ def fetchpush() -> str:
         "`python benchmarks/fetchpush_sb3.py --steps 750000 --seed 0 --run-dir runs/fetchpush/sb3-ddpg-her/seed0` (add `--resume` to continue it)\n",
         "![FetchPush](benchmarks/results/fetchpush/fetchpush.png)\n",
         "| | herrank DDPG+HER |\n|---|---|",
-        f"| seeds | {len(ys)} (epochs reached: {', '.join(str(int(r['epoch'])) for r in last)}){running} |",
+        f"| seeds | {len(ys)} (epochs reached: {', '.join(str(int(r['epoch'])) for r in last)}){in_progress(behind)} |",
         f"| median success 0.5 | {first_reach(ep, episodes, med, 0.5)} |",
         f"| median success 0.9 | {first_reach(ep, episodes, med, 0.9)} |",
         f"| median (IQR) at epoch {int(ep[-1])} | {med[-1]:.2f} ({q1[-1]:.2f}-{q3[-1]:.2f}) |",
@@ -251,7 +250,6 @@ def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9), base
         med = np.median(ys, 0)
         q1, q3 = np.percentile(ys, 25, 0), np.percentile(ys, 75, 0)
         logs = [read_progress(d / "progress.csv") for d in done]
-        behind_txt = in_progress(behind)
         reach = {x: episodes_to(ep, episodes, med, x) for x in levels}
         if v == "ddpg-her":
             ref = reach
@@ -269,7 +267,7 @@ def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9), base
         tail = raw[:, -10:].mean(1)
         agree = [r["rank/cnn_oracle_agreement"] for lg in logs for r in lg if "rank/cnn_oracle_agreement" in r]
         agree_txt = f"{np.mean(agree):.3f}" if agree else "-"
-        rows.append(f"| {name} | {len(ys)} ({', '.join(str(len(lg)) for lg in logs)}){behind_txt} | " + " | ".join(cells)
+        rows.append(f"| {name} | {len(ys)} ({', '.join(str(len(lg)) for lg in logs)}){in_progress(behind)} | " + " | ".join(cells)
                     + " | " + " | ".join(ratios) + f" | {med[-1]:.2f} ({q1[-1]:.2f}-{q3[-1]:.2f}) at epoch {int(ep[-1])} | "
                     + f"{np.median(tail):.2f} ({np.percentile(tail, 25):.2f}-{np.percentile(tail, 75):.2f}) | "
                     + (f"{100 * cost:.2f} %" if cost == cost else "-") + f" | {filt_txt} | {agree_txt} |")
