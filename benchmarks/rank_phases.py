@@ -1,0 +1,115 @@
+"""Oracle group shares by training phase for each FetchPush variant, and how they relate to speed.
+
+For each variant and seed, the fraction of stored episodes in oracle group 0 (the cube moved)
+and group 4 (what the default filter drops) is averaged over phases of training. It is read
+from the run's own ``rank/group_*`` columns, or, for runs that predate that logging, from the
+histogram that ``benchmarks/rank_histogram.py`` recomputed from their replay chunks. Then, over
+all runs, the rank correlation between the group-0 share in epochs 41-70 (how early a policy
+started pushing) and the episodes it needed to reach success 0.9.
+
+    python benchmarks/rank_phases.py
+
+writes ``benchmarks/results/fetchpush/rank_phases.json`` and ``rank_phases.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+from summarize import curves, episodes_to  # benchmarks/summarize.py, beside this script
+
+from herrank.logger import read_progress
+
+ROOT = Path(__file__).resolve().parent.parent
+PHASES = ((1, 10), (11, 40), (41, 70), (71, 90), (91, 150))
+VARIANTS = (("ddpg-her", "DDPG+HER"), ("ddpg-her-rank", "ranking (oracle)"), ("ddpg-her-ebp", "EBP"))
+
+
+def groups_by_epoch(seed_dir: Path, recomputed: dict[tuple[str, int], dict[str, float]]) -> dict[int, dict[str, float]]:
+    """epoch -> {'group_0': ..., 'group_4': ...} from the run's CSV, else from the recomputed histogram."""
+    rows = read_progress(seed_dir / "progress.csv")
+    if rows and "rank/group_0" in rows[0]:
+        return {int(r["epoch"]): {"group_0": r["rank/group_0"], "group_4": r["rank/group_4"]} for r in rows}
+    key = f"{seed_dir.parent.name}/{seed_dir.name}"
+    out = {ep: g for (run, ep), g in recomputed.items() if run.endswith("/" + key)}
+    if not out:
+        raise SystemExit(f"no oracle groups for {seed_dir}: neither rank/ columns nor a recomputed histogram")
+    return out
+
+
+def episodes_needed(seed_dir: Path, level: float) -> int | None:
+    """Episodes to a 5-epoch mean test success of ``level``, computed as the README's per-seed table does."""
+    ep, episodes, ys = curves(seed_dir.parent, [seed_dir])
+    return episodes_to(ep, episodes, ys[0], level)
+
+
+def spearman(x: list[float], y: list[float]) -> float:
+    """Spearman rank correlation (average ranks for ties)."""
+    def ranks(a: list[float]) -> np.ndarray:
+        arr = np.asarray(a, dtype=float)
+        order = arr.argsort()
+        r = np.empty(len(arr))
+        r[order] = np.arange(len(arr), dtype=float)
+        for v in np.unique(arr):
+            r[arr == v] = r[arr == v].mean()
+        return r
+    return float(np.corrcoef(ranks(x), ranks(y))[0, 1])
+
+
+def main() -> None:
+    """Compute the phase table and the correlation; write JSON and markdown."""
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--results", type=Path, default=ROOT / "benchmarks" / "results" / "fetchpush")
+    p.add_argument("--epochs", type=int, default=150, help="only runs that reached this epoch count")
+    args = p.parse_args()
+    recomputed: dict[tuple[str, int], dict[str, float]] = {}
+    hist = args.results / "oracle_groups_ddpg-her.csv"
+    if hist.exists():
+        with open(hist, newline="") as fh:
+            for r in csv.DictReader(fh):
+                recomputed[(r["run"], int(r["epoch"]))] = {"group_0": float(r["group_0"]),
+                                                           "group_4": float(r["group_4"])}
+    runs = []
+    for v, name in VARIANTS:
+        for d in sorted((args.results / v).glob("seed*")):
+            if len(read_progress(d / "progress.csv")) < args.epochs:
+                continue
+            g = groups_by_epoch(d, recomputed)
+            phase = {}
+            for lo, hi in PHASES:
+                eps = [e for e in range(lo, hi + 1) if e in g]
+                phase[f"{lo}-{hi}"] = {k: float(np.mean([g[e][k] for e in eps])) for k in ("group_0", "group_4")}
+            runs.append({"variant": v, "name": name, "seed": d.name, "phases": phase,
+                         "episodes_to_0.5": episodes_needed(d, 0.5), "episodes_to_0.9": episodes_needed(d, 0.9)})
+    pairs = [(r["phases"]["41-70"]["group_0"], r["episodes_to_0.9"]) for r in runs if r["episodes_to_0.9"]]
+    rho = spearman([a for a, _ in pairs], [float(b) for _, b in pairs])
+    out = {"runs": runs, "spearman_group0_41_70_vs_episodes_to_0.9": rho, "n_runs": len(pairs)}
+    (args.results / "rank_phases.json").write_text(json.dumps(out, indent=1))
+
+    lines = ["Oracle group shares of stored episodes by phase: median over seeds (per seed in brackets).", "",
+             "| epochs | " + " | ".join(f"group 0, {n}" for _, n in VARIANTS) + " | "
+             + " | ".join(f"group 4, {n}" for _, n in VARIANTS) + " |",
+             "|---|" + "---|" * (2 * len(VARIANTS))]
+    for lo, hi in PHASES:
+        cells = []
+        for k in ("group_0", "group_4"):
+            for v, _ in VARIANTS:
+                vals = [r["phases"][f"{lo}-{hi}"][k] for r in runs if r["variant"] == v]
+                cells.append(f"{np.median(vals):.2f} ({', '.join(f'{x:.2f}' for x in vals)})" if vals else "-")
+        lines.append(f"| {lo}-{hi} | " + " | ".join(cells) + " |")
+    lines += ["", f"Spearman correlation over {len(pairs)} runs between the group-0 share in epochs 41-70 "
+              f"and the episodes to success 0.9: {rho:.2f}.", "",
+              "| variant | seed | group 0, epochs 41-70 | episodes to 0.9 |", "|---|---|---|---|"]
+    for r in sorted(runs, key=lambda r: r["phases"]["41-70"]["group_0"]):
+        reach = f"{r['episodes_to_0.9']:,}" if r["episodes_to_0.9"] else "not reached"
+        lines.append(f"| {r['name']} | {r['seed']} | {r['phases']['41-70']['group_0']:.2f} | {reach} |")
+    (args.results / "rank_phases.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
