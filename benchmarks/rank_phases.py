@@ -20,18 +20,17 @@ import json
 from pathlib import Path
 
 import numpy as np
-from summarize import curves, episodes_to  # benchmarks/summarize.py, beside this script
+from summarize import RES, curves, episodes_to  # benchmarks/summarize.py, beside this script
 
 from herrank.logger import read_progress
 
-ROOT = Path(__file__).resolve().parent.parent
 PHASES = ((1, 10), (11, 40), (41, 70), (71, 90), (91, 150))
 VARIANTS = (("ddpg-her", "DDPG+HER"), ("ddpg-her-rank", "ranking (oracle)"), ("ddpg-her-ebp", "EBP"))
 
 
-def groups_by_epoch(seed_dir: Path, recomputed: dict[tuple[str, int], dict[str, float]]) -> dict[int, dict[str, float]]:
-    """epoch -> {'group_0': ..., 'group_4': ...} from the run's CSV, else from the recomputed histogram."""
-    rows = read_progress(seed_dir / "progress.csv")
+def groups_by_epoch(seed_dir: Path, rows: list[dict[str, float]],
+                    recomputed: dict[tuple[str, int], dict[str, float]]) -> dict[int, dict[str, float]]:
+    """epoch -> {'group_0': ..., 'group_4': ...} from the run's CSV rows, else from the recomputed histogram."""
     if rows and "rank/group_0" in rows[0]:
         return {int(r["epoch"]): {"group_0": r["rank/group_0"], "group_4": r["rank/group_4"]} for r in rows}
     key = f"{seed_dir.parent.name}/{seed_dir.name}"
@@ -63,7 +62,7 @@ def spearman(x: list[float], y: list[float]) -> float:
 def main() -> None:
     """Compute the phase table and the correlation; write JSON and markdown."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--results", type=Path, default=ROOT / "benchmarks" / "results" / "fetchpush")
+    p.add_argument("--results", type=Path, default=RES / "fetchpush")
     p.add_argument("--epochs", type=int, default=150, help="only runs that reached this epoch count")
     args = p.parse_args()
     recomputed: dict[tuple[str, int], dict[str, float]] = {}
@@ -76,9 +75,10 @@ def main() -> None:
     runs = []
     for v, name in VARIANTS:
         for d in sorted((args.results / v).glob("seed*")):
-            if len(read_progress(d / "progress.csv")) < args.epochs:
+            rows = read_progress(d / "progress.csv")
+            if len(rows) < args.epochs:
                 continue
-            g = groups_by_epoch(d, recomputed)
+            g = groups_by_epoch(d, rows, recomputed)
             phase = {}
             for lo, hi in PHASES:
                 eps = [e for e in range(lo, hi + 1) if e in g]
