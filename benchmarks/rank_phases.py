@@ -1,15 +1,17 @@
-"""Oracle group shares by training phase for each FetchPush variant, and how they relate to speed.
+"""Oracle group shares by training phase for each variant of a Fetch sweep, and how they relate to speed.
 
 For each variant and seed, the fraction of stored episodes in oracle group 0 (the cube moved)
 and group 4 (what the default filter drops) is averaged over phases of training. It is read
 from the run's own ``rank/group_*`` columns, or, for runs that predate that logging, from the
 histogram that ``benchmarks/rank_histogram.py`` recomputed from their replay chunks. Then, over
 all runs, the rank correlation between the group-0 share in epochs 41-70 (how early a policy
-started pushing) and the episodes it needed to reach success 0.9.
+started pushing) and the episodes it needed to reach success 0.9 (given 3 runs or more).
 
     python benchmarks/rank_phases.py
+    python benchmarks/rank_phases.py --results benchmarks/results/fetchpickandplace --epochs 200 \
+        --phases 1-10,11-40,41-70,71-100,101-150,151-200
 
-writes ``benchmarks/results/fetchpush/rank_phases.json`` and ``rank_phases.md``.
+writes ``rank_phases.json`` and ``rank_phases.md`` in the results folder.
 """
 
 from __future__ import annotations
@@ -24,17 +26,32 @@ from summarize import RES, curves, episodes_to  # benchmarks/summarize.py, besid
 
 from herrank.logger import read_progress
 
-PHASES = ((1, 10), (11, 40), (41, 70), (71, 90), (91, 150))
+PHASES = "1-10,11-40,41-70,71-90,91-150"
+CORR_PHASE = "41-70"
 VARIANTS = (("ddpg-her", "DDPG+HER"), ("ddpg-her-rank", "ranking (oracle)"), ("ddpg-her-ebp", "EBP"))
+
+
+def parse_phases(text: str) -> list[tuple[int, int]]:
+    """'1-10,11-40' -> [(1, 10), (11, 40)]; exits with a clear message on a malformed list."""
+    try:
+        out = [(int(a), int(b)) for a, b in (part.split("-") for part in text.split(","))]
+    except ValueError:
+        raise SystemExit(f"--phases: expected a list like 1-10,11-40, got {text!r}") from None
+    if any(lo > hi for lo, hi in out):
+        raise SystemExit(f"--phases: a phase runs backwards in {text!r}")
+    return out
 
 
 def groups_by_epoch(seed_dir: Path, rows: list[dict[str, float]],
                     recomputed: dict[tuple[str, int], dict[str, float]]) -> dict[int, dict[str, float]]:
-    """epoch -> {'group_0': ..., 'group_4': ...} from the run's CSV rows, else from the recomputed histogram."""
+    """epoch -> {'group_0', 'group_4', 'test_success'}; groups from the run's CSV rows, else from the recomputed histogram."""
+    test = {int(r["epoch"]): r["test/success_rate"] for r in rows}
     if rows and "rank/group_0" in rows[0]:
-        return {int(r["epoch"]): {"group_0": r["rank/group_0"], "group_4": r["rank/group_4"]} for r in rows}
+        return {int(r["epoch"]): {"group_0": r["rank/group_0"], "group_4": r["rank/group_4"],
+                                  "test_success": r["test/success_rate"]} for r in rows}
     key = f"{seed_dir.parent.name}/{seed_dir.name}"
-    out = {ep: g for (run, ep), g in recomputed.items() if run.endswith("/" + key)}
+    out = {ep: {**g, "test_success": test[ep]} for (run, ep), g in recomputed.items()
+           if run.endswith("/" + key) and ep in test}
     if not out:
         raise SystemExit(f"no oracle groups for {seed_dir}: neither rank/ columns nor a recomputed histogram")
     return out
@@ -64,7 +81,12 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--results", type=Path, default=RES / "fetchpush")
     p.add_argument("--epochs", type=int, default=150, help="only runs that reached this epoch count")
+    p.add_argument("--phases", default=PHASES, help=f"epoch ranges to average over (default {PHASES}); "
+                   f"must include {CORR_PHASE}, the phase the correlation uses")
     args = p.parse_args()
+    phases = parse_phases(args.phases)
+    if CORR_PHASE not in {f"{lo}-{hi}" for lo, hi in phases}:
+        raise SystemExit(f"--phases must include {CORR_PHASE}")
     recomputed: dict[tuple[str, int], dict[str, float]] = {}
     hist = args.results / "oracle_groups_ddpg-her.csv"
     if hist.exists():
@@ -80,33 +102,37 @@ def main() -> None:
                 continue
             g = groups_by_epoch(d, rows, recomputed)
             phase = {}
-            for lo, hi in PHASES:
+            for lo, hi in phases:
                 eps = [e for e in range(lo, hi + 1) if e in g]
-                phase[f"{lo}-{hi}"] = {k: float(np.mean([g[e][k] for e in eps])) for k in ("group_0", "group_4")}
+                phase[f"{lo}-{hi}"] = {k: float(np.mean([g[e][k] for e in eps]))
+                                       for k in ("group_0", "group_4", "test_success")}
             runs.append({"variant": v, "name": name, "seed": d.name, "phases": phase,
                          "episodes_to_0.5": episodes_needed(d, 0.5), "episodes_to_0.9": episodes_needed(d, 0.9)})
-    pairs = [(r["phases"]["41-70"]["group_0"], r["episodes_to_0.9"]) for r in runs if r["episodes_to_0.9"]]
-    rho = spearman([a for a, _ in pairs], [float(b) for _, b in pairs])
+    pairs = [(r["phases"][CORR_PHASE]["group_0"], r["episodes_to_0.9"]) for r in runs if r["episodes_to_0.9"]]
+    rho = spearman([a for a, _ in pairs], [float(b) for _, b in pairs]) if len(pairs) >= 3 else None
     out = {"runs": runs, "spearman_group0_41_70_vs_episodes_to_0.9": rho, "n_runs": len(pairs)}
     (args.results / "rank_phases.json").write_text(json.dumps(out, indent=1))
 
-    lines = ["Oracle group shares of stored episodes by phase: median over seeds (per seed in brackets).", "",
+    lines = ["Oracle group shares of stored episodes, and mean test success, by phase: median over seeds "
+             "(per seed in brackets).", "",
              "| epochs | " + " | ".join(f"group 0, {n}" for _, n in VARIANTS) + " | "
-             + " | ".join(f"group 4, {n}" for _, n in VARIANTS) + " |",
-             "|---|" + "---|" * (2 * len(VARIANTS))]
-    for lo, hi in PHASES:
+             + " | ".join(f"group 4, {n}" for _, n in VARIANTS) + " | "
+             + " | ".join(f"test success, {n}" for _, n in VARIANTS) + " |",
+             "|---|" + "---|" * (3 * len(VARIANTS))]
+    for lo, hi in phases:
         cells = []
-        for k in ("group_0", "group_4"):
+        for k in ("group_0", "group_4", "test_success"):
             for v, _ in VARIANTS:
                 vals = [r["phases"][f"{lo}-{hi}"][k] for r in runs if r["variant"] == v]
                 cells.append(f"{np.median(vals):.2f} ({', '.join(f'{x:.2f}' for x in vals)})" if vals else "-")
         lines.append(f"| {lo}-{hi} | " + " | ".join(cells) + " |")
-    lines += ["", f"Spearman correlation over {len(pairs)} runs between the group-0 share in epochs 41-70 "
-              f"and the episodes to success 0.9: {rho:.2f}.", "",
-              "| variant | seed | group 0, epochs 41-70 | episodes to 0.9 |", "|---|---|---|---|"]
-    for r in sorted(runs, key=lambda r: r["phases"]["41-70"]["group_0"]):
+    corr = (f"{rho:.2f}" if rho is not None else "not computed (fewer than 3 runs reached 0.9)")
+    lines += ["", f"Spearman correlation over {len(pairs)} runs between the group-0 share in epochs {CORR_PHASE} "
+              f"and the episodes to success 0.9: {corr}.", "",
+              f"| variant | seed | group 0, epochs {CORR_PHASE} | episodes to 0.9 |", "|---|---|---|---|"]
+    for r in sorted(runs, key=lambda r: r["phases"][CORR_PHASE]["group_0"]):
         reach = f"{r['episodes_to_0.9']:,}" if r["episodes_to_0.9"] else "not reached"
-        lines.append(f"| {r['name']} | {r['seed']} | {r['phases']['41-70']['group_0']:.2f} | {reach} |")
+        lines.append(f"| {r['name']} | {r['seed']} | {r['phases'][CORR_PHASE]['group_0']:.2f} | {reach} |")
     (args.results / "rank_phases.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
