@@ -47,8 +47,8 @@ def groups_by_epoch(seed_dir: Path, rows: list[dict[str, float]],
     """epoch -> {'group_0', 'group_4', 'test_success'}; groups from the run's CSV rows, else from the recomputed histogram."""
     test = {int(r["epoch"]): r["test/success_rate"] for r in rows}
     if rows and "rank/group_0" in rows[0]:
-        return {int(r["epoch"]): {"group_0": r["rank/group_0"], "group_4": r["rank/group_4"],
-                                  "test_success": r["test/success_rate"]} for r in rows}
+        return {ep: {"group_0": r["rank/group_0"], "group_4": r["rank/group_4"], "test_success": test[ep]}
+                for ep, r in ((int(r["epoch"]), r) for r in rows)}
     key = f"{seed_dir.parent.name}/{seed_dir.name}"
     out = {ep: {**g, "test_success": test[ep]} for (run, ep), g in recomputed.items()
            if run.endswith("/" + key) and ep in test}
