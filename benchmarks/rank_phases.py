@@ -28,6 +28,7 @@ from herrank.logger import read_progress
 
 PHASES = "1-10,11-40,41-70,71-90,91-150"
 CORR_PHASE = "41-70"
+COLUMNS = ("group_0", "group_4", "test_success")  # per-epoch values averaged over each phase
 VARIANTS = (("ddpg-her", "DDPG+HER"), ("ddpg-her-rank", "ranking (oracle)"), ("ddpg-her-ebp", "EBP"))
 
 
@@ -45,10 +46,10 @@ def parse_phases(text: str) -> list[tuple[int, int]]:
 def groups_by_epoch(seed_dir: Path, rows: list[dict[str, float]],
                     recomputed: dict[tuple[str, int], dict[str, float]]) -> dict[int, dict[str, float]]:
     """epoch -> {'group_0', 'group_4', 'test_success'}; groups from the run's CSV rows, else from the recomputed histogram."""
-    test = {int(r["epoch"]): r["test/success_rate"] for r in rows}
     if rows and "rank/group_0" in rows[0]:
-        return {ep: {"group_0": r["rank/group_0"], "group_4": r["rank/group_4"], "test_success": test[ep]}
-                for ep, r in ((int(r["epoch"]), r) for r in rows)}
+        return {int(r["epoch"]): {"group_0": r["rank/group_0"], "group_4": r["rank/group_4"],
+                                  "test_success": r["test/success_rate"]} for r in rows}
+    test = {int(r["epoch"]): r["test/success_rate"] for r in rows}
     key = f"{seed_dir.parent.name}/{seed_dir.name}"
     out = {ep: {**g, "test_success": test[ep]} for (run, ep), g in recomputed.items()
            if run.endswith("/" + key) and ep in test}
@@ -105,7 +106,7 @@ def main() -> None:
             for lo, hi in phases:
                 eps = [e for e in range(lo, hi + 1) if e in g]
                 phase[f"{lo}-{hi}"] = {k: float(np.mean([g[e][k] for e in eps]))
-                                       for k in ("group_0", "group_4", "test_success")}
+                                       for k in COLUMNS}
             runs.append({"variant": v, "name": name, "seed": d.name, "phases": phase,
                          "episodes_to_0.5": episodes_needed(d, 0.5), "episodes_to_0.9": episodes_needed(d, 0.9)})
     pairs = [(r["phases"][CORR_PHASE]["group_0"], r["episodes_to_0.9"]) for r in runs if r["episodes_to_0.9"]]
@@ -121,7 +122,7 @@ def main() -> None:
              "|---|" + "---|" * (3 * len(VARIANTS))]
     for lo, hi in phases:
         cells = []
-        for k in ("group_0", "group_4", "test_success"):
+        for k in COLUMNS:
             for v, _ in VARIANTS:
                 vals = [r["phases"][f"{lo}-{hi}"][k] for r in runs if r["variant"] == v]
                 cells.append(f"{np.median(vals):.2f} ({', '.join(f'{x:.2f}' for x in vals)})" if vals else "-")
