@@ -11,7 +11,9 @@ started pushing) and the episodes it needed to reach success 0.9 (given 3 runs o
     python benchmarks/rank_phases.py --results benchmarks/results/fetchpickandplace --epochs 200 \
         --phases 1-10,11-40,41-70,71-100,101-150,151-200
 
-writes ``rank_phases.json`` and ``rank_phases.md`` in the results folder.
+writes ``rank_phases.json`` and ``rank_phases.md`` in the results folder, or in ``--out``. An
+interim table over runs still in progress (``--epochs`` below their final count) goes to its own
+folder, and a run that has not reached 0.9 yet is marked with the epoch it is at.
 """
 
 from __future__ import annotations
@@ -84,7 +86,10 @@ def main() -> None:
     p.add_argument("--epochs", type=int, default=150, help="only runs that reached this epoch count")
     p.add_argument("--phases", default=PHASES, help=f"epoch ranges to average over (default {PHASES}); "
                    f"must include {CORR_PHASE}, the phase the correlation uses")
+    p.add_argument("--out", type=Path, default=None, help="folder for the JSON and markdown (default: --results)")
     args = p.parse_args()
+    out_dir = args.out if args.out is not None else args.results
+    out_dir.mkdir(parents=True, exist_ok=True)
     phases = parse_phases(args.phases)
     if CORR_PHASE not in {f"{lo}-{hi}" for lo, hi in phases}:
         raise SystemExit(f"--phases must include {CORR_PHASE}")
@@ -107,12 +112,12 @@ def main() -> None:
                 eps = [e for e in range(lo, hi + 1) if e in g]
                 phase[f"{lo}-{hi}"] = {k: float(np.mean([g[e][k] for e in eps]))
                                        for k in COLUMNS}
-            runs.append({"variant": v, "name": name, "seed": d.name, "phases": phase,
+            runs.append({"variant": v, "name": name, "seed": d.name, "phases": phase, "epochs_logged": len(rows),
                          "episodes_to_0.5": episodes_needed(d, 0.5), "episodes_to_0.9": episodes_needed(d, 0.9)})
     pairs = [(r["phases"][CORR_PHASE]["group_0"], r["episodes_to_0.9"]) for r in runs if r["episodes_to_0.9"]]
     rho = spearman([a for a, _ in pairs], [float(b) for _, b in pairs]) if len(pairs) >= 3 else None
     out = {"runs": runs, "spearman_group0_41_70_vs_episodes_to_0.9": rho, "n_runs": len(pairs)}
-    (args.results / "rank_phases.json").write_text(json.dumps(out, indent=1))
+    (out_dir / "rank_phases.json").write_text(json.dumps(out, indent=1))
 
     lines = ["Oracle group shares of stored episodes, and mean test success, by phase: median over seeds "
              "(per seed in brackets).", "",
@@ -131,10 +136,12 @@ def main() -> None:
     lines += ["", f"Spearman correlation over {len(pairs)} runs between the group-0 share in epochs {CORR_PHASE} "
               f"and the episodes to success 0.9: {corr}.", "",
               f"| variant | seed | group 0, epochs {CORR_PHASE} | episodes to 0.9 |", "|---|---|---|---|"]
+    longest = max((r["epochs_logged"] for r in runs), default=0)
     for r in sorted(runs, key=lambda r: r["phases"][CORR_PHASE]["group_0"]):
-        reach = f"{r['episodes_to_0.9']:,}" if r["episodes_to_0.9"] else "not reached"
+        reach = (f"{r['episodes_to_0.9']:,}" if r["episodes_to_0.9"]
+                 else "not reached" if r["epochs_logged"] == longest else f"not yet (at epoch {r['epochs_logged']})")
         lines.append(f"| {r['name']} | {r['seed']} | {r['phases'][CORR_PHASE]['group_0']:.2f} | {reach} |")
-    (args.results / "rank_phases.md").write_text("\n".join(lines) + "\n")
+    (out_dir / "rank_phases.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
 
