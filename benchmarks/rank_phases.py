@@ -60,10 +60,14 @@ def groups_by_epoch(seed_dir: Path, rows: list[dict[str, float]],
     return out
 
 
-def episodes_needed(seed_dir: Path, level: float) -> int | None:
-    """Episodes to a 5-epoch mean test success of ``level``, computed as the README's per-seed table does."""
+def episodes_needed(seed_dir: Path, level: float, epochs: int) -> int | None:
+    """Episodes to a 5-epoch mean test success of ``level`` within the first ``epochs`` epochs.
+
+    Computed as the README's per-seed table does; the mean is trailing, so cutting the curve at
+    ``epochs`` gives what the run showed at that epoch, and runs of unequal length compare fairly.
+    """
     ep, episodes, ys = curves(seed_dir.parent, [seed_dir])
-    return episodes_to(ep, episodes, ys[0], level)
+    return episodes_to(ep[:epochs], episodes[:epochs], ys[0][:epochs], level)
 
 
 def spearman(x: list[float], y: list[float]) -> float:
@@ -113,7 +117,8 @@ def main() -> None:
                 phase[f"{lo}-{hi}"] = {k: float(np.mean([g[e][k] for e in eps]))
                                        for k in COLUMNS}
             runs.append({"variant": v, "name": name, "seed": d.name, "phases": phase, "epochs_logged": len(rows),
-                         "episodes_to_0.5": episodes_needed(d, 0.5), "episodes_to_0.9": episodes_needed(d, 0.9)})
+                         "episodes_to_0.5": episodes_needed(d, 0.5, args.epochs),
+                         "episodes_to_0.9": episodes_needed(d, 0.9, args.epochs)})
     pairs = [(r["phases"][CORR_PHASE]["group_0"], r["episodes_to_0.9"]) for r in runs if r["episodes_to_0.9"]]
     rho = spearman([a for a, _ in pairs], [float(b) for _, b in pairs]) if len(pairs) >= 3 else None
     out = {"runs": runs, "spearman_group0_41_70_vs_episodes_to_0.9": rho, "n_runs": len(pairs)}
@@ -134,12 +139,10 @@ def main() -> None:
         lines.append(f"| {lo}-{hi} | " + " | ".join(cells) + " |")
     corr = (f"{rho:.2f}" if rho is not None else "not computed (fewer than 3 runs reached 0.9)")
     lines += ["", f"Spearman correlation over {len(pairs)} runs between the group-0 share in epochs {CORR_PHASE} "
-              f"and the episodes to success 0.9: {corr}.", "",
+              f"and the episodes to success 0.9 (by epoch {args.epochs}): {corr}.", "",
               f"| variant | seed | group 0, epochs {CORR_PHASE} | episodes to 0.9 |", "|---|---|---|---|"]
-    longest = max((r["epochs_logged"] for r in runs), default=0)
     for r in sorted(runs, key=lambda r: r["phases"][CORR_PHASE]["group_0"]):
-        reach = (f"{r['episodes_to_0.9']:,}" if r["episodes_to_0.9"]
-                 else "not reached" if r["epochs_logged"] == longest else f"not yet (at epoch {r['epochs_logged']})")
+        reach = f"{r['episodes_to_0.9']:,}" if r["episodes_to_0.9"] else f"not reached by epoch {args.epochs}"
         lines.append(f"| {r['name']} | {r['seed']} | {r['phases'][CORR_PHASE]['group_0']:.2f} | {reach} |")
     (out_dir / "rank_phases.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
