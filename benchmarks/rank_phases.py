@@ -87,7 +87,7 @@ def main() -> None:
     """Compute the phase table and the correlation; write JSON and markdown."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--results", type=Path, default=RES / "fetchpush")
-    p.add_argument("--epochs", type=int, default=150, help="only runs that reached this epoch count")
+    p.add_argument("--epochs", type=int, default=150, help="only runs that reached this epoch count; crossings of 0.5 and 0.9 are counted within it")
     p.add_argument("--phases", default=PHASES, help=f"epoch ranges to average over (default {PHASES}); "
                    f"must include {CORR_PHASE}, the phase the correlation uses")
     p.add_argument("--out", type=Path, default=None, help="folder for the JSON and markdown (default: --results)")
