@@ -13,7 +13,7 @@ started pushing) and the episodes it needed to reach success 0.9 (given 3 runs o
 
 writes ``rank_phases.json`` and ``rank_phases.md`` in the results folder, or in ``--out``. An
 interim table over runs still in progress (``--epochs`` below their final count) goes to its own
-folder, and a run that has not reached 0.9 yet is marked with the epoch it is at.
+folder; crossings are counted within the first ``--epochs`` epochs of every run.
 """
 
 from __future__ import annotations
@@ -60,14 +60,14 @@ def groups_by_epoch(seed_dir: Path, rows: list[dict[str, float]],
     return out
 
 
-def episodes_needed(seed_dir: Path, level: float, epochs: int) -> int | None:
-    """Episodes to a 5-epoch mean test success of ``level`` within the first ``epochs`` epochs.
+def episodes_needed(seed_dir: Path, levels: tuple[float, ...], epochs: int) -> dict[float, int | None]:
+    """Episodes to a 5-epoch mean test success of each level within the first ``epochs`` epochs.
 
     Computed as the README's per-seed table does; the mean is trailing, so cutting the curve at
     ``epochs`` gives what the run showed at that epoch, and runs of unequal length compare fairly.
     """
     ep, episodes, ys = curves(seed_dir.parent, [seed_dir])
-    return episodes_to(ep[:epochs], episodes[:epochs], ys[0][:epochs], level)
+    return {lv: episodes_to(ep[:epochs], episodes[:epochs], ys[0][:epochs], lv) for lv in levels}
 
 
 def spearman(x: list[float], y: list[float]) -> float:
@@ -87,7 +87,8 @@ def main() -> None:
     """Compute the phase table and the correlation; write JSON and markdown."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--results", type=Path, default=RES / "fetchpush")
-    p.add_argument("--epochs", type=int, default=150, help="only runs that reached this epoch count; crossings of 0.5 and 0.9 are counted within it")
+    p.add_argument("--epochs", type=int, default=150, help="only runs that reached this epoch count; crossings of 0.5 and 0.9 "
+                   "are counted within it")
     p.add_argument("--phases", default=PHASES, help=f"epoch ranges to average over (default {PHASES}); "
                    f"must include {CORR_PHASE}, the phase the correlation uses")
     p.add_argument("--out", type=Path, default=None, help="folder for the JSON and markdown (default: --results)")
@@ -116,9 +117,9 @@ def main() -> None:
                 eps = [e for e in range(lo, hi + 1) if e in g]
                 phase[f"{lo}-{hi}"] = {k: float(np.mean([g[e][k] for e in eps]))
                                        for k in COLUMNS}
+            needed = episodes_needed(d, (0.5, 0.9), args.epochs)
             runs.append({"variant": v, "name": name, "seed": d.name, "phases": phase, "epochs_logged": len(rows),
-                         "episodes_to_0.5": episodes_needed(d, 0.5, args.epochs),
-                         "episodes_to_0.9": episodes_needed(d, 0.9, args.epochs)})
+                         "episodes_to_0.5": needed[0.5], "episodes_to_0.9": needed[0.9]})
     pairs = [(r["phases"][CORR_PHASE]["group_0"], r["episodes_to_0.9"]) for r in runs if r["episodes_to_0.9"]]
     rho = spearman([a for a, _ in pairs], [float(b) for _, b in pairs]) if len(pairs) >= 3 else None
     out = {"runs": runs, "spearman_group0_41_70_vs_episodes_to_0.9": rho, "n_runs": len(pairs)}
