@@ -227,6 +227,36 @@ def per_seed_table(base: Path, present: list[tuple[str, str]], levels: tuple[flo
     return "\n".join(lines)
 
 
+def interim_table(base: Path, present: list[tuple[str, str]], levels: tuple[float, ...]) -> str:
+    """While some seeds still run: every seed of every variant, cut at the epoch all have reached.
+
+    The main table uses only the seeds at each variant's furthest epoch; this one uses every seed,
+    so a crossing that falls before the cut is already final. Empty when no seed is behind.
+    """
+    if not any(longest_seeds(base / v)[1] for v, _ in present):
+        return ""
+    cut = min(n_epochs(d) for v, _ in present for d in seeds(base / v))
+    lines = [f"While seeds still run: every seed of each variant, over the first {cut} epochs (the epoch "
+             "every run has reached). A crossing listed here is final; one that is not reached may "
+             "still come later.", "",
+             "| variant | seeds | " + " | ".join(f"episodes to median {x}" for x in levels) + " | "
+             + " | ".join(f"ratio vs DDPG+HER at {x}" for x in levels) + f" | median (IQR) at epoch {cut} |",
+             "|---|---|" + "---|" * (2 * len(levels) + 1)]
+    ref: dict[float, int | None] = {}
+    for v, name in present:
+        ep, episodes, ys = curves(base / v)
+        ep, episodes, ys = ep[:cut], episodes[:cut], ys[:, :cut]
+        med = np.median(ys, 0)
+        reach = {x: episodes_to(ep, episodes, med, x) for x in levels}
+        if v == "ddpg-her":
+            ref = reach
+        ratios = [f"{a / b:.2f}x" if (a := ref.get(x)) and (b := reach[x]) else "n/a" for x in levels]
+        cells = [f"{x:,}" if x else f"not by epoch {cut}" for x in reach.values()]
+        lines.append(f"| {name} | {len(ys)} | " + " | ".join(cells) + " | " + " | ".join(ratios)
+                     + f" | {med[-1]:.2f} ({np.percentile(ys[:, -1], 25):.2f}-{np.percentile(ys[:, -1], 75):.2f}) |")
+    return "\n".join(lines)
+
+
 def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9), base: Path | None = None,
             command: str | None = None, doc: str = "docs/ranking.md") -> str:
     """The ranking comparison on one task: plot and table of every variant present."""
@@ -272,6 +302,9 @@ def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9), base
                     + f"{np.median(tail):.2f} ({np.percentile(tail, 25):.2f}-{np.percentile(tail, 75):.2f}) | "
                     + (f"{100 * cost:.2f} %" if cost == cost else "-") + f" | {filt_txt} | {agree_txt} |")
     rows.append("\n" + per_seed_table(base, present, levels))
+    interim = interim_table(base, present, levels)
+    if interim:
+        rows.append("\n" + interim)
     cost_file = RES / "ranking_cost.json"
     if cost_file.exists() and base == RES / task:
         c = json.loads(cost_file.read_text())
