@@ -227,15 +227,18 @@ def per_seed_table(base: Path, present: list[tuple[str, str]], levels: tuple[flo
     return "\n".join(lines)
 
 
-def interim_table(base: Path, present: list[tuple[str, str]], levels: tuple[float, ...]) -> str:
+def interim_table(base: Path, present: list[tuple[str, str]], levels: tuple[float, ...],
+                  runs: dict[str, list[Path]] | None = None) -> str:
     """While some seeds still run: every seed of every variant, cut at the epoch all have reached.
 
     The main table uses only the seeds at each variant's furthest epoch; this one uses every seed,
     so a crossing that falls before the cut is already final. Empty when no seed is behind.
+    ``runs`` (variant -> seed directories) replaces the seeds found under ``base``.
     """
-    if not any(longest_seeds(base / v)[1] for v, _ in present):
+    runs = runs or {v: seeds(base / v) for v, _ in present}
+    if len({n_epochs(d) for v, _ in present for d in runs[v]}) < 2:
         return ""
-    cut = min(n_epochs(d) for v, _ in present for d in seeds(base / v))
+    cut = min(n_epochs(d) for v, _ in present for d in runs[v])
     lines = [f"While seeds still run: every seed of each variant, over the first {cut} epochs (the epoch "
              "every run has reached). A crossing listed here is final; one that is not reached may "
              "still come later.", "",
@@ -244,7 +247,7 @@ def interim_table(base: Path, present: list[tuple[str, str]], levels: tuple[floa
              "|---|---|" + "---|" * (2 * len(levels) + 1)]
     ref: dict[float, int | None] = {}
     for v, name in present:
-        ep, episodes, ys = curves(base / v)
+        ep, episodes, ys = curves(base / v, runs[v])
         ep, episodes, ys = ep[:cut], episodes[:cut], ys[:, :cut]
         med = np.median(ys, 0)
         reach = {x: episodes_to(ep, episodes, med, x) for x in levels}
