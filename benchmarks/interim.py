@@ -32,8 +32,10 @@ def main(argv: list[str] | None = None) -> int:
     for item in args.use:
         key, _, path = item.partition("=")
         variant, _, seed = key.partition("/")
-        if variant not in runs or not seed or not (Path(path) / "progress.csv").exists():
-            p.error(f"--use {item}: need VARIANT/SEEDN=DIR with a known variant and DIR/progress.csv")
+        if (variant not in runs or seed not in {d.name for d in runs[variant]}
+                or not (Path(path) / "progress.csv").exists()):
+            p.error(f"--use {item}: need VARIANT/SEEDN=DIR with a variant and seed under --results "
+                    "and DIR/progress.csv")
         runs[variant] = [Path(path) if d.name == seed else d for d in runs[variant]]
     table = s.interim_table(args.results, present, tuple(args.levels), runs)
     print(table or "every run has reached the same epoch: see the main table of summarize.py")
