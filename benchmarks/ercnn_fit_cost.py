@@ -25,8 +25,9 @@ from herrank.vision.fit import PRESETS, TASK_CLASSES, make_optimizer
 from herrank.vision.model import PaperCNN, feature_sizes, to_input
 
 
-def step_seconds(preset: str, n_classes: int, reps: int) -> tuple[list[float], list[float]]:
-    """Wall and process-CPU seconds of ``reps`` training steps (after one warm-up) of one preset.
+def step_seconds(preset: str, n_classes: int, reps: int) -> tuple[list[float], list[float], int]:
+    """Wall and process-CPU seconds of ``reps`` training steps (after one warm-up) of one preset,
+    and the network's trainable parameter count.
 
     With one thread the CPU seconds are the step's compute even when other work shares the cores
     (then the wall seconds are longer).
@@ -50,7 +51,7 @@ def step_seconds(preset: str, n_classes: int, reps: int) -> tuple[list[float], l
         if i:  # the first step is a warm-up
             wall.append(time.perf_counter() - tic)
             cpu.append(time.process_time() - ctic)
-    return wall, cpu
+    return wall, cpu, sum(t.numel() for t in model.parameters() if t.requires_grad)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -66,14 +67,13 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for preset, cfg in PRESETS.items():
         for task, n_classes in TASK_CLASSES.items():
-            secs, cpu = step_seconds(preset, n_classes, args.reps)
+            secs, cpu, n_params = step_seconds(preset, n_classes, args.reps)
             med, cmed = statistics.median(secs), statistics.median(cpu)
             steps = -(-cfg.samples_per_epoch // cfg.batch_size)
-            model = PaperCNN(n_classes, cfg.batch_norm)
             rows.append({
                 "preset": preset, "task": task, "n_classes": n_classes, "input_size": cfg.input_size,
                 "batch_size": cfg.batch_size, "batch_norm": cfg.batch_norm,
-                "parameters": sum(t.numel() for t in model.parameters() if t.requires_grad),
+                "parameters": n_params,
                 "feature_sizes": feature_sizes(cfg.input_size),
                 "step_s": secs, "median_step_s": med, "s_per_image": med / cfg.batch_size,
                 "cpu_step_s": cpu, "median_cpu_step_s": cmed, "cpu_s_per_image": cmed / cfg.batch_size,

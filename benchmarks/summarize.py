@@ -227,6 +227,14 @@ def per_seed_table(base: Path, present: list[tuple[str, str]], levels: tuple[flo
     return "\n".join(lines)
 
 
+def reach_cells(reach: dict[float, int | None], ref: dict[float, int | None],
+                last_epoch: int) -> tuple[list[str], list[str]]:
+    """Table cells for the episodes to each level and their ratio against DDPG+HER's ``ref``."""
+    cells = [f"{x:,}" if x else f"not by epoch {last_epoch}" for x in reach.values()]
+    ratios = [f"{a / b:.2f}x" if (a := ref.get(lv)) and (b := x) else "n/a" for lv, x in reach.items()]
+    return cells, ratios
+
+
 def interim_table(base: Path, present: list[tuple[str, str]], levels: tuple[float, ...],
                   runs: dict[str, list[Path]] | None = None) -> str:
     """While some seeds still run: every seed of every variant, cut at the epoch all have reached.
@@ -236,9 +244,10 @@ def interim_table(base: Path, present: list[tuple[str, str]], levels: tuple[floa
     ``runs`` (variant -> seed directories) replaces the seeds found under ``base``.
     """
     runs = runs or {v: seeds(base / v) for v, _ in present}
-    if len({n_epochs(d) for v, _ in present for d in runs[v]}) < 2:
+    lengths = {n_epochs(d) for v, _ in present for d in runs[v]}
+    if len(lengths) < 2:
         return ""
-    cut = min(n_epochs(d) for v, _ in present for d in runs[v])
+    cut = min(lengths)
     lines = [f"While seeds still run: every seed of each variant, over the first {cut} epochs (the epoch "
              "every run has reached). A crossing listed here is final; one that is not reached may "
              "still come later.", "",
@@ -253,8 +262,7 @@ def interim_table(base: Path, present: list[tuple[str, str]], levels: tuple[floa
         reach = {x: episodes_to(ep, episodes, med, x) for x in levels}
         if v == "ddpg-her":
             ref = reach
-        ratios = [f"{a / b:.2f}x" if (a := ref.get(x)) and (b := reach[x]) else "n/a" for x in levels]
-        cells = [f"{x:,}" if x else f"not by epoch {cut}" for x in reach.values()]
+        cells, ratios = reach_cells(reach, ref, cut)
         lines.append(f"| {name} | {len(ys)} | " + " | ".join(cells) + " | " + " | ".join(ratios)
                      + f" | {med[-1]:.2f} ({np.percentile(ys[:, -1], 25):.2f}-{np.percentile(ys[:, -1], 75):.2f}) |")
     return "\n".join(lines)
@@ -286,16 +294,12 @@ def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9), base
         reach = {x: episodes_to(ep, episodes, med, x) for x in levels}
         if v == "ddpg-her":
             ref = reach
-        ratios = []
-        for x in levels:
-            a, b = ref.get(x), reach[x]
-            ratios.append(f"{a / b:.2f}x" if a and b else "n/a")
         cost = np.median([r["time/rank_s"] / r["time/train_s"] for lg in logs for r in lg if "time/rank_s" in r])  \
             if any("time/rank_s" in r for lg in logs for r in lg) else float("nan")
         filt = [[r["rank/filtered_frac"] for r in lg if "rank/filtered_frac" in r] for lg in logs]
         filt_txt = (f"{np.mean([np.mean(f[:10]) for f in filt]):.2f} / {np.mean([np.mean(f[-10:]) for f in filt]):.2f}"
                     if all(filt) else "-")
-        cells = [f"{x:,}" if x else f"not by epoch {int(ep[-1])}" for x in reach.values()]
+        cells, ratios = reach_cells(reach, ref, int(ep[-1]))
         raw = np.stack([[r["test/success_rate"] for r in lg[:len(ep)]] for lg in logs])
         tail = raw[:, -10:].mean(1)
         agree = [r["rank/cnn_oracle_agreement"] for lg in logs for r in lg if "rank/cnn_oracle_agreement" in r]
