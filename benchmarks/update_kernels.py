@@ -4,9 +4,15 @@ Times, interleaved in one process: a 256x256x256 matmul in float32 and bfloat16,
 herrank DDPG update (batch 256, 3x256 actor and critic) in float32 and under bfloat16 autocast
 (this CPU has AVX512-BF16, which doubles GEMM throughput). One update is about 20 GEMMs of 256^3 (0.67 GFLOP); at the
 update ratio of the baselines schedule (0.4 updates per env step) that fixes a floor on the
-update time per env step. Results: ``benchmarks/results/update_kernels.json``.
+update time per env step. Results: ``benchmarks/results/update_kernels_t<threads>.json``.
+
+``--compile`` adds a third agent whose two gradient functions go through ``torch.compile``
+(inductor, C++ kernels), timed in the same interleaved loop, and a ``torch.profiler`` split of
+one eager update into GEMM time (``aten::addmm`` + ``aten::mm``) and the rest.
 
     python benchmarks/update_kernels.py --threads 1 --reps 5
+    python benchmarks/update_kernels.py --threads 1 --reps 5 --compile \
+        --out benchmarks/results/update_kernels_compile_t1.json
 """
 
 from __future__ import annotations
@@ -14,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -50,12 +57,29 @@ def update_ms(agent: DDPG, batch: dict[str, np.ndarray], bf16: bool, n: int = 10
     return 1e3 * (time.perf_counter() - tic) / n
 
 
+def gemm_share(agent: DDPG, batch: dict[str, np.ndarray], n: int = 50) -> dict[str, float]:
+    """Profiler split of one eager update: GEMM milliseconds and everything else."""
+    from torch.profiler import ProfilerActivity, profile
+
+    for _ in range(10):
+        agent.update(batch)
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        for _ in range(n):
+            agent.update(batch)
+    ev = prof.key_averages()
+    total = sum(e.self_cpu_time_total for e in ev) / 1e3 / n
+    gemm = sum(e.self_cpu_time_total for e in ev if e.key in ("aten::addmm", "aten::mm")) / 1e3 / n
+    return {"profiled_update_ms": total, "gemm_ms": gemm, "other_ms": total - gemm}
+
+
 def main() -> None:
     """Run the interleaved measurements and write the JSON."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--reps", type=int, default=5)
     p.add_argument("--out", type=Path, default=None)
+    p.add_argument("--compile", action="store_true",
+                   help="also time a torch.compile'd update and profile the eager one")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     rng = np.random.default_rng(0)
@@ -64,13 +88,26 @@ def main() -> None:
              "desired_goal": rng.standard_normal((B, GOAL)).astype(np.float32),
              "action": rng.uniform(-1, 1, (B, ACT)).astype(np.float32), "reward": -np.ones(B, np.float32)}
     agent = DDPG(EnvInfo(OBS, GOAL, ACT, 1.0, 50), TrainConfig(), 0.98)
-    res: dict[str, list[float]] = {k: [] for k in ("gemm_fp32_gflops", "gemm_bf16_gflops",
-                                                    "update_fp32_ms", "update_bf16_autocast_ms")}
+    keys = ["gemm_fp32_gflops", "gemm_bf16_gflops", "update_fp32_ms", "update_bf16_autocast_ms"]
+    compiled = None
+    compile_s = None
+    if args.compile:
+        keys.append("update_fp32_compiled_ms")
+        compiled = DDPG(EnvInfo(OBS, GOAL, ACT, 1.0, 50), TrainConfig(), 0.98)
+        tic = time.perf_counter()
+        compiled._critic_grad = torch.compile(compiled._critic_grad, dynamic=False)  # type: ignore[method-assign]
+        compiled._actor_grad = torch.compile(compiled._actor_grad, dynamic=False)  # type: ignore[method-assign]
+        for _ in range(3):
+            compiled.update(batch)
+        compile_s = time.perf_counter() - tic
+    res: dict[str, list[float]] = {k: [] for k in keys}
     for _ in range(args.reps):
         res["gemm_fp32_gflops"].append(gemm_gflops(torch.float32))
         res["gemm_bf16_gflops"].append(gemm_gflops(torch.bfloat16))
         res["update_fp32_ms"].append(update_ms(agent, batch, False))
         res["update_bf16_autocast_ms"].append(update_ms(agent, batch, True))
+        if compiled is not None:
+            res["update_fp32_compiled_ms"].append(update_ms(compiled, batch, False))
     med = {k: statistics.median(v) for k, v in res.items()}
     flop = 20 * 2 * 256**3
     out = {
@@ -81,6 +118,11 @@ def main() -> None:
         "max_steps_per_s_if_only_fp32_updates": 1e3 / (0.4 * med["update_fp32_ms"]),
         "max_steps_per_s_if_only_bf16_updates": 1e3 / (0.4 * med["update_bf16_autocast_ms"]),
     }
+    if compiled is not None:
+        out["command"] = "python benchmarks/update_kernels.py " + " ".join(sys.argv[1:])
+        out["compile_s"] = compile_s
+        out["compiled_over_eager"] = med["update_fp32_compiled_ms"] / med["update_fp32_ms"]
+        out["eager_profile"] = gemm_share(agent, batch)
     print(json.dumps(out, indent=2))
     path = args.out or Path(__file__).parent / "results" / f"update_kernels_t{args.threads}.json"
     path.write_text(json.dumps(out, indent=2) + "\n")
