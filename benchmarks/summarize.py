@@ -179,7 +179,27 @@ def update_kernels() -> str:
             f"and {m['update_bf16_autocast_ms']:.1f} ms under bfloat16 autocast. At 0.4 updates per env step, "
             f"the updates alone cap one core at {d['max_steps_per_s_if_only_fp32_updates']:.0f} env steps/s "
             f"({d['max_steps_per_s_if_only_bf16_updates']:.0f} in bfloat16), before any env step; 3x SB3 "
-            "would be 350-400.\n")
+            "would be 350-400." + compiled_update() + "\n")
+
+
+def compiled_update() -> str:
+    """The torch.compile try and the GEMM share of an eager update, if measured."""
+    f = RES / "update_kernels_compile_t1.json"
+    if not f.exists():
+        return ""
+    d = json.loads(f.read_text())
+    m, prof = d["median"], d["eager_profile"]
+    ratio = d["compiled_over_eager"]
+    verdict = f"{ratio:.2f}x slower" if ratio >= 1 else f"{1 / ratio:.2f}x faster"
+    cap = 1e3 / (0.4 * prof["gemm_ms"])
+    return (" Fusing the rest does not help: with both gradient functions through `torch.compile` "
+            f"(inductor), an update took {m['update_fp32_compiled_ms']:.1f} ms against "
+            f"{m['update_fp32_ms']:.1f} ms eager ({verdict}), medians of {d['reps']} interleaved reps. "
+            f"A profile of the eager update puts {100 * prof['gemm_ms'] / prof['profiled_update_ms']:.0f} % "
+            f"of its time in the GEMMs themselves ({prof['gemm_ms']:.1f} of "
+            f"{prof['profiled_update_ms']:.1f} ms under the profiler), so with "
+            f"every other op gone the updates alone would cap one core at about {cap:.0f} env steps/s, "
+            f"before any env step (`{d['command']}`, run beside one training process).")
 
 
 def memory() -> str:
