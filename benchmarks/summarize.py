@@ -192,14 +192,18 @@ def compiled_update() -> str:
     ratio = d["compiled_over_eager"]
     verdict = f"{ratio:.2f}x slower" if ratio >= 1 else f"{1 / ratio:.2f}x faster"
     cap = 1e3 / (0.4 * prof["gemm_ms"])
-    return (" Fusing the rest does not help: with both gradient functions through `torch.compile` "
+    lead = "Fusing the rest does not help" if ratio > 0.9 else "Fusing the rest helps"
+    diff = d.get("compiled_vs_eager_same_init", {}).get("max_rel_diff_of_losses_first_3_updates")
+    same = f"; from the same initial weights their losses differ by at most {diff:.0e} (relative)" \
+        if diff is not None else ""
+    return (f" {lead}: with both gradient functions through `torch.compile` "
             f"(inductor), an update took {m['update_fp32_compiled_ms']:.1f} ms against "
-            f"{m['update_fp32_ms']:.1f} ms eager ({verdict}), medians of {d['reps']} interleaved reps. "
+            f"{m['update_fp32_ms']:.1f} ms eager ({verdict}), medians of {d['reps']} interleaved reps{same}. "
             f"A profile of the eager update puts {100 * prof['gemm_ms'] / prof['profiled_update_ms']:.0f} % "
             f"of its time in the GEMMs themselves ({prof['gemm_ms']:.1f} of "
             f"{prof['profiled_update_ms']:.1f} ms under the profiler), so with "
             f"every other op gone the updates alone would cap one core at about {cap:.0f} env steps/s, "
-            f"before any env step (`{d['command']}`, run beside one training process).")
+            f"before any env step (`{d['command']}`" + (f"; {d['note']}" if d.get("note") else "") + ").")
 
 
 def memory() -> str:

@@ -80,6 +80,7 @@ def main() -> None:
     p.add_argument("--out", type=Path, default=None)
     p.add_argument("--compile", action="store_true",
                    help="also time a torch.compile'd update and profile the eager one")
+    p.add_argument("--note", default="", help="conditions to record in the JSON (e.g. what else ran)")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     rng = np.random.default_rng(0)
@@ -87,19 +88,28 @@ def main() -> None:
              "next_observation": rng.standard_normal((B, OBS)).astype(np.float32),
              "desired_goal": rng.standard_normal((B, GOAL)).astype(np.float32),
              "action": rng.uniform(-1, 1, (B, ACT)).astype(np.float32), "reward": -np.ones(B, np.float32)}
+    torch.manual_seed(0)
     agent = DDPG(EnvInfo(OBS, GOAL, ACT, 1.0, 50), TrainConfig(), 0.98)
     keys = ["gemm_fp32_gflops", "gemm_bf16_gflops", "update_fp32_ms", "update_bf16_autocast_ms"]
     compiled = None
     compile_s = None
+    same_math = None
     if args.compile:
         keys.append("update_fp32_compiled_ms")
+        # The same initial weights as a fresh eager agent, so the first updates can be compared.
+        torch.manual_seed(0)
         compiled = DDPG(EnvInfo(OBS, GOAL, ACT, 1.0, 50), TrainConfig(), 0.98)
+        torch.manual_seed(0)
+        twin = DDPG(EnvInfo(OBS, GOAL, ACT, 1.0, 50), TrainConfig(), 0.98)
         tic = time.perf_counter()
         compiled._critic_grad = torch.compile(compiled._critic_grad, dynamic=False)  # type: ignore[method-assign]
         compiled._actor_grad = torch.compile(compiled._actor_grad, dynamic=False)  # type: ignore[method-assign]
+        diffs = []
         for _ in range(3):
-            compiled.update(batch)
+            a, b = compiled.update(batch), twin.update(batch)
+            diffs.append(max(abs(a[k] - b[k]) / max(abs(b[k]), 1e-8) for k in b))
         compile_s = time.perf_counter() - tic
+        same_math = {"max_rel_diff_of_losses_first_3_updates": max(diffs)}
     res: dict[str, list[float]] = {k: [] for k in keys}
     for _ in range(args.reps):
         res["gemm_fp32_gflops"].append(gemm_gflops(torch.float32))
@@ -122,7 +132,10 @@ def main() -> None:
         out["command"] = "python benchmarks/update_kernels.py " + " ".join(sys.argv[1:])
         out["compile_s"] = compile_s
         out["compiled_over_eager"] = med["update_fp32_compiled_ms"] / med["update_fp32_ms"]
+        out["compiled_vs_eager_same_init"] = same_math
         out["eager_profile"] = gemm_share(agent, batch)
+    if args.note:
+        out["note"] = args.note
     print(json.dumps(out, indent=2))
     path = args.out or Path(__file__).parent / "results" / f"update_kernels_t{args.threads}.json"
     path.write_text(json.dumps(out, indent=2) + "\n")
