@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import statistics
 import sys
 import time
@@ -129,7 +130,7 @@ def main() -> None:
         "max_steps_per_s_if_only_bf16_updates": 1e3 / (0.4 * med["update_bf16_autocast_ms"]),
     }
     if compiled is not None:
-        out["command"] = "python benchmarks/update_kernels.py " + " ".join(sys.argv[1:])
+        out["command"] = shlex.join(["python", "benchmarks/update_kernels.py", *sys.argv[1:]])
         out["compile_s"] = compile_s
         out["compiled_over_eager"] = med["update_fp32_compiled_ms"] / med["update_fp32_ms"]
         out["compiled_vs_eager_same_init"] = same_math
