@@ -73,6 +73,12 @@ def gemm_share(agent: DDPG, batch: dict[str, np.ndarray], n: int = 50) -> dict[s
     return {"profiled_update_ms": total, "gemm_ms": gemm, "other_ms": total - gemm}
 
 
+def fresh_agent() -> DDPG:
+    """A DDPG learner for the benchmark shapes, with weights from seed 0 (so two are identical)."""
+    torch.manual_seed(0)
+    return DDPG(EnvInfo(OBS, GOAL, ACT, 1.0, 50), TrainConfig(), 0.98)
+
+
 def main() -> None:
     """Run the interleaved measurements and write the JSON."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -89,25 +95,21 @@ def main() -> None:
              "next_observation": rng.standard_normal((B, OBS)).astype(np.float32),
              "desired_goal": rng.standard_normal((B, GOAL)).astype(np.float32),
              "action": rng.uniform(-1, 1, (B, ACT)).astype(np.float32), "reward": -np.ones(B, np.float32)}
-    torch.manual_seed(0)
-    agent = DDPG(EnvInfo(OBS, GOAL, ACT, 1.0, 50), TrainConfig(), 0.98)
+    agent = fresh_agent()
     keys = ["gemm_fp32_gflops", "gemm_bf16_gflops", "update_fp32_ms", "update_bf16_autocast_ms"]
     compiled = None
     compile_s = None
     same_math = None
     if args.compile:
         keys.append("update_fp32_compiled_ms")
-        # The same initial weights as a fresh eager agent, so the first updates can be compared.
-        torch.manual_seed(0)
-        compiled = DDPG(EnvInfo(OBS, GOAL, ACT, 1.0, 50), TrainConfig(), 0.98)
-        torch.manual_seed(0)
-        twin = DDPG(EnvInfo(OBS, GOAL, ACT, 1.0, 50), TrainConfig(), 0.98)
+        # The same initial weights as the (still fresh) eager agent, so the first updates compare.
+        compiled = fresh_agent()
         tic = time.perf_counter()
         compiled._critic_grad = torch.compile(compiled._critic_grad, dynamic=False)  # type: ignore[method-assign]
         compiled._actor_grad = torch.compile(compiled._actor_grad, dynamic=False)  # type: ignore[method-assign]
         diffs = []
         for _ in range(3):
-            a, b = compiled.update(batch), twin.update(batch)
+            a, b = compiled.update(batch), agent.update(batch)
             diffs.append(max(abs(a[k] - b[k]) / max(abs(b[k]), 1e-8) for k in b))
         compile_s = time.perf_counter() - tic
         same_math = {"max_rel_diff_of_losses_first_3_updates": max(diffs)}
@@ -129,8 +131,8 @@ def main() -> None:
         "max_steps_per_s_if_only_fp32_updates": 1e3 / (0.4 * med["update_fp32_ms"]),
         "max_steps_per_s_if_only_bf16_updates": 1e3 / (0.4 * med["update_bf16_autocast_ms"]),
     }
+    out["command"] = shlex.join(["python", "benchmarks/update_kernels.py", *sys.argv[1:]])
     if compiled is not None:
-        out["command"] = shlex.join(["python", "benchmarks/update_kernels.py", *sys.argv[1:]])
         out["compile_s"] = compile_s
         out["compiled_over_eager"] = med["update_fp32_compiled_ms"] / med["update_fp32_ms"]
         out["compiled_vs_eager_same_init"] = same_math
