@@ -24,17 +24,20 @@ from pathlib import Path
 import torch
 
 import herrank
-from herrank.config import TrainConfig
+from herrank.agent.ddpg import matmul_precision
+from herrank.config import MATMUL_PRECISIONS, VECTOR_MODES, TrainConfig
 from herrank.train import Trainer
 
 ENV = "FetchPush-v4"
 
 
-def bench_herrank(cycles: int, threads: int, vector_mode: str, parallel_update: bool) -> dict[str, float]:
+def bench_herrank(cycles: int, threads: int, vector_mode: str, parallel_update: bool,
+                  precision: str = "ieee") -> dict[str, float]:
     """Steps/s of herrank's training phase over ``cycles`` cycles (after 5 warm-up cycles)."""
     with tempfile.TemporaryDirectory() as d:
         cfg = TrainConfig(env_id=ENV, n_cycles=5, epochs=2, n_test_rollouts=1, torch_threads=threads,
-                          save_buffer=False, vector_mode=vector_mode, parallel_update=parallel_update)
+                          save_buffer=False, vector_mode=vector_mode, parallel_update=parallel_update,
+                          matmul_precision=precision)
         tr = Trainer(cfg, Path(d) / "run", progress=False, tensorboard=False)
         try:
             tr.train_epoch()  # warm-up: fill the buffer and the allocator
@@ -51,8 +54,12 @@ def bench_herrank(cycles: int, threads: int, vector_mode: str, parallel_update: 
             "share_store": row["time/store_s"] / t}
 
 
-def bench_sb3(cycles: int, threads: int) -> dict[str, float]:
-    """Steps/s of SB3 DDPG + HerReplayBuffer over ``cycles * 100`` steps (after a warm-up)."""
+def bench_sb3(cycles: int, threads: int, precision: str = "ieee") -> dict[str, float]:
+    """Steps/s of SB3 DDPG + HerReplayBuffer over ``cycles * 100`` steps (after a warm-up).
+
+    ``precision`` ``bf16`` runs all of SB3's learning (updates and inference) under oneDNN's
+    bfloat16 float32-matmul mode, the same knob herrank's ``--matmul-precision bf16`` turns.
+    """
     import gymnasium as gym
     import gymnasium_robotics
     from sb3_peer import make_sb3_ddpg
@@ -63,9 +70,10 @@ def bench_sb3(cycles: int, threads: int) -> dict[str, float]:
     model = make_sb3_ddpg(env, seed=0, learning_starts=500)
     model.learn(total_timesteps=1000)  # warm-up, includes learning_starts
     steps = cycles * 100
-    tic = time.perf_counter()
-    model.learn(total_timesteps=steps, reset_num_timesteps=False)
-    dt = time.perf_counter() - tic
+    with matmul_precision(precision):
+        tic = time.perf_counter()
+        model.learn(total_timesteps=steps, reset_num_timesteps=False)
+        dt = time.perf_counter() - tic
     env.close()
     return {"steps_per_s": steps / dt, "updates_per_s": steps * 0.4 / dt}
 
@@ -76,16 +84,22 @@ def main() -> None:
     p.add_argument("--reps", type=int, default=3)
     p.add_argument("--cycles", type=int, default=20, help="timed cycles of 100 env steps each")
     p.add_argument("--threads", type=int, default=1)
-    p.add_argument("--vector-mode", default="sync", choices=("sync", "async"))
+    p.add_argument("--vector-mode", default="sync", choices=VECTOR_MODES)
     p.add_argument("--parallel-update", action="store_true",
                    help="herrank computes critic and actor gradients on two threads")
     p.add_argument("--sb3-threads", type=int, default=None, help="SB3's torch threads (default: --threads)")
+    p.add_argument("--matmul-precision", default="ieee", choices=MATMUL_PRECISIONS,
+                   help="herrank's float32 matmul precision in the updates")
+    p.add_argument("--sb3-matmul-precision", default=None, choices=MATMUL_PRECISIONS,
+                   help="the same knob around SB3's learn() (default: --matmul-precision)")
     p.add_argument("--out", type=Path, default=None)
     args = p.parse_args()
+    sb3_precision = args.sb3_matmul_precision or args.matmul_precision
     ours, sb3 = [], []
     for rep in range(args.reps):
-        ours.append(bench_herrank(args.cycles, args.threads, args.vector_mode, args.parallel_update))
-        sb3.append(bench_sb3(args.cycles, args.sb3_threads or args.threads))
+        ours.append(bench_herrank(args.cycles, args.threads, args.vector_mode, args.parallel_update,
+                                  args.matmul_precision))
+        sb3.append(bench_sb3(args.cycles, args.sb3_threads or args.threads, sb3_precision))
         print(f"rep {rep}: herrank {ours[-1]['steps_per_s']:.0f} steps/s, SB3 {sb3[-1]['steps_per_s']:.0f} steps/s",
               flush=True)
     med = {k: statistics.median(r[k] for r in ours) for k in ours[0]}
@@ -95,9 +109,13 @@ def main() -> None:
         "command": f"python benchmarks/throughput.py --reps {args.reps} --cycles {args.cycles} "
                    f"--threads {args.threads} --vector-mode {args.vector_mode}"
                    + (" --parallel-update" if args.parallel_update else "")
-                   + (f" --sb3-threads {args.sb3_threads}" if args.sb3_threads else ""),
+                   + (f" --sb3-threads {args.sb3_threads}" if args.sb3_threads else "")
+                   + (f" --matmul-precision {args.matmul_precision}" if args.matmul_precision != "ieee" else "")
+                   + (f" --sb3-matmul-precision {args.sb3_matmul_precision}" if args.sb3_matmul_precision else "")
+                   + (f" --out {args.out}" if args.out else ""),
         "env": ENV, "threads": args.threads, "vector_mode": args.vector_mode,
         "parallel_update": args.parallel_update, "sb3_threads": args.sb3_threads or args.threads,
+        "matmul_precision": args.matmul_precision, "sb3_matmul_precision": sb3_precision,
         "schedule": "2 episodes : 40 updates of batch 256, 3x256 networks, HER future k=4",
         "machine": {"cpus": torch.get_num_threads() and __import__("os").cpu_count(),
                     "platform": platform.platform()},
@@ -109,7 +127,9 @@ def main() -> None:
         "ratio_median": statistics.median(ratios),
     }
     name = f"throughput_t{args.threads}" + ("_par" if args.parallel_update else "") + (
-        "_async" if args.vector_mode == "async" else "")
+        f"_{args.vector_mode}" if args.vector_mode != "sync" else "") + (
+        f"_{args.matmul_precision}" if args.matmul_precision != "ieee" else "") + (
+        f"_sb3{sb3_precision}" if sb3_precision != args.matmul_precision else "")
     out = args.out or Path(__file__).parent / "results" / f"{name}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2) + "\n")

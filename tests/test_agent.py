@@ -70,24 +70,6 @@ def test_target_is_clipped() -> None:
     assert m["critic_loss"] == pytest.approx(0.0, abs=1e-8)
 
 
-def test_parallel_update_matches_sequential() -> None:
-    torch.manual_seed(0)
-    seq = DDPG(INFO, TrainConfig(hidden=32), gamma=0.9)
-    par = DDPG(INFO, TrainConfig(hidden=32, parallel_update=True), gamma=0.9)
-    par.load_state_dict(seq.state_dict())
-    rng = np.random.default_rng(0)
-    for _ in range(3):
-        batch = {"observation": rng.normal(size=(64, 3)), "next_observation": rng.normal(size=(64, 3)),
-                 "desired_goal": rng.normal(size=(64, 2)), "action": rng.uniform(-1, 1, (64, 2)),
-                 "reward": -rng.integers(0, 2, 64).astype(float)}
-        m_seq, m_par = seq.update(batch), par.update(batch)
-        assert m_seq == pytest.approx(m_par, rel=1e-6)
-    for a, b in zip([*seq.actor.parameters(), *seq.critic.parameters()],
-                    [*par.actor.parameters(), *par.critic.parameters()], strict=True):
-        torch.testing.assert_close(a, b)
-    par.close()
-
-
 def test_xavier_init_matches_baselines() -> None:
     """``--init xavier``: Xavier-uniform weights within their bound, zero biases."""
     import math

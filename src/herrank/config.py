@@ -15,6 +15,8 @@ from typing import Any
 from herrank.errors import UsageError
 
 STRATEGIES = ("future", "final", "episode", "none")
+MATMUL_PRECISIONS = ("ieee", "bf16")
+VECTOR_MODES = ("sync", "async", "split")
 PRIORITIES = ("uniform", "rank", "energy")
 
 
@@ -95,10 +97,17 @@ class TrainConfig:
     detector_steps: int = _f(2, "online fine-tuning: SGD steps (batch 16) per rollout cycle")
     detector_holdout: int = _f(300, "frames of the stream held out (every 4th frame, until full) "
                                "to measure the detector before and after fine-tuning")
-    vector_mode: str = _f("sync", "parallel envs: 'sync' (in-process) or 'async' (worker processes)")
+    vector_mode: str = _f("sync", "parallel envs: 'sync' (in-process, one after the other), 'async' "
+                          "(gymnasium's AsyncVectorEnv: every env in a worker process) or 'split' "
+                          "(the first env in-process, the others in worker processes, stepped at "
+                          "the same time; same numbers as sync)")
     torch_threads: int = _f(1, "torch threads for updates; >1 only on otherwise idle cores")
-    parallel_update: bool = _f(False, "compute critic and actor gradients on two threads at once "
-                               "(same math; uses a second core)")
+    parallel_update: bool = _f(False, "compute the actor's gradient and Adam step in a helper "
+                               "process while the critic's run here (same math; uses a second core)")
+    matmul_precision: str = _f("ieee", "float32 matmuls of the gradient updates: 'ieee' (exact "
+                               "float32, baselines) or 'bf16' (oneDNN computes them with bfloat16 "
+                               "inputs and float32 accumulation, like TF32 on GPUs; weights, "
+                               "activations and Adam stay float32; needs AVX512-BF16 or AMX)")
     save_buffer: bool = _f(True, "checkpoint the replay buffer so --resume restores it")
     label: str = _f("", "name of this variant in plots and tables (default: env and strategy)")
 
@@ -117,8 +126,11 @@ class TrainConfig:
             )
         if self.init not in ("torch", "xavier"):
             raise UsageError(f"--init must be 'torch' or 'xavier', got {self.init!r}")
-        if self.vector_mode not in ("async", "sync"):
-            raise UsageError(f"--vector-mode must be 'async' or 'sync', got {self.vector_mode!r}")
+        if self.matmul_precision not in MATMUL_PRECISIONS:
+            raise UsageError(f"--matmul-precision must be one of {', '.join(MATMUL_PRECISIONS)}, "
+                             f"got {self.matmul_precision!r}")
+        if self.vector_mode not in VECTOR_MODES:
+            raise UsageError(f"--vector-mode must be one of {', '.join(VECTOR_MODES)}, got {self.vector_mode!r}")
         for name in ("polyak", "random_eps"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise UsageError(f"--{name.replace('_', '-')} must be in [0, 1]")

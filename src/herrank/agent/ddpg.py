@@ -9,16 +9,18 @@ exploration is Gaussian noise plus a ``random_eps`` chance of a uniform random a
 from __future__ import annotations
 
 import copy
-from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
 import torch
 
-from herrank.agent.networks import Actor, Critic, init_
+from herrank.agent.networks import Actor, Critic, actor_loss, init_
 from herrank.agent.normalizer import Normalizer
+from herrank.agent.parallel import ActorProcess
+from herrank.agent.precision import bf16_supported, matmul_precision
 from herrank.config import TrainConfig
 from herrank.envs.make import EnvInfo
+from herrank.errors import UsageError
 
 
 class DDPG:
@@ -27,6 +29,9 @@ class DDPG:
     def __init__(self, info: EnvInfo, cfg: TrainConfig, gamma: float) -> None:
         self.info, self.cfg, self.gamma = info, cfg, gamma
         self.max_u = info.max_u
+        if cfg.matmul_precision == "bf16" and not bf16_supported():
+            raise UsageError("--matmul-precision bf16 needs a CPU with AVX512-BF16 or AMX (oneDNN "
+                             "reports no bfloat16 support here); use ieee")
         self.clip_return = 1.0 / (1.0 - gamma) if cfg.clip_return else float("inf")
         n_in = info.obs_dim + info.goal_dim
         self.o_norm = Normalizer(info.obs_dim, cfg.norm_eps, cfg.norm_clip)
@@ -44,11 +49,9 @@ class DDPG:
         self._main = self._actor_params + self._critic_params
         self._target: list[torch.Tensor] = [*self.actor_target.parameters(),
                                             *self.critic_target.parameters()]
-        # parallel_update: the critic's gradient is computed on a second Python thread while the
-        # actor's is computed here (torch releases the GIL inside its kernels). Same math.
-        self._pool = ThreadPoolExecutor(1, thread_name_prefix="critic") if cfg.parallel_update else None
-        if self._pool is not None:
-            self._pool.submit(torch.set_num_threads, 1).result()
+        # parallel_update: the actor's half of each update runs in a helper process (started at
+        # the first update, after any load_state_dict) while the critic's runs here. Same math.
+        self._helper: ActorProcess | None = None
 
     # ----------------------------------------------------------------- inputs
     def _prep_np(self, o: np.ndarray, g: np.ndarray) -> torch.Tensor:
@@ -95,20 +98,27 @@ class DDPG:
         ``batch`` holds ``observation, next_observation, desired_goal, action, reward`` arrays.
         Returns ``critic_loss``, ``actor_loss`` and ``q_mean``.
         """
+        with matmul_precision(self.cfg.matmul_precision):
+            return self._update(batch)
+
+    def _update(self, batch: dict[str, np.ndarray]) -> dict[str, float]:
         t = {k: torch.from_numpy(np.ascontiguousarray(v, dtype=np.float32)) for k, v in batch.items()}
         x = self._prep_t(t["observation"], t["desired_goal"])
         x2 = self._prep_t(t["next_observation"], t["desired_goal"])
         # Both gradients come from the same parameters (baselines computes them in one session
         # run); only then do both optimisers step.
-        if self._pool is not None:
-            future = self._pool.submit(self._critic_grad, x, x2, t)
-            actor_loss = self._actor_grad(x)
-            critic_loss, q = future.result()
+        if self.cfg.parallel_update:
+            helper = self._start_helper(x.shape[0])
+            helper.start(x)
+            critic_loss, q = self._critic_grad(x, x2, t)
+            helper.wait_read()  # the helper is done with the critic's (pre-step) weights
+            self.critic_opt.step()
+            actor_loss = helper.wait_done()
         else:
             critic_loss, q = self._critic_grad(x, x2, t)
             actor_loss = self._actor_grad(x)
-        self.critic_opt.step()
-        self.actor_opt.step()
+            self.critic_opt.step()
+            self.actor_opt.step()
         return {
             "critic_loss": critic_loss.item(),
             "actor_loss": actor_loss.item(),
@@ -130,18 +140,26 @@ class DDPG:
 
     def _actor_grad(self, x: torch.Tensor) -> torch.Tensor:
         """Actor loss ``-mean(Q(o, pi(o))) + action_l2 mean((pi/max_u)^2)`` and its gradient."""
-        pi = self.actor(x)
-        actor_loss = -self.critic(x, pi).mean() + self.cfg.action_l2 * torch.mean(
-            torch.square(pi / self.max_u))
+        loss = actor_loss(self.actor, self.critic, x, self.cfg.action_l2)
         self.actor_opt.zero_grad(set_to_none=True)
-        actor_loss.backward(inputs=self._actor_params)
-        return actor_loss.detach()
+        loss.backward(inputs=self._actor_params)
+        return loss.detach()
+
+    def _start_helper(self, rows: int) -> ActorProcess:
+        """The ``parallel_update`` helper process, started on first use (or for bigger batches)."""
+        if self._helper is not None and self._helper.rows < rows:
+            self.close()
+        if self._helper is None:
+            self._helper = ActorProcess(self.actor, self.critic, self.actor_opt, self.cfg.action_l2,
+                                        self.cfg.matmul_precision, max(rows, self.cfg.batch_size),
+                                        self.info.obs_dim + self.info.goal_dim)
+        return self._helper
 
     def close(self) -> None:
-        """Stop the critic thread of ``parallel_update``."""
-        if self._pool is not None:
-            self._pool.shutdown()
-            self._pool = None
+        """Stop the helper process of ``parallel_update``."""
+        if self._helper is not None:
+            self._helper.close()
+            self._helper = None
 
     @torch.no_grad()
     def update_target(self) -> None:
@@ -165,6 +183,7 @@ class DDPG:
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict` output."""
+        self.close()  # the helper shares the old optimiser state; a new one starts at the next update
         self.actor.load_state_dict(state["actor"])
         self.critic.load_state_dict(state["critic"])
         self.actor_target.load_state_dict(state["actor_target"])

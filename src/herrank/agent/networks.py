@@ -59,3 +59,9 @@ class Critic(nn.Module):
     def forward(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         """Q values, shape ``(batch, 1)``, for normalised ``x = [o, g]`` and actions ``u``."""
         return self.net(torch.cat([x, u / self.max_u], dim=-1))
+
+
+def actor_loss(actor: Actor, critic: Critic, x: torch.Tensor, action_l2: float) -> torch.Tensor:
+    """Baselines' actor loss ``-mean(Q(x, pi(x))) + action_l2 * mean((pi / max_u)^2)``."""
+    pi = actor(x)
+    return -critic(x, pi).mean() + action_l2 * torch.mean(torch.square(pi / actor.max_u))

@@ -88,7 +88,9 @@ def env_info(env: gym.Env) -> EnvInfo:
 
 def make_vector_env(env_id: str, n: int, mode: str = "async", sim_state: bool = False,
                     handle_every: int = 0, handle_size: int = 128) -> gym.vector.VectorEnv:
-    """``n`` copies of ``env_id`` in worker processes (``async``) or in-process (``sync``).
+    """``n`` copies of ``env_id``: in-process (``sync``), in worker processes (``async``,
+    gymnasium's ``AsyncVectorEnv``), or the first in-process and the rest in workers, stepped
+    concurrently (``split``, :class:`~herrank.envs.split.SplitVectorEnv`).
 
     Autoreset is disabled: the caller resets all envs at the start of every batch of episodes.
     With ``sim_state``, each env is wrapped in :class:`~herrank.envs.state.SimStateInfo`, so the
@@ -100,6 +102,10 @@ def make_vector_env(env_id: str, n: int, mode: str = "async", sim_state: bool = 
     mode_disabled = gym.vector.AutoresetMode.DISABLED
     if mode == "async" and n > 1:
         return gym.vector.AsyncVectorEnv(fns, context="fork", autoreset_mode=mode_disabled)
+    if mode == "split" and n > 1:
+        from herrank.envs.split import SplitVectorEnv
+
+        return SplitVectorEnv(fns, autoreset_mode=mode_disabled)
     return gym.vector.SyncVectorEnv(fns, autoreset_mode=mode_disabled)
 
 

@@ -1,0 +1,126 @@
+"""Two-core modes: the actor helper process, the split vector env and bf16 matmuls.
+
+Each is a speed setting; the first two must not change a single number.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import torch
+
+from herrank.agent.ddpg import DDPG
+from herrank.agent.precision import bf16_supported, matmul_precision
+from herrank.config import TrainConfig, preset
+from herrank.envs.make import EnvInfo, make_vector_env
+from herrank.logger import read_progress
+from herrank.train import Trainer
+
+INFO = EnvInfo(obs_dim=3, goal_dim=2, act_dim=2, max_u=1.0, horizon=10)
+bf16 = pytest.mark.skipif(not bf16_supported(), reason="no bfloat16 matmuls on this CPU")
+
+
+def _batch(rng: np.random.Generator, n: int = 64) -> dict[str, np.ndarray]:
+    return {"observation": rng.normal(size=(n, 3)), "next_observation": rng.normal(size=(n, 3)),
+            "desired_goal": rng.normal(size=(n, 2)), "action": rng.uniform(-1, 1, (n, 2)),
+            "reward": -rng.integers(0, 2, n).astype(float)}
+
+
+@pytest.mark.parametrize("precision", ["ieee", pytest.param("bf16", marks=bf16)])
+def test_helper_process_update_is_the_same_update(precision: str) -> None:
+    """Losses, weights and the actor's Adam state (which the helper owns) match one process."""
+    torch.manual_seed(0)
+    seq = DDPG(INFO, TrainConfig(hidden=32, matmul_precision=precision), gamma=0.9)
+    par = DDPG(INFO, TrainConfig(hidden=32, parallel_update=True, matmul_precision=precision), gamma=0.9)
+    par.load_state_dict(seq.state_dict())
+    rng = np.random.default_rng(0)
+    for i in range(4):
+        batch = _batch(rng, 64 if i < 2 else 300)  # a batch above batch_size restarts the helper
+        assert seq.update(batch) == pytest.approx(par.update(batch), rel=1e-6)
+    seq.update_target()
+    par.update_target()
+    s, p = seq.state_dict(), par.state_dict()
+    for key in ("actor", "critic", "actor_target", "critic_target"):
+        for name in s[key]:
+            torch.testing.assert_close(s[key][name], p[key][name])
+    for a, b in zip(s["actor_opt"]["state"].values(), p["actor_opt"]["state"].values(), strict=True):
+        for k in ("step", "exp_avg", "exp_avg_sq"):
+            torch.testing.assert_close(a[k], b[k])
+    # a reload hands the helper the new state: the next updates still match
+    par.load_state_dict(seq.state_dict())
+    batch = _batch(rng)
+    assert seq.update(batch) == pytest.approx(par.update(batch), rel=1e-6)
+    par.close()
+    assert par._helper is None
+
+
+def test_helper_exits_when_the_learner_is_killed(tmp_path) -> None:
+    code = (
+        "import os, numpy as np\n"
+        "from herrank.agent.ddpg import DDPG\nfrom herrank.config import TrainConfig\n"
+        "from herrank.envs.make import EnvInfo\n"
+        "a = DDPG(EnvInfo(3, 2, 2, 1.0, 10), TrainConfig(hidden=16, parallel_update=True), 0.9)\n"
+        "b = {k: np.zeros((8, d)) for k, d in [('observation', 3), ('next_observation', 3), "
+        "('desired_goal', 2), ('action', 2)]}\nb['reward'] = np.zeros(8)\na.update(b)\n"
+        "print(a._helper.proc.pid, flush=True)\nos.kill(os.getpid(), 9)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == -signal.SIGKILL, out.stderr
+    helper = int(out.stdout.split()[0])
+    deadline = time.time() + 10
+    while time.time() < deadline:
+        try:
+            os.kill(helper, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.1)
+    os.kill(helper, signal.SIGKILL)
+    pytest.fail("the helper process outlived its killed learner")
+
+
+def test_split_vector_env_steps_like_sync() -> None:
+    sync, split = (make_vector_env("herrank/PointPush-v0", 3, m) for m in ("sync", "split"))
+    try:
+        rng = np.random.default_rng(0)
+        a, b = sync.reset(seed=[1, 2, 3]), split.reset(seed=[1, 2, 3])
+        for _ in range(20):
+            for k in a[0]:
+                np.testing.assert_array_equal(a[0][k], b[0][k])
+            np.testing.assert_array_equal(a[1].get("is_success", 0), b[1].get("is_success", 0))
+            act = rng.uniform(-1, 1, (3, *sync.single_action_space.shape))
+            a, b = sync.step(act)[::4], split.step(act)[::4]  # (obs, info)
+    finally:
+        sync.close()
+        split.close()
+
+
+def _epochs(tmp_path, name: str, **kw) -> list[dict[str, float]]:
+    cfg = TrainConfig(**{**preset("fast", "herrank/PointGoal-v0"), "env_id": "herrank/PointGoal-v0",
+                         "torch_threads": 1, "epochs": 2, **kw})
+    tr = Trainer(cfg, tmp_path / name, progress=False, tensorboard=False)
+    try:
+        tr.run()
+    finally:
+        tr.close()
+    return [{k: v for k, v in r.items() if not k.startswith(("time/", "sys/"))}
+            for r in read_progress(tmp_path / name / "progress.csv")]
+
+
+def test_two_core_modes_train_the_same_numbers(tmp_path) -> None:
+    ref = _epochs(tmp_path, "ref")
+    assert _epochs(tmp_path, "split", vector_mode="split", parallel_update=True) == ref
+
+
+@bf16
+def test_bf16_matmuls_are_close_to_ieee_and_scoped() -> None:
+    torch.manual_seed(0)
+    x, w = torch.randn(256, 256), torch.randn(256, 256)
+    exact = x.double() @ w.double()
+    with matmul_precision("bf16"):
+        low = x @ w
+    err = float((low.double() - exact).abs().max() / exact.abs().max())
+    assert 1e-5 < err < 1e-2  # really rounded to bfloat16 inputs, and only that much
+    assert float(((x @ w).double() - exact).abs().max() / exact.abs().max()) < 1e-5  # restored
