@@ -2,7 +2,9 @@
 
 Interleaved in one process (each repetition times every mode once), random actions, 10 episodes
 of 50 steps per mode and repetition, resets not timed; medians over repetitions. Also times one
-raw ``env.unwrapped.step`` and its 20 ``mj_step`` calls, the floor of any mode.
+raw ``env.unwrapped.step`` and its 20 ``mj_step`` calls, the floor of any mode, and the round
+trip of a pipe message to a process that sat idle for a millisecond, when both sides block and
+when they spin first (:mod:`herrank.spin`): on this VM the blocking one pays the vCPU wake-up.
 
     python benchmarks/env_step.py --reps 5
 """
@@ -11,10 +13,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing as mp
 import shlex
 import statistics
 import sys
 import time
+from multiprocessing.connection import Connection
 from pathlib import Path
 
 import gymnasium as gym
@@ -23,6 +27,7 @@ import numpy as np
 
 from herrank.config import VECTOR_MODES
 from herrank.envs.make import make_goal_env, make_vector_env
+from herrank.spin import spin
 
 ENV = "FetchPush-v4"
 
@@ -58,6 +63,44 @@ def raw_ms(n: int = 500) -> dict[str, float]:
     return {"unwrapped_step_ms": step, "mj_step_x_substeps_ms": physics}
 
 
+def _echo(conn: Connection, spinning: bool) -> None:
+    """Answer every message at once; wait for the next by blocking or by spinning first."""
+    while True:
+        if spinning:
+            spin(conn.poll)
+        msg = conn.recv()
+        if msg is None:
+            return
+        conn.send(msg)
+
+
+def wakeup_us(spinning: bool, n: int = 300, idle_s: float = 1e-3) -> float:
+    """Microseconds per pipe round trip to a process that sat idle ``idle_s`` before it.
+
+    The parent works (busy-waits) ``idle_s`` between round trips, as the learner does between
+    env steps, so the child's wait is a real idle period.
+    """
+    ctx = mp.get_context("fork")
+    a, b = ctx.Pipe()
+    proc = ctx.Process(target=_echo, args=(b, spinning), daemon=True)
+    proc.start()
+    total = 0.0
+    for i in range(n + 20):
+        end = time.perf_counter() + idle_s
+        while time.perf_counter() < end:
+            pass
+        tic = time.perf_counter()
+        a.send(i)
+        if spinning:
+            spin(a.poll)
+        a.recv()
+        if i >= 20:
+            total += time.perf_counter() - tic
+    a.send(None)
+    proc.join()
+    return 1e6 * total / n
+
+
 def main() -> None:
     """Run the interleaved timings and write ``benchmarks/results/env_step.json``."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -70,11 +113,14 @@ def main() -> None:
     venvs = {m: make_vector_env(ENV, args.envs, m) for m in VECTOR_MODES}
     runs: dict[str, list[float]] = {m: [] for m in venvs}
     raw: list[dict[str, float]] = []
+    wake: dict[str, list[float]] = {"blocking": [], "spinning": []}
     try:
         for rep in range(args.reps):
             for m, v in venvs.items():
                 runs[m].append(vector_ms(v, rng))
             raw.append(raw_ms())
+            for k in wake:
+                wake[k].append(wakeup_us(k == "spinning"))
             print(f"rep {rep}: " + ", ".join(f"{m} {r[-1]:.2f} ms" for m, r in runs.items()), flush=True)
     finally:
         for v in venvs.values():
@@ -87,11 +133,13 @@ def main() -> None:
         "speedup_over_sync": {m: med["sync"] / v for m, v in med.items()},
         "runs": runs,
         "raw_median": {k: statistics.median(r[k] for r in raw) for k in raw[0]},
+        "pipe_round_trip_after_1ms_idle_us": {k: statistics.median(v) for k, v in wake.items()},
     }
     if args.note:
         out["note"] = args.note
     args.out.write_text(json.dumps(out, indent=2) + "\n")
-    print(json.dumps({"median_ms_per_vector_step": med, "raw": out["raw_median"]}))
+    print(json.dumps({"median_ms_per_vector_step": med, "raw": out["raw_median"],
+                      "wake_us": out["pipe_round_trip_after_1ms_idle_us"]}))
 
 
 if __name__ == "__main__":

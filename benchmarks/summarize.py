@@ -99,7 +99,7 @@ def fetchpush() -> str:
     done, behind = longest_seeds(ours)  # a seed still running would cut every curve short
     if not done:
         return ""
-    dirs = done + seeds(base / "sb3-ddpg-her") + seeds(base / "ddpg-her-xavier")
+    dirs = done + seeds(base / "sb3-ddpg-her") + seeds(base / "ddpg-her-xavier") + seeds(base / "ddpg-her-bf16")
     plot_runs(dirs, base / "fetchpush.png", title="FetchPush-v4, baselines single-worker schedule",
               smooth=5)
     ep, episodes, ys = curves(ours, done)
@@ -126,6 +126,16 @@ def fetchpush() -> str:
         xmed = np.median(xys, 0)
         lines.append(f"| `--init xavier` (baselines' init), {len(xys)} seed(s) to epoch {int(xe[-1])} | "
                      f"0.5 at {first_reach(xe, xepi, xmed, 0.5)}; 0.9 at {first_reach(xe, xepi, xmed, 0.9)} |")
+    bf = seeds(base / "ddpg-her-bf16")
+    if bf:
+        be, bepi, bys = curves(base / "ddpg-her-bf16")
+        bmed = np.median(bys, 0)
+        bq1, bq3 = np.percentile(bys, 25, 0), np.percentile(bys, 75, 0)
+        k = int(be[-1]) - 1
+        lines.append(f"| `--matmul-precision bf16`, {len(bys)} seed(s) to epoch {int(be[-1])} | "
+                     f"0.5 at {first_reach(be, bepi, bmed, 0.5)}; 0.9 at {first_reach(be, bepi, bmed, 0.9)}; "
+                     f"median (IQR) at epoch {int(be[-1])} {bmed[-1]:.2f} ({bq1[-1]:.2f}-{bq3[-1]:.2f}), "
+                     f"float32 there {med[min(k, len(med) - 1)]:.2f} |")
     sb3 = seeds(base / "sb3-ddpg-her")
     if sb3:
         r = read_progress(sb3[0] / "progress.csv")
@@ -138,12 +148,20 @@ def fetchpush() -> str:
     return "\n".join(lines) + "\n"
 
 
+THROUGHPUT_SETTINGS = {
+    "t1": "1 thread",
+    "t2": "2 intra-op threads",
+    "t1_par": "`--parallel-update` (actor half in a helper process)",
+    "t1_par_split": "`--parallel-update --vector-mode split`",
+    "t1_par_split_bf16_sb3ieee": "the same + `--matmul-precision bf16` (SB3 in float32)",
+    "t1_par_split_bf16": "the same + `--matmul-precision bf16` (SB3 in bf16 too)",
+}
+
+
 def throughput() -> str:
     """The throughput table against SB3, from benchmarks/results/throughput*.json."""
     out = []
-    labels = {"t1": "1 thread", "t2": "2 intra-op threads", "t1_par": "parallel update (2 threads)",
-              "t1_par_async": "parallel update + async envs"}
-    for name, label in labels.items():
+    for name, label in THROUGHPUT_SETTINGS.items():
         f = RES / f"throughput_{name}.json"
         if not f.exists():
             continue
@@ -157,22 +175,56 @@ def throughput() -> str:
         return ""
     return ("### Throughput on FetchPush-v4 (env steps/s including training)\n\n"
             "`python benchmarks/throughput.py --reps 3 --cycles 10 --threads T [--parallel-update] "
-            "[--vector-mode async] [--sb3-threads T]` (the exact command is in each JSON): herrank and "
-            "SB3 interleaved in one process, 3 repetitions of 1,000 timed steps, medians; training runs "
-            "paused meanwhile.\n\n"
+            "[--vector-mode split] [--matmul-precision bf16] [--sb3-threads T]` (the exact command is "
+            "in each JSON): herrank and SB3 interleaved in one process, 3 repetitions of 1,000 timed "
+            "steps, medians; training runs paused meanwhile. Each row is one invocation; the shared "
+            "host's speed drifts between invocations (see the SB3 column), so compare ratios. "
+            "The two-core settings are explained in [docs/throughput.md](docs/throughput.md).\n\n"
             "| herrank setting | SB3 threads | herrank steps/s | SB3 steps/s | ratio | herrank updates/s | "
             "ms/update | % time env / inference / sampling / update |\n|---|---|---|---|---|---|---|---|\n"
-            + "\n".join(out) + "\n" + update_kernels())
+            + "\n".join(out) + "\n" + parallel_update() + env_steps() + update_kernels())
+
+
+def parallel_update() -> str:
+    """One update's cost in each setting, from update_kernels_parallel_t1.json."""
+    f = RES / "update_kernels_parallel_t1.json"
+    if not f.exists():
+        return ""
+    d = json.loads(f.read_text())
+    m, cap = d["median"], d["max_steps_per_s_if_only_updates"]
+    return ("\nOne update on its own (`" + d["command"] + "`, medians of " + str(d["reps"]) + " interleaved reps): "
+            f"{m['update_fp32_ms']:.1f} ms in float32 on one core, {m['update_fp32_parallel_ms']:.1f} ms with "
+            f"the helper process ({d['parallel_speedup_fp32']:.2f}x, the same numbers); with bfloat16 GEMMs "
+            f"{m['update_bf16_matmul_ms']:.1f} and {m['update_bf16_matmul_parallel_ms']:.1f} ms. At 0.4 updates "
+            f"per env step the updates alone would now allow {cap['update_fp32_parallel_ms']:.0f} env steps/s "
+            f"in float32 ({cap['update_bf16_matmul_parallel_ms']:.0f} with bf16), so the env steps are now as "
+            "large a cost as the updates.\n")
+
+
+def env_steps() -> str:
+    """Vector-step times of the three vector modes, from env_step.json."""
+    f = RES / "env_step.json"
+    if not f.exists():
+        return ""
+    d = json.loads(f.read_text())
+    m, raw = d["median_ms_per_vector_step"], d["raw_median"]
+    return (f"\nStepping {d['envs']} FetchPush envs (`{d['command']}`, medians of {d['reps']} interleaved reps): "
+            f"{m['sync']:.2f} ms per vector step in-process one after the other, {m['async']:.2f} ms with "
+            f"gymnasium's `AsyncVectorEnv`, {m['split']:.2f} ms split; one env's own step is "
+            f"{raw['unwrapped_step_ms']:.2f} ms, {raw['mj_step_x_substeps_ms']:.2f} ms of it MuJoCo's 20 substeps."
+            + (f" A pipe round trip to a process that sat idle for 1 ms takes {wake['blocking']:.0f} us when "
+               f"both sides block and {wake['spinning']:.0f} us when they spin first (`herrank/spin.py`)."
+               if (wake := d.get("pipe_round_trip_after_1ms_idle_us")) else "") + "\n")
 
 
 def update_kernels() -> str:
-    """The arithmetic floor behind the throughput ceiling."""
+    """The arithmetic floor of one update on one core."""
     f = RES / "update_kernels_t1.json"
     if not f.exists():
         return ""
     d = json.loads(f.read_text())
     m = d["median"]
-    return ("\nWhy not 3x (`python benchmarks/update_kernels.py --threads 1`, one core, training paused): "
+    return ("\nThe floor on one core (`python benchmarks/update_kernels.py --threads 1`, training paused): "
             f"a 256^3 matmul runs at {m['gemm_fp32_gflops']:.0f} GFLOP/s in float32 and "
             f"{m['gemm_bf16_gflops']:.0f} in bfloat16; one update ({d['update_gflop']:.2f} GFLOP) takes "
             f"{m['update_fp32_ms']:.1f} ms in float32 ({100 * d['fp32_update_share_of_gemm_peak']:.0f} % of GEMM peak) "

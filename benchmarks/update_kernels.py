@@ -6,11 +6,17 @@ herrank DDPG update (batch 256, 3x256 actor and critic) in float32 and under bfl
 update ratio of the baselines schedule (0.4 updates per env step) that fixes a floor on the
 update time per env step. Results: ``benchmarks/results/update_kernels_t<threads>.json``.
 
+``--parallel`` adds agents with ``--matmul-precision bf16`` (oneDNN bfloat16 GEMMs on float32
+tensors) and with ``--parallel-update`` (the actor's half in a helper process), in both
+precisions, timed in the same loop.
+
 ``--compile`` adds a third agent whose two gradient functions go through ``torch.compile``
 (inductor, C++ kernels), timed in the same interleaved loop, and a ``torch.profiler`` split of
 one eager update into GEMM time (``aten::addmm`` + ``aten::mm``) and the rest.
 
     python benchmarks/update_kernels.py --threads 1 --reps 5
+    python benchmarks/update_kernels.py --threads 1 --reps 5 --parallel \
+        --out benchmarks/results/update_kernels_parallel_t1.json
     python benchmarks/update_kernels.py --threads 1 --reps 5 --compile \
         --out benchmarks/results/update_kernels_compile_t1.json
 """
@@ -73,10 +79,10 @@ def gemm_share(agent: DDPG, batch: dict[str, np.ndarray], n: int = 50) -> dict[s
     return {"profiled_update_ms": total, "gemm_ms": gemm, "other_ms": total - gemm}
 
 
-def fresh_agent() -> DDPG:
+def fresh_agent(**cfg: object) -> DDPG:
     """A DDPG learner for the benchmark shapes, with weights from seed 0 (so two are identical)."""
     torch.manual_seed(0)
-    return DDPG(EnvInfo(OBS, GOAL, ACT, 1.0, 50), TrainConfig(), 0.98)
+    return DDPG(EnvInfo(OBS, GOAL, ACT, 1.0, 50), TrainConfig(**cfg), 0.98)  # type: ignore[arg-type]
 
 
 def main() -> None:
@@ -87,6 +93,8 @@ def main() -> None:
     p.add_argument("--out", type=Path, default=None)
     p.add_argument("--compile", action="store_true",
                    help="also time a torch.compile'd update and profile the eager one")
+    p.add_argument("--parallel", action="store_true",
+                   help="also time --matmul-precision bf16 and --parallel-update agents")
     p.add_argument("--note", default="", help="conditions to record in the JSON (e.g. what else ran)")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
@@ -113,6 +121,12 @@ def main() -> None:
             diffs.append(max(abs(a[k] - b[k]) / max(abs(b[k]), 1e-8) for k in b))
         compile_s = time.perf_counter() - tic
         same_math = {"max_rel_diff_of_losses_first_3_updates": max(diffs)}
+    extra: dict[str, DDPG] = {}
+    if args.parallel:
+        extra = {"update_fp32_parallel_ms": fresh_agent(parallel_update=True),
+                 "update_bf16_matmul_ms": fresh_agent(matmul_precision="bf16"),
+                 "update_bf16_matmul_parallel_ms": fresh_agent(matmul_precision="bf16", parallel_update=True)}
+        keys += list(extra)
     res: dict[str, list[float]] = {k: [] for k in keys}
     for _ in range(args.reps):
         res["gemm_fp32_gflops"].append(gemm_gflops(torch.float32))
@@ -121,6 +135,10 @@ def main() -> None:
         res["update_bf16_autocast_ms"].append(update_ms(agent, batch, True))
         if compiled is not None:
             res["update_fp32_compiled_ms"].append(update_ms(compiled, batch, False))
+        for k, other in extra.items():
+            res[k].append(update_ms(other, batch, False))
+    for other in extra.values():
+        other.close()
     med = {k: statistics.median(v) for k, v in res.items()}
     flop = 20 * 2 * 256**3
     out = {
@@ -132,6 +150,10 @@ def main() -> None:
         "max_steps_per_s_if_only_bf16_updates": 1e3 / (0.4 * med["update_bf16_autocast_ms"]),
     }
     out["command"] = shlex.join(["python", "benchmarks/update_kernels.py", *sys.argv[1:]])
+    if extra:
+        out["parallel_speedup_fp32"] = med["update_fp32_ms"] / med["update_fp32_parallel_ms"]
+        out["parallel_speedup_bf16"] = med["update_bf16_matmul_ms"] / med["update_bf16_matmul_parallel_ms"]
+        out["max_steps_per_s_if_only_updates"] = {k: 1e3 / (0.4 * med[k]) for k in extra}
     if compiled is not None:
         out["compile_s"] = compile_s
         out["compiled_over_eager"] = med["update_fp32_compiled_ms"] / med["update_fp32_ms"]

@@ -275,11 +275,24 @@ class Trainer:
                 self._store(episodes)
             if self.detector is not None:
                 self._detect(episodes)
-            for _ in range(cfg.n_batches):
-                with timed(timers, "sample"):
-                    batch = self._sample()
-                with timed(timers, "update"):
-                    metrics = self.agent.update(batch)
+            with timed(timers, "sample"):
+                batch = self._sample()
+            for i in range(cfg.n_batches):
+                # The next batch is sampled inside the update, while the parallel_update helper
+                # works (the RNG draws come in the same order as sampling after the update);
+                # that time counts as sampling, not as update.
+                ahead: list[dict[str, np.ndarray]] = []
+
+                def fetch(ahead: list[dict[str, np.ndarray]] = ahead) -> None:
+                    with timed(timers, "sample"):
+                        ahead.append(self._sample())
+
+                sampled = timers["sample"]
+                tic_u = time.perf_counter()
+                metrics = self.agent.update(batch, fetch if i + 1 < cfg.n_batches else None)
+                timers["update"] += time.perf_counter() - tic_u - (timers["sample"] - sampled)
+                if ahead:
+                    batch = ahead[0]
                 for k, v in metrics.items():
                     losses[k].append(v)
             with timed(timers, "update"):

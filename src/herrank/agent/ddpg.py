@@ -9,6 +9,7 @@ exploration is Gaussian noise plus a ``random_eps`` chance of a uniform random a
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -92,16 +93,20 @@ class DDPG:
         return u
 
     # --------------------------------------------------------------- learning
-    def update(self, batch: dict[str, np.ndarray]) -> dict[str, float]:
+    def update(self, batch: dict[str, np.ndarray],
+               meanwhile: Callable[[], object] | None = None) -> dict[str, float]:
         """One gradient step of critic and actor on a transition batch.
 
         ``batch`` holds ``observation, next_observation, desired_goal, action, reward`` arrays.
-        Returns ``critic_loss``, ``actor_loss`` and ``q_mean``.
+        ``meanwhile``, if given, is called once, where this process would otherwise wait for
+        the helper of ``parallel_update`` (the trainer samples the next batch there); it must
+        not touch the networks. Returns ``critic_loss``, ``actor_loss`` and ``q_mean``.
         """
         with matmul_precision(self.cfg.matmul_precision):
-            return self._update(batch)
+            return self._update(batch, meanwhile)
 
-    def _update(self, batch: dict[str, np.ndarray]) -> dict[str, float]:
+    def _update(self, batch: dict[str, np.ndarray],
+                meanwhile: Callable[[], object] | None) -> dict[str, float]:
         t = {k: torch.from_numpy(np.ascontiguousarray(v, dtype=np.float32)) for k, v in batch.items()}
         x = self._prep_t(t["observation"], t["desired_goal"])
         x2 = self._prep_t(t["next_observation"], t["desired_goal"])
@@ -111,6 +116,8 @@ class DDPG:
             helper = self._start_helper(x.shape[0])
             helper.start(x)
             critic_loss, q = self._critic_grad(x, x2, t)
+            if meanwhile is not None:
+                meanwhile()
             helper.wait_read()  # the helper is done with the critic's (pre-step) weights
             self.critic_opt.step()
             actor_loss = helper.wait_done()
@@ -119,6 +126,8 @@ class DDPG:
             actor_loss = self._actor_grad(x)
             self.critic_opt.step()
             self.actor_opt.step()
+            if meanwhile is not None:
+                meanwhile()
         return {
             "critic_loss": critic_loss.item(),
             "actor_loss": actor_loss.item(),
