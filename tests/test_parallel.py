@@ -124,3 +124,19 @@ def test_bf16_matmuls_are_close_to_ieee_and_scoped() -> None:
     err = float((low.double() - exact).abs().max() / exact.abs().max())
     assert 1e-5 < err < 1e-2  # really rounded to bfloat16 inputs, and only that much
     assert float(((x @ w).double() - exact).abs().max() / exact.abs().max()) < 1e-5  # restored
+
+
+def test_resume_may_switch_to_the_two_core_modes(tmp_path) -> None:
+    ref = _epochs(tmp_path, "ref", epochs=3)
+    _epochs(tmp_path, "run", epochs=2)
+    cfg = TrainConfig(**{**preset("fast", "herrank/PointGoal-v0"), "env_id": "herrank/PointGoal-v0",
+                         "epochs": 3, "parallel_update": True, "vector_mode": "split"})
+    tr = Trainer(cfg, tmp_path / "run", resume=True, progress=False, tensorboard=False)
+    try:
+        assert tr.cfg.parallel_update and tr.cfg.vector_mode == "split"
+        tr.run()
+    finally:
+        tr.close()
+    rows = [{k: v for k, v in r.items() if not k.startswith(("time/", "sys/"))}
+            for r in read_progress(tmp_path / "run" / "progress.csv")]
+    assert rows == ref

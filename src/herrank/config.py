@@ -215,5 +215,6 @@ def preset(name: str, env_id: str) -> dict[str, Any]:
 
 
 PRESETS = ("baselines", "fast")
-#: The fields ``--resume`` may change: the schedule's length and a pure resource setting.
-RESUME_MAY_CHANGE = ("epochs", "torch_threads")
+#: The fields ``--resume`` may change: the schedule's length and pure resource settings (which
+#: give the same numbers: threads, the helper process, how the envs are stepped).
+RESUME_MAY_CHANGE = ("epochs", "torch_threads", "parallel_update", "vector_mode")
