@@ -103,7 +103,8 @@ class TrainConfig:
                           "the same time; same numbers as sync)")
     torch_threads: int = _f(1, "torch threads for updates; >1 only on otherwise idle cores")
     parallel_update: bool = _f(False, "compute the actor's gradient and Adam step in a helper "
-                               "process while the critic's run here (same math; uses a second core)")
+                               "process while the critic's run here (same numbers; for a free second "
+                               "core, with --torch-threads 1; docs/throughput.md)")
     matmul_precision: str = _f("ieee", "float32 matmuls of the gradient updates: 'ieee' (exact "
                                "float32, baselines) or 'bf16' (oneDNN computes them with bfloat16 "
                                "inputs and float32 accumulation, like TF32 on GPUs; weights, "
