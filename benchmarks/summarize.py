@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import re
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -20,6 +21,12 @@ from herrank.plot import plot_runs
 
 ROOT = Path(__file__).resolve().parent.parent
 RES = ROOT / "benchmarks" / "results"
+
+
+def result(*parts: str) -> dict[str, Any] | None:
+    """The JSON result file ``RES/parts...``, or None if it has not been produced."""
+    f = RES.joinpath(*parts)
+    return json.loads(f.read_text()) if f.exists() else None
 
 
 def seeds(variant_dir: Path) -> list[Path]:
@@ -162,10 +169,9 @@ def throughput() -> str:
     """The throughput table against SB3, from benchmarks/results/throughput*.json."""
     out = []
     for name, label in THROUGHPUT_SETTINGS.items():
-        f = RES / f"throughput_{name}.json"
-        if not f.exists():
+        d = result(f"throughput_{name}.json")
+        if d is None:
             continue
-        d = json.loads(f.read_text())
         m = d["herrank"]["median"]
         out.append(f"| {label} | {d.get('sb3_threads', d['threads'])} | {m['steps_per_s']:.0f} | {d['sb3']['median_steps_per_s']:.0f} | "
                    f"**{d['ratio_median']:.2f}x** | {m['updates_per_s']:.0f} | {m['update_ms']:.1f} | "
@@ -187,10 +193,9 @@ def throughput() -> str:
 
 def parallel_update() -> str:
     """One update's cost in each setting, from update_kernels_parallel_t1.json."""
-    f = RES / "update_kernels_parallel_t1.json"
-    if not f.exists():
+    d = result("update_kernels_parallel_t1.json")
+    if d is None:
         return ""
-    d = json.loads(f.read_text())
     m, cap = d["median"], d["max_steps_per_s_if_only_updates"]
     return ("\nOne update on its own (`" + d["command"] + "`, medians of " + str(d["reps"]) + " interleaved reps): "
             f"{m['update_fp32_ms']:.1f} ms in float32 on one core, {m['update_fp32_parallel_ms']:.1f} ms with "
@@ -203,10 +208,9 @@ def parallel_update() -> str:
 
 def env_steps() -> str:
     """Vector-step times of the three vector modes, from env_step.json."""
-    f = RES / "env_step.json"
-    if not f.exists():
+    d = result("env_step.json")
+    if d is None:
         return ""
-    d = json.loads(f.read_text())
     m, raw = d["median_ms_per_vector_step"], d["raw_median"]
     return (f"\nStepping {d['envs']} FetchPush envs (`{d['command']}`, medians of {d['reps']} interleaved reps): "
             f"{m['sync']:.2f} ms per vector step in-process one after the other, {m['async']:.2f} ms with "
@@ -219,10 +223,9 @@ def env_steps() -> str:
 
 def update_kernels() -> str:
     """The arithmetic floor of one update on one core."""
-    f = RES / "update_kernels_t1.json"
-    if not f.exists():
+    d = result("update_kernels_t1.json")
+    if d is None:
         return ""
-    d = json.loads(f.read_text())
     m = d["median"]
     return ("\nThe floor on one core (`python benchmarks/update_kernels.py --threads 1`, training paused): "
             f"a 256^3 matmul runs at {m['gemm_fp32_gflops']:.0f} GFLOP/s in float32 and "
@@ -236,10 +239,9 @@ def update_kernels() -> str:
 
 def compiled_update() -> str:
     """The torch.compile try and the GEMM share of an eager update, if measured."""
-    f = RES / "update_kernels_compile_t1.json"
-    if not f.exists():
+    d = result("update_kernels_compile_t1.json")
+    if d is None:
         return ""
-    d = json.loads(f.read_text())
     m, prof = d["median"], d["eager_profile"]
     ratio = d["compiled_over_eager"]
     verdict = f"{ratio:.2f}x slower" if ratio >= 1 else f"{1 / ratio:.2f}x faster"
@@ -260,10 +262,9 @@ def compiled_update() -> str:
 
 def memory() -> str:
     """The memory table: peak RSS and replay-buffer bytes."""
-    f = RES / "memory.json"
-    if not f.exists():
+    d = result("memory.json")
+    if d is None:
         return ""
-    d = json.loads(f.read_text())
     procs = "; ".join(f"{p['peak_rss_mb']:.0f} MiB" + (f" after {p['epochs']} short epochs" if "epochs" in p else "")
                       for p in d["training_processes"])
     return ("### Memory (FetchPush-v4, 1e6-transition buffer)\n\n`herrank train --env FetchPush-v4 --epochs 2 --n-cycles 5 --run-dir runs/mem_probe` then `python benchmarks/memory.py --from-run runs/mem_probe`. A full buffer adds its 144 MiB to the process.\n\n"
@@ -549,10 +550,9 @@ def handle() -> str:
 
 def pointpush() -> str:
     """The 5-seed ranking comparison on the tiny PointPush env."""
-    f = RES / "pointpush" / "ranking.json"
-    if not f.exists():
+    d = result("pointpush", "ranking.json")
+    if d is None:
         return ""
-    d = json.loads(f.read_text())
     n_auc = next(int(k.split("_")[3]) for k in next(iter(d["summary"].values())) if k.startswith("mean_success_first"))
     rows = ["| variant | seeds | epoch to median 0.5 | epoch to median 0.9 | "
             f"mean success over epochs 1-{n_auc}, median (IQR) | final median |", "|---|---|---|---|---|---|"]
@@ -568,10 +568,9 @@ def pointpush() -> str:
 
 def door() -> str:
     """The door env facts and its DDPG+HER curve."""
-    f = RES / "door_env.json"
-    if not f.exists():
+    d = result("door_env.json")
+    if d is None:
         return ""
-    d = json.loads(f.read_text())
     sps = d["steps_per_second"]
     text = ("### Door env (`python benchmarks/door_env.py`; details in docs/door_env.md)\n\n"
             f"AuboDoor-v0 {sps['herrank/AuboDoor-v0']['median']:.0f} env steps/s vs FetchReach-v4 "
