@@ -1,10 +1,15 @@
-"""Milliseconds per vector step of two FetchPush-v4 envs: sync, gymnasium async, and split.
+"""Milliseconds per vector step of two FetchPush-v4 envs: sync, gymnasium async, and split;
+and per step of whole rollouts with the actor, in those modes and in ``episodes``.
 
-Interleaved in one process (each repetition times every mode once), random actions, 10 episodes
-of 50 steps per mode and repetition, resets not timed; medians over repetitions. Also times one
-raw ``env.unwrapped.step`` and its 20 ``mj_step`` calls, the floor of any mode, and the round
-trip of a pipe message to a process that sat idle for a millisecond, when both sides block and
-when they spin first (:mod:`herrank.spin`): on this VM the blocking one pays the vCPU wake-up.
+Interleaved in one process (each repetition times every mode once), medians over repetitions.
+``median_ms_per_vector_step``: random actions, 10 episodes of 50 steps per mode and repetition,
+resets not timed. ``median_rollout_ms_per_step``: ``RolloutWorker`` / ``EpisodeRollouts``
+batches of exploring episodes with a FetchPush-sized DDPG actor (what a training cycle's rollout
+costs), resets included, per step of the batch. Also times one raw ``env.unwrapped.step`` of the
+stock env and of one with herrank's cached ``robot_get_obs`` (:mod:`herrank.envs.fast`), their
+20 ``mj_step`` calls, the floor of any mode, and the round trip of a pipe message to a process
+that sat idle for a millisecond, when both sides block and when they spin first
+(:mod:`herrank.spin`): on this VM the blocking one pays the vCPU wake-up.
 
     python benchmarks/env_step.py --reps 5
 """
@@ -24,9 +29,13 @@ from pathlib import Path
 import gymnasium as gym
 import mujoco
 import numpy as np
+import torch
 
-from herrank.config import VECTOR_MODES
-from herrank.envs.make import make_goal_env, make_vector_env
+from herrank.agent.ddpg import DDPG
+from herrank.config import VECTOR_MODES, TrainConfig
+from herrank.envs.fast import speed_up_robot_obs
+from herrank.envs.make import env_info, make_env_fns, make_goal_env, make_vector_env
+from herrank.rollout import EpisodeRollouts, RolloutWorker
 from herrank.spin import spin
 
 ENV = "FetchPush-v4"
@@ -44,23 +53,38 @@ def vector_ms(venv: gym.vector.VectorEnv, rng: np.random.Generator, episodes: in
     return 1e3 * total / (50 * episodes)
 
 
-def raw_ms(n: int = 500) -> dict[str, float]:
-    """One env's ``unwrapped.step`` and its ``mj_step`` x n_substeps, in milliseconds."""
-    env = make_goal_env(ENV)
-    env.reset(seed=0)
-    u = env.unwrapped
-    rng = np.random.default_rng(0)
+def rollout_ms(worker: RolloutWorker, agent: DDPG, rng: np.random.Generator, batches: int = 5) -> float:
+    """Milliseconds per step of ``batches`` batches of exploring episodes, resets included."""
     tic = time.perf_counter()
-    for _ in range(n):
-        u.step(rng.uniform(-1, 1, 4))
-    step = 1e3 * (time.perf_counter() - tic) / n
+    for _ in range(batches):
+        worker.generate(agent, True, rng)
+    return 1e3 * (time.perf_counter() - tic) / (batches * worker.horizon)
+
+
+def raw_ms(n: int = 500) -> dict[str, float]:
+    """One env's ``unwrapped.step`` (stock, and with the cached robot_get_obs) and its
+    ``mj_step`` x n_substeps, in milliseconds."""
+    env, fast = make_goal_env(ENV), make_goal_env(ENV)
+    speed_up_robot_obs(fast)
+    rng = np.random.default_rng(0)
+    times = []
+    for e in (env, fast):
+        e.reset(seed=0)
+        tic = time.perf_counter()
+        for _ in range(n):
+            e.unwrapped.step(rng.uniform(-1, 1, 4))
+        times.append(1e3 * (time.perf_counter() - tic) / n)
+    fast.close()
+    step, fast_step = times
+    u = env.unwrapped
     substeps = int(getattr(u, "n_substeps", 20))
     tic = time.perf_counter()
     for _ in range(n):
         mujoco.mj_step(u.model, u.data, nstep=substeps)  # type: ignore[attr-defined]
     physics = 1e3 * (time.perf_counter() - tic) / n
     env.close()
-    return {"unwrapped_step_ms": step, "mj_step_x_substeps_ms": physics}
+    return {"unwrapped_step_ms": step, "unwrapped_step_cached_robot_obs_ms": fast_step,
+            "mj_step_x_substeps_ms": physics}
 
 
 def _echo(conn: Connection, spinning: bool) -> None:
@@ -109,36 +133,54 @@ def main() -> None:
     p.add_argument("--note", default="", help="conditions to record in the JSON")
     p.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "env_step.json")
     args = p.parse_args()
+    torch.set_num_threads(1)  # as in training: a second OpenMP thread would fight the env workers
     rng = np.random.default_rng(0)
-    venvs = {m: make_vector_env(ENV, args.envs, m) for m in VECTOR_MODES}
+    venvs = {m: make_vector_env(ENV, args.envs, m) for m in VECTOR_MODES if m != "episodes"}
     runs: dict[str, list[float]] = {m: [] for m in venvs}
+    probe = make_goal_env(ENV)
+    info = env_info(probe)
+    probe.close()
+    agent = DDPG(info, TrainConfig(env_id=ENV), gamma=0.98)
+    workers: dict[str, RolloutWorker] = {m: RolloutWorker(make_vector_env(ENV, args.envs, m), info.horizon)
+                                         for m in venvs}
+    workers["episodes"] = EpisodeRollouts(make_env_fns(ENV, args.envs), info.horizon, agent)
+    rollouts: dict[str, list[float]] = {m: [] for m in workers}
     raw: list[dict[str, float]] = []
     wake: dict[str, list[float]] = {"blocking": [], "spinning": []}
     try:
         for rep in range(args.reps):
             for m, v in venvs.items():
                 runs[m].append(vector_ms(v, rng))
+            for m, w in workers.items():
+                rollouts[m].append(rollout_ms(w, agent, rng))
             raw.append(raw_ms())
             for k in wake:
                 wake[k].append(wakeup_us(k == "spinning"))
-            print(f"rep {rep}: " + ", ".join(f"{m} {r[-1]:.2f} ms" for m, r in runs.items()), flush=True)
+            print(f"rep {rep}: " + ", ".join(f"{m} {r[-1]:.2f} ms" for m, r in runs.items())
+                  + "; rollouts " + ", ".join(f"{m} {r[-1]:.2f} ms" for m, r in rollouts.items()), flush=True)
     finally:
         for v in venvs.values():
             v.close()
+        for w in workers.values():
+            w.close()
     med = {m: statistics.median(r) for m, r in runs.items()}
+    med_roll = {m: statistics.median(r) for m, r in rollouts.items()}
     out = {
         "command": shlex.join(["python", "benchmarks/env_step.py", *sys.argv[1:]]),
         "env": ENV, "envs": args.envs, "reps": args.reps,
         "median_ms_per_vector_step": med,
         "speedup_over_sync": {m: med["sync"] / v for m, v in med.items()},
         "runs": runs,
+        "median_rollout_ms_per_step": med_roll,
+        "rollout_speedup_over_sync": {m: med_roll["sync"] / v for m, v in med_roll.items()},
+        "rollout_runs": rollouts,
         "raw_median": {k: statistics.median(r[k] for r in raw) for k in raw[0]},
         "pipe_round_trip_after_1ms_idle_us": {k: statistics.median(v) for k, v in wake.items()},
     }
     if args.note:
         out["note"] = args.note
     args.out.write_text(json.dumps(out, indent=2) + "\n")
-    print(json.dumps({"median_ms_per_vector_step": med, "raw": out["raw_median"],
+    print(json.dumps({"median_ms_per_vector_step": med, "median_rollout_ms_per_step": med_roll, "raw": out["raw_median"],
                       "wake_us": out["pipe_round_trip_after_1ms_idle_us"]}))
 
 

@@ -1,6 +1,6 @@
-"""Two-core modes: the actor helper process, the split vector env and bf16 matmuls.
+"""Two-core modes: the actor helper process, the split vector env, episode workers and bf16 matmuls.
 
-Each is a speed setting; the first two must not change a single number.
+Each is a speed setting; all but bf16 must not change a single number.
 """
 
 import os
@@ -16,8 +16,9 @@ import torch
 from herrank.agent.ddpg import DDPG
 from herrank.agent.precision import bf16_supported, matmul_precision
 from herrank.config import TrainConfig, preset
-from herrank.envs.make import EnvInfo, make_vector_env
+from herrank.envs.make import EnvInfo, make_env_fns, make_vector_env
 from herrank.logger import read_progress
+from herrank.rollout import EpisodeRollouts, RolloutWorker
 from herrank.train import Trainer
 
 INFO = EnvInfo(obs_dim=3, goal_dim=2, act_dim=2, max_u=1.0, horizon=10)
@@ -97,6 +98,58 @@ def test_split_vector_env_steps_like_sync() -> None:
         split.close()
 
 
+def _same_batches(a, b) -> None:
+    (ea, sa), (eb, sb) = a, b
+    for f in ("observation", "achieved_goal", "desired_goal", "action"):
+        np.testing.assert_array_equal(getattr(ea, f), getattr(eb, f))
+    assert ea.final_info.keys() == eb.final_info.keys() and "is_success" in ea.final_info
+    for k in ea.final_info:
+        assert ea.final_info[k].dtype == eb.final_info[k].dtype
+        np.testing.assert_array_equal(ea.final_info[k], eb.final_info[k])
+    np.testing.assert_array_equal(sa.success, sb.success)
+    np.testing.assert_array_equal(sa.returns, sb.returns)
+
+
+def test_episode_workers_roll_out_like_sync() -> None:
+    """Same episodes, noise and infos; the workers see in-place weight and normaliser changes."""
+    env_id, n = "herrank/PointPush-v0", 3
+    info = EnvInfo(6, 2, 2, 1.0, 20)
+    torch.manual_seed(0)
+    agent = DDPG(info, TrainConfig(hidden=32), gamma=0.9)
+    sync = RolloutWorker(make_vector_env(env_id, n, "sync"), info.horizon)
+    episodes = EpisodeRollouts(make_env_fns(env_id, n), info.horizon, agent)
+    try:
+        assert episodes.num_envs == n and len(episodes.procs) == n - 1
+        for explore in (True, False, True):
+            r1, r2 = np.random.default_rng(7), np.random.default_rng(7)
+            _same_batches(sync.generate(agent, explore, r1), episodes.generate(agent, explore, r2))
+            assert r1.integers(2**30) == r2.integers(2**30)  # both used the rng alike
+            agent.update_normalizers(np.random.default_rng(1).normal(2.0, 3.0, (50, 6)),
+                                     np.zeros((50, 2)))
+            with torch.no_grad():  # as an update would: in place, in the trainer process
+                for p in agent.actor.parameters():
+                    p.mul_(1.5)
+        r1, r2 = np.random.default_rng(8), np.random.default_rng(8)
+        assert np.array_equal(sync.evaluate(agent, 5, r1).returns, episodes.evaluate(agent, 5, r2).returns)
+    finally:
+        sync.close()
+        episodes.close()
+    assert not any(p.is_alive() for p in episodes.procs)
+
+
+def test_episode_worker_errors_reach_the_trainer() -> None:
+    info = EnvInfo(6, 2, 2, 1.0, 20)
+    agent = DDPG(info, TrainConfig(hidden=16), gamma=0.9)
+    episodes = EpisodeRollouts(make_env_fns("herrank/PointPush-v0", 2), info.horizon, agent)
+    try:
+        episodes.procs[0].kill()
+        episodes.procs[0].join()
+        with pytest.raises(RuntimeError, match="rollout worker"):
+            episodes.generate(agent, True, np.random.default_rng(0))
+    finally:
+        episodes.close()
+
+
 def _epochs(tmp_path, name: str, **kw) -> list[dict[str, float]]:
     cfg = TrainConfig(**{**preset("fast", "herrank/PointGoal-v0"), "env_id": "herrank/PointGoal-v0",
                          "torch_threads": 1, "epochs": 2, **kw})
@@ -112,6 +165,7 @@ def _epochs(tmp_path, name: str, **kw) -> list[dict[str, float]]:
 def test_two_core_modes_train_the_same_numbers(tmp_path) -> None:
     ref = _epochs(tmp_path, "ref")
     assert _epochs(tmp_path, "split", vector_mode="split", parallel_update=True) == ref
+    assert _epochs(tmp_path, "episodes", vector_mode="episodes", parallel_update=True) == ref
 
 
 @bf16
@@ -130,10 +184,10 @@ def test_resume_may_switch_to_the_two_core_modes(tmp_path) -> None:
     ref = _epochs(tmp_path, "ref", epochs=3)
     _epochs(tmp_path, "run", epochs=2)
     cfg = TrainConfig(**{**preset("fast", "herrank/PointGoal-v0"), "env_id": "herrank/PointGoal-v0",
-                         "epochs": 3, "parallel_update": True, "vector_mode": "split"})
+                         "epochs": 3, "parallel_update": True, "vector_mode": "episodes"})
     tr = Trainer(cfg, tmp_path / "run", resume=True, progress=False, tensorboard=False)
     try:
-        assert tr.cfg.parallel_update and tr.cfg.vector_mode == "split"
+        assert tr.cfg.parallel_update and tr.cfg.vector_mode == "episodes"
         tr.run()
     finally:
         tr.close()

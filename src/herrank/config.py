@@ -16,7 +16,7 @@ from herrank.errors import UsageError
 
 STRATEGIES = ("future", "final", "episode", "none")
 MATMUL_PRECISIONS = ("ieee", "bf16")
-VECTOR_MODES = ("sync", "async", "split")
+VECTOR_MODES = ("sync", "async", "split", "episodes")
 PRIORITIES = ("uniform", "rank", "energy")
 
 
@@ -98,9 +98,11 @@ class TrainConfig:
     detector_holdout: int = _f(300, "frames of the stream held out (every 4th frame, until full) "
                                "to measure the detector before and after fine-tuning")
     vector_mode: str = _f("sync", "parallel envs: 'sync' (in-process, one after the other), 'async' "
-                          "(gymnasium's AsyncVectorEnv: every env in a worker process) or 'split' "
+                          "(gymnasium's AsyncVectorEnv: every env in a worker process), 'split' "
                           "(the first env in-process, the others in worker processes, stepped at "
-                          "the same time; same numbers as sync)")
+                          "the same time) or 'episodes' (the first env in-process, each other env "
+                          "runs its whole episode in a worker with a shared-memory copy of the "
+                          "policy; the fastest). sync, split and episodes give the same numbers")
     torch_threads: int = _f(1, "torch threads for updates; >1 only on otherwise idle cores")
     parallel_update: bool = _f(False, "compute the actor's gradient and Adam step in a helper "
                                "process while the critic's run here (same numbers; for a free second "

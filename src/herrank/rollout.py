@@ -2,15 +2,27 @@
 
 from __future__ import annotations
 
+import contextlib
+import multiprocessing as mp
+import os
 import time
+import traceback
 from collections import defaultdict
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from multiprocessing.connection import Connection
+from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
+import torch
 
+from herrank.agent.noise import Exploration, Noise
 from herrank.replay.episode import Episodes
+from herrank.spin import spin
+
+#: Seconds a wait on a rollout worker blocks before it checks that the other side is alive.
+POLL_S = 1.0
 
 
 class Actor(Protocol):
@@ -49,23 +61,29 @@ class RolloutWorker:
     def generate(
         self, agent: Actor, explore: bool, rng: np.random.Generator
     ) -> tuple[Episodes, RolloutStats]:
-        """One batch of episodes; env seeds are drawn from ``rng`` (so runs are reproducible)."""
+        """One batch of episodes; env seeds are drawn from ``rng`` (so runs are reproducible).
+
+        With ``explore``, the whole batch's noise is drawn from ``rng`` after the seeds
+        (:meth:`~herrank.agent.noise.Exploration.draw`), in the order a step-by-step draw makes.
+        """
         n, T = self.num_envs, self.horizon
-        seeds = [int(s) for s in rng.integers(0, 2**31 - 1, size=n)]
+        seeds, ex, noise = _draw(agent, explore, rng, n, T, self.venv.single_action_space)
         tic = time.perf_counter()
         obs, _ = self.venv.reset(seed=seeds)  # type: ignore[arg-type]  # vector envs take a list
         self.timers["env"] += time.perf_counter() - tic
         o = np.empty((n, T + 1, obs["observation"].shape[-1]), np.float32)
         ag = np.empty((n, T + 1, obs["achieved_goal"].shape[-1]), np.float32)
         g = np.empty((n, T, obs["desired_goal"].shape[-1]), np.float32)
-        u = np.empty((n, T, int(np.prod(self.venv.single_action_space.shape or ()))), np.float32)
+        u = np.empty((n, T, _act_dim(self.venv.single_action_space)), np.float32)
         returns = np.zeros(n)
         o[:, 0], ag[:, 0] = obs["observation"], obs["achieved_goal"]
         info: dict = {}
         for t in range(T):
             g[:, t] = obs["desired_goal"]
             tic = time.perf_counter()
-            action = agent.act(obs["observation"], obs["desired_goal"], explore, rng)
+            action = agent.act(obs["observation"], obs["desired_goal"], False)
+            if noise is not None:
+                action = ex.apply(action, noise, t)
             toc = time.perf_counter()
             obs, reward, _, _, info = self.venv.step(action)
             self.timers["inference"] += toc - tic
@@ -73,12 +91,7 @@ class RolloutWorker:
             u[:, t] = action
             o[:, t + 1], ag[:, t + 1] = obs["observation"], obs["achieved_goal"]
             returns += reward
-        final_info = {
-            k: np.asarray(v) for k, v in info.items()
-            if not k.startswith("_") and np.asarray(v).dtype.kind in "biuf"
-        }
-        success = np.asarray(final_info.get("is_success", np.zeros(n)), dtype=np.float64)
-        return Episodes(o, ag, g, u, final_info), RolloutStats(success, returns)
+        return _batch(o, ag, g, u, returns, info, n)
 
     def evaluate(self, agent: Actor, n_episodes: int, rng: np.random.Generator) -> RolloutStats:
         """``n_episodes`` deterministic episodes (batches of ``num_envs``; extras dropped)."""
@@ -87,3 +100,215 @@ class RolloutWorker:
             np.concatenate([s.success for s in stats])[:n_episodes],
             np.concatenate([s.returns for s in stats])[:n_episodes],
         )
+
+    def close(self) -> None:
+        """Close the envs."""
+        self.venv.close()
+
+
+def _act_dim(space: gym.Space) -> int:
+    return int(np.prod(space.shape or ()))
+
+
+def _draw(agent: Actor, explore: bool, rng: np.random.Generator, n: int, T: int,
+          action_space: gym.Space) -> tuple[list[int], Exploration, Noise | None]:
+    """A batch's env seeds, then (with ``explore``) its exploration noise, from ``rng``."""
+    seeds = [int(s) for s in rng.integers(0, 2**31 - 1, size=n)]
+    ex = getattr(agent, "exploration", None)
+    if explore and not isinstance(ex, Exploration):
+        raise TypeError(f"{type(agent).__name__} has no exploration noise; it cannot explore")
+    noise = ex.draw(rng, T, n, _act_dim(action_space)) if explore and ex is not None else None
+    return seeds, ex or Exploration(0.0, 0.0, 1.0), noise
+
+
+def _batch(o: np.ndarray, ag: np.ndarray, g: np.ndarray, u: np.ndarray, returns: np.ndarray,
+           info: dict, n: int) -> tuple[Episodes, RolloutStats]:
+    """Episodes and stats from stacked arrays and the vector env's last-step info."""
+    final_info = {
+        k: np.asarray(v) for k, v in info.items()
+        if not k.startswith("_") and np.asarray(v).dtype.kind in "biuf"
+    }
+    success = np.asarray(final_info.get("is_success", np.zeros(n)), dtype=np.float64)
+    return Episodes(o, ag, g, u, final_info), RolloutStats(success, returns)
+
+
+# --------------------------------------------------------------------------- episodes mode
+@dataclass
+class EpisodeRun:
+    """One env's episode: ``o``/``ag`` ``(T+1, .)``, ``g``/``u`` ``(T, .)``, float32; its return
+    and its last step's info."""
+
+    o: np.ndarray
+    ag: np.ndarray
+    g: np.ndarray
+    u: np.ndarray
+    ret: np.float64
+    info: dict
+
+
+def run_episode(env: gym.Env, agent: Actor, seed: int, noise: Noise | None, ex: Exploration,
+                horizon: int, timers: defaultdict | None = None) -> EpisodeRun:
+    """One episode of one env, exactly as that env's row of :meth:`RolloutWorker.generate`.
+
+    Observations are cast to the observation space's dtypes, as a vector env's batching does.
+    ``noise`` holds this env's draws (``Noise.env(i)``), or is ``None`` for no exploration.
+    """
+    timers = timers if timers is not None else defaultdict(float)
+    space = env.observation_space
+    assert isinstance(space, gym.spaces.Dict)
+    dtypes = {k: space[k].dtype for k in ("observation", "achieved_goal", "desired_goal")}
+
+    def batch1(obs: dict) -> dict[str, np.ndarray]:
+        return {k: np.asarray(obs[k], dtype=d).reshape(1, -1) for k, d in dtypes.items()}
+
+    tic = time.perf_counter()
+    obs = batch1(env.reset(seed=seed)[0])
+    timers["env"] += time.perf_counter() - tic
+    o = np.empty((horizon + 1, obs["observation"].shape[-1]), np.float32)
+    ag = np.empty((horizon + 1, obs["achieved_goal"].shape[-1]), np.float32)
+    g = np.empty((horizon, obs["desired_goal"].shape[-1]), np.float32)
+    u = np.empty((horizon, _act_dim(env.action_space)), np.float32)
+    ret = np.zeros(1)
+    o[0], ag[0] = obs["observation"][0], obs["achieved_goal"][0]
+    info: dict = {}
+    for t in range(horizon):
+        g[t] = obs["desired_goal"][0]
+        tic = time.perf_counter()
+        action = agent.act(obs["observation"], obs["desired_goal"], False)
+        if noise is not None:
+            action = ex.apply(action, noise, t)
+        toc = time.perf_counter()
+        raw, reward, _, _, info = env.step(action[0])
+        obs = batch1(raw)
+        timers["inference"] += toc - tic
+        timers["env"] += time.perf_counter() - toc
+        u[t] = action[0]
+        o[t + 1], ag[t + 1] = obs["observation"][0], obs["achieved_goal"][0]
+        ret += np.asarray([reward], dtype=np.float64)
+    return EpisodeRun(o, ag, g, u, ret[0], info)
+
+
+class _InfoMerger(gym.vector.VectorEnv):
+    """Only for gymnasium's ``VectorEnv._add_info``: merges per-env infos as a vector env does."""
+
+    def __init__(self, num_envs: int) -> None:
+        self.num_envs = num_envs
+
+
+def _episode_worker(conn: Connection, env_fn: Callable[[], gym.Env], agent: Actor, horizon: int,
+                    parent: int) -> None:
+    """A forked worker: builds its env, then runs whole episodes on request."""
+    torch.set_num_threads(1)
+    try:
+        env = env_fn()
+        conn.send(("ok", None))
+    except Exception:  # noqa: BLE001 - reported to the parent, which raises
+        conn.send(("error", traceback.format_exc()))
+        return
+    while True:
+        if not spin(conn.poll):
+            while not conn.poll(POLL_S):
+                if os.getppid() != parent:  # the trainer died without closing us
+                    return
+        try:
+            cmd, data = conn.recv()
+        except EOFError:  # the parent is gone
+            break
+        if cmd != "run":
+            break
+        try:
+            seed, noise, ex, inputs = data
+            agent.load_inputs_state(inputs)  # type: ignore[attr-defined]
+            conn.send(("ok", run_episode(env, agent, seed, noise, ex, horizon)))
+        except Exception:  # noqa: BLE001 - reported to the parent, which raises
+            conn.send(("error", traceback.format_exc()))
+    env.close()
+    conn.close()
+
+
+class EpisodeRollouts(RolloutWorker):
+    """``--vector-mode episodes``: env 0 runs here, envs ``1..n-1`` in forked workers, each
+    running its whole episode with the shared-memory actor; nothing is exchanged per step.
+
+    The workers are forked from the trainer, so they hold the agent as it is now; its actor's
+    weights are moved to shared memory first (``agent.share_policy()``), so they see every
+    update. Each batch sends a worker its seed, its rows of the noise and the normalisers'
+    current mean and std. Every number is :class:`RolloutWorker`'s over a ``SyncVectorEnv``.
+    """
+
+    def __init__(self, env_fns: Sequence[Callable[[], gym.Env]], horizon: int, agent: Actor,
+                 timers: defaultdict | None = None) -> None:
+        self.horizon = horizon
+        self.timers = timers if timers is not None else defaultdict(float)
+        agent.share_policy()  # type: ignore[attr-defined]
+        self.env = env_fns[0]()
+        ctx = mp.get_context("fork")
+        self.conns: list[Connection] = []
+        self.procs: list[Any] = []
+        for fn in env_fns[1:]:
+            conn, child = ctx.Pipe()
+            proc = ctx.Process(target=_episode_worker, args=(child, fn, agent, horizon, os.getpid()),
+                               daemon=True, name="herrank-rollout")
+            proc.start()
+            child.close()
+            self.conns.append(conn)
+            self.procs.append(proc)
+        for i in range(len(self.conns)):
+            self._recv(i)
+
+    @property
+    def num_envs(self) -> int:
+        """Episodes per batch."""
+        return 1 + len(self.conns)
+
+    def _recv(self, i: int) -> Any:
+        conn = self.conns[i]
+        if not spin(conn.poll):
+            while not conn.poll(POLL_S):
+                if not self.procs[i].is_alive():
+                    raise RuntimeError(f"a rollout worker died (exit code {self.procs[i].exitcode})")
+        try:
+            status, payload = conn.recv()
+        except EOFError:
+            raise RuntimeError(f"a rollout worker died (exit code {self.procs[i].exitcode})") from None
+        if status != "ok":
+            raise RuntimeError(f"a rollout worker failed:\n{payload}")
+        return payload
+
+    def generate(
+        self, agent: Actor, explore: bool, rng: np.random.Generator
+    ) -> tuple[Episodes, RolloutStats]:
+        """One batch of episodes, the same as :meth:`RolloutWorker.generate` gives."""
+        n, T = self.num_envs, self.horizon
+        seeds, ex, noise = _draw(agent, explore, rng, n, T, self.env.action_space)
+        inputs = agent.inputs_state()  # type: ignore[attr-defined]
+        for i, conn in enumerate(self.conns, start=1):
+            try:
+                conn.send(("run", (seeds[i], noise.env(i) if noise is not None else None, ex, inputs)))
+            except OSError:  # BrokenPipeError: the worker is gone
+                raise RuntimeError(f"a rollout worker died (exit code {self.procs[i - 1].exitcode})") from None
+        runs = [run_episode(self.env, agent, seeds[0], noise.env(0) if noise is not None else None,
+                            ex, T, self.timers)]
+        tic = time.perf_counter()
+        runs += [self._recv(i) for i in range(len(self.conns))]
+        self.timers["env"] += time.perf_counter() - tic
+        merger, info = _InfoMerger(n), {}
+        for i, run in enumerate(runs):
+            info = merger._add_info(info, run.info, i)
+        return _batch(np.stack([r.o for r in runs]), np.stack([r.ag for r in runs]),
+                      np.stack([r.g for r in runs]), np.stack([r.u for r in runs]),
+                      np.array([r.ret for r in runs]), info, n)
+
+    def close(self) -> None:
+        """Stop the workers and close the envs."""
+        for conn, proc in zip(self.conns, self.procs, strict=True):
+            if proc.is_alive():
+                with contextlib.suppress(BrokenPipeError, OSError):
+                    conn.send(("close", None))
+                proc.join(timeout=10)
+            if proc.is_alive():
+                proc.terminate()
+                proc.join()
+            conn.close()
+        self.conns, self.procs = [], []
+        self.env.close()

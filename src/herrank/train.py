@@ -23,7 +23,7 @@ from tqdm import tqdm
 from herrank.agent.ddpg import DDPG
 from herrank.checkpoint import BEST, LAST_POLICY, STATE, atomic_savez, atomic_torch_save, safe_load
 from herrank.config import RESUME_MAY_CHANGE, TrainConfig
-from herrank.envs.make import env_info, make_goal_env, make_vector_env
+from herrank.envs.make import env_info, make_env_fns, make_goal_env, make_vector_env
 from herrank.envs.state import SIM_STATE_KEY, supports_sim_state
 from herrank.errors import UsageError
 from herrank.logger import RunLogger, timed
@@ -32,7 +32,7 @@ from herrank.replay.buffer import EpisodeBuffer
 from herrank.replay.episode import Episodes
 from herrank.replay.her import GoalStrategy, sample_her_transitions
 from herrank.replay.priority import SamplingScheme, trajectory_energy
-from herrank.rollout import RolloutWorker
+from herrank.rollout import EpisodeRollouts, RolloutWorker
 
 CKPT_FORMAT = 1
 RUN_MARKERS = ("config.json", "progress.csv", "checkpoints", "episodes")
@@ -162,11 +162,19 @@ class Trainer:
         self._new_chunk = (0, 0)
         if self.detector is not None and resume:
             self.detector.restore(self.run_dir)
-        self.venv = make_vector_env(cfg.env_id, cfg.rollout_batch_size, cfg.vector_mode,
-                                    sim_state=self.sim_state,
-                                    handle_every=cfg.detector_every if self.detector else 0,
-                                    handle_size=self.detector.input_size if self.detector else 128)
-        self.worker = RolloutWorker(self.venv, T, self.timers)
+        env_kw: dict[str, Any] = {
+            "sim_state": self.sim_state,
+            "handle_every": cfg.detector_every if self.detector else 0,
+            "handle_size": self.detector.input_size if self.detector else 128,
+        }
+        n_envs = cfg.rollout_batch_size
+        self.worker: RolloutWorker
+        if cfg.vector_mode == "episodes":
+            self.worker = EpisodeRollouts(make_env_fns(cfg.env_id, n_envs, **env_kw), T, self.agent,
+                                          self.timers)
+        else:
+            self.worker = RolloutWorker(make_vector_env(cfg.env_id, n_envs, cfg.vector_mode, **env_kw),
+                                        T, self.timers)
         self.messages = [
             f"env {cfg.env_id}: obs {self.info.obs_dim}, goal {self.info.goal_dim}, "
             f"action {self.info.act_dim}, T {T}",
@@ -441,7 +449,7 @@ class Trainer:
 
     def close(self) -> None:
         """Close envs and logs."""
-        self.venv.close()
+        self.worker.close()
         self._reward_env.close()
         close_ranker = getattr(self.ranker, "close", None)
         if callable(close_ranker):

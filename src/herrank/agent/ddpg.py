@@ -16,6 +16,7 @@ import numpy as np
 import torch
 
 from herrank.agent.networks import Actor, Critic, actor_loss, init_
+from herrank.agent.noise import Exploration
 from herrank.agent.normalizer import Normalizer
 from herrank.agent.parallel import ActorProcess
 from herrank.agent.precision import bf16_supported, matmul_precision
@@ -77,20 +78,42 @@ class DDPG:
         self.g_norm.recompute()
 
     # ----------------------------------------------------------------- acting
+    @property
+    def exploration(self) -> Exploration:
+        """The training noise (``noise_eps``, ``random_eps``)."""
+        return Exploration(self.cfg.noise_eps, self.cfg.random_eps, self.max_u)
+
     def act(
         self, o: np.ndarray, g: np.ndarray, explore: bool, rng: np.random.Generator | None = None
     ) -> np.ndarray:
-        """Actions for a batch ``o (n, obs_dim)``, ``g (n, goal_dim)``; exploration needs ``rng``."""
+        """Actions for a batch ``o (n, obs_dim)``, ``g (n, goal_dim)``; exploration needs ``rng``.
+
+        The actor runs on one row at a time: a matmul's rounding can depend on how many rows it
+        has, and this way an env's actions are the same bits whether its rollout runs alone (in a
+        worker of ``--vector-mode episodes``) or beside others.
+        """
+        x = self._prep_np(o, g)
         with torch.inference_mode():
-            u = self.actor(self._prep_np(o, g)).numpy().astype(np.float64)
+            y = self.actor(x) if x.shape[0] == 1 else torch.cat([self.actor(r) for r in x.split(1)])
+        u = y.numpy().astype(np.float64)
         if explore:
             assert rng is not None, "exploration needs an rng"
-            cfg, m = self.cfg, self.max_u
-            u = np.clip(u + cfg.noise_eps * m * rng.standard_normal(u.shape), -m, m)
-            random_u = rng.uniform(-m, m, size=u.shape)
-            pick = rng.binomial(1, cfg.random_eps, size=(u.shape[0], 1)).astype(bool)
-            u = np.where(pick, random_u, u)
+            ex = self.exploration
+            u = ex.apply(u, ex.draw(rng, 1, u.shape[0], u.shape[1]), 0)
         return u
+
+    def share_policy(self) -> None:
+        """Move the actor's weights to shared memory, so processes forked from now on read every
+        later update (``--vector-mode episodes``). The tensors stay the same objects."""
+        self.actor.share_memory()
+
+    def inputs_state(self) -> tuple[np.ndarray, ...]:
+        """The normalisers' current mean and std: what :meth:`act` needs besides the actor."""
+        return (self.o_norm.mean, self.o_norm.std, self.g_norm.mean, self.g_norm.std)
+
+    def load_inputs_state(self, state: tuple[np.ndarray, ...]) -> None:
+        """Use :meth:`inputs_state` output (of another copy of this agent) in :meth:`act`."""
+        self.o_norm.mean, self.o_norm.std, self.g_norm.mean, self.g_norm.std = state
 
     # --------------------------------------------------------------- learning
     def update(self, batch: dict[str, np.ndarray],

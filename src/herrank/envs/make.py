@@ -99,7 +99,7 @@ def make_vector_env(env_id: str, n: int, mode: str = "async", sim_state: bool = 
     ``handle_every > 0``, each env is wrapped in :class:`~herrank.vision.online.HandleFrames`
     (labelled end-effector frames at ``handle_size`` pixels, every ``handle_every`` steps).
     """
-    fns = [_EnvFn(env_id, sim_state, handle_every, handle_size) for _ in range(n)]
+    fns = make_env_fns(env_id, n, sim_state, handle_every, handle_size)
     mode_disabled = gym.vector.AutoresetMode.DISABLED
     if mode == "async" and n > 1:
         return gym.vector.AsyncVectorEnv(fns, context="fork", autoreset_mode=mode_disabled)
@@ -108,6 +108,12 @@ def make_vector_env(env_id: str, n: int, mode: str = "async", sim_state: bool = 
 
         return SplitVectorEnv(fns, autoreset_mode=mode_disabled)
     return gym.vector.SyncVectorEnv(fns, autoreset_mode=mode_disabled)
+
+
+def make_env_fns(env_id: str, n: int, sim_state: bool = False, handle_every: int = 0,
+                 handle_size: int = 128) -> list[Callable[[], gym.Env]]:
+    """``n`` picklable constructors of the (wrapped) env that :func:`make_vector_env` batches."""
+    return [_EnvFn(env_id, sim_state, handle_every, handle_size) for _ in range(n)]
 
 
 @dataclass(frozen=True)
