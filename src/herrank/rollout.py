@@ -292,7 +292,7 @@ class EpisodeRollouts(RolloutWorker):
         tic = time.perf_counter()
         runs += [self._recv(i) for i in range(len(self.conns))]
         self.timers["env"] += time.perf_counter() - tic
-        merger, info = _InfoMerger(n), {}
+        merger, info = _InfoMerger(n), dict[str, Any]()
         for i, run in enumerate(runs):
             info = merger._add_info(info, run.info, i)
         return _batch(np.stack([r.o for r in runs]), np.stack([r.ag for r in runs]),
