@@ -156,12 +156,15 @@ def fetchpush() -> str:
 
 
 THROUGHPUT_SETTINGS = {
-    "t1": "1 thread",
-    "t2": "2 intra-op threads",
-    "t1_par": "`--parallel-update` (actor half in a helper process)",
-    "t1_par_split": "`--parallel-update --vector-mode split`",
-    "t1_par_split_bf16_sb3ieee": "the same + `--matmul-precision bf16` (SB3 in float32)",
-    "t1_par_split_bf16": "the same + `--matmul-precision bf16` (SB3 in bf16 too)",
+    "t1_par_episodes": "`--parallel-update --vector-mode episodes` (exact, the fastest)",
+    "t1_par_episodes_sb3cachedobs": "the same, with SB3's env given herrank's cached robot obs too",
+    "t1_par_episodes_bf16_sb3ieee": "the same + `--matmul-precision bf16` (SB3 in float32)",
+    "t1": "1 thread (†)",
+    "t2": "2 intra-op threads (†)",
+    "t1_par": "`--parallel-update` (actor half in a helper process) (†)",
+    "t1_par_split": "`--parallel-update --vector-mode split` (†)",
+    "t1_par_split_bf16_sb3ieee": "the same + `--matmul-precision bf16` (SB3 in float32) (†)",
+    "t1_par_split_bf16": "the same + `--matmul-precision bf16` (SB3 in bf16 too) (†)",
 }
 
 
@@ -180,11 +183,13 @@ def throughput() -> str:
     if not out:
         return ""
     return ("### Throughput on FetchPush-v4 (env steps/s including training)\n\n"
-            "`python benchmarks/throughput.py --reps 3 --cycles 10 --threads T [--parallel-update] "
-            "[--vector-mode split] [--matmul-precision bf16] [--sb3-threads T]` (the exact command is "
-            "in each JSON): herrank and SB3 interleaved in one process, 3 repetitions of 1,000 timed "
-            "steps, medians; training runs paused meanwhile. Each row is one invocation; the shared "
+            "`python benchmarks/throughput.py --reps R --cycles 10 --threads T [--parallel-update] "
+            "[--vector-mode episodes] [--matmul-precision bf16] [--sb3-threads T]` (the exact command is "
+            "in each JSON): herrank and SB3 interleaved in one process, 3 or 5 repetitions of 1,000 "
+            "timed steps, medians; training runs paused meanwhile. Each row is one invocation; the shared "
             "host's speed drifts between invocations (see the SB3 column), so compare ratios. "
+            "Rows marked † were measured at earlier commits, before herrank's envs got the cached "
+            "`robot_get_obs` (`herrank/envs/fast.py`) and `--vector-mode episodes`. "
             "The two-core settings are explained in [docs/throughput.md](docs/throughput.md).\n\n"
             "| herrank setting | SB3 threads | herrank steps/s | SB3 steps/s | ratio | herrank updates/s | "
             "ms/update | % time env / inference / sampling / update |\n|---|---|---|---|---|---|---|---|\n"
@@ -201,21 +206,27 @@ def parallel_update() -> str:
             f"{m['update_fp32_ms']:.1f} ms in float32 on one core, {m['update_fp32_parallel_ms']:.1f} ms with "
             f"the helper process ({d['parallel_speedup_fp32']:.2f}x, the same numbers); with bfloat16 GEMMs "
             f"{m['update_bf16_matmul_ms']:.1f} and {m['update_bf16_matmul_parallel_ms']:.1f} ms. At 0.4 updates "
-            f"per env step the updates alone would now allow {cap['update_fp32_parallel_ms']:.0f} env steps/s "
-            f"in float32 ({cap['update_bf16_matmul_parallel_ms']:.0f} with bf16), so the env steps are now as "
-            "large a cost as the updates.\n")
+            f"per env step the updates alone would allow {cap['update_fp32_parallel_ms']:.0f} env steps/s "
+            f"in float32 ({cap['update_bf16_matmul_parallel_ms']:.0f} with bf16).\n")
 
 
 def env_steps() -> str:
-    """Vector-step times of the three vector modes, from env_step.json."""
+    """Vector-step and rollout times of the vector modes, from env_step.json."""
     d = result("env_step.json")
     if d is None:
         return ""
     m, raw = d["median_ms_per_vector_step"], d["raw_median"]
+    roll = d.get("median_rollout_ms_per_step")
     return (f"\nStepping {d['envs']} FetchPush envs (`{d['command']}`, medians of {d['reps']} interleaved reps): "
             f"{m['sync']:.2f} ms per vector step in-process one after the other, {m['async']:.2f} ms with "
-            f"gymnasium's `AsyncVectorEnv`, {m['split']:.2f} ms split; one env's own step is "
-            f"{raw['unwrapped_step_ms']:.2f} ms, {raw['mj_step_x_substeps_ms']:.2f} ms of it MuJoCo's 20 substeps."
+            f"gymnasium's `AsyncVectorEnv`, {m['split']:.2f} ms split."
+            + (f" Whole exploring rollouts with the actor, per step of the batch: {roll['sync']:.2f} ms sync, "
+               f"{roll['async']:.2f} async, {roll['split']:.2f} split and {roll['episodes']:.2f} with "
+               f"`--vector-mode episodes` ({d['rollout_speedup_over_sync']['episodes']:.2f}x sync)." if roll else "")
+            + f" One env's own step is {raw['unwrapped_step_ms']:.2f} ms"
+            + (f" (stock gymnasium-robotics; {raw['unwrapped_step_cached_robot_obs_ms']:.2f} ms with herrank's "
+               "cached `robot_get_obs`)" if "unwrapped_step_cached_robot_obs_ms" in raw else "")
+            + f", {raw['mj_step_x_substeps_ms']:.2f} ms of it MuJoCo's 20 substeps."
             + (f" A pipe round trip to a process that sat idle for 1 ms takes {wake['blocking']:.0f} us when "
                f"both sides block and {wake['spinning']:.0f} us when they spin first (`herrank/spin.py`)."
                if (wake := d.get("pipe_round_trip_after_1ms_idle_us")) else "") + "\n")

@@ -84,3 +84,30 @@ def test_xavier_init_matches_baselines() -> None:
                 assert float(m.bias.abs().max()) == 0.0
     default = DDPG(EnvInfo(10, 3, 4, 1.0, 50), TrainConfig(), 0.98)
     assert float(default.actor.net[0].bias.abs().max()) > 0.0  # torch default keeps random biases
+
+
+@pytest.mark.parametrize("weight_decay", [0.0, 0.01])
+def test_direct_fused_adam_step_is_optimizer_step(weight_decay: float) -> None:
+    from herrank.agent.adam import adam_step, zero_grad
+
+    torch.manual_seed(0)
+    nets = [torch.nn.Sequential(torch.nn.Linear(5, 16), torch.nn.ReLU(), torch.nn.Linear(16, 2))
+            for _ in range(2)]
+    nets[1].load_state_dict(nets[0].state_dict())
+    opts = [torch.optim.Adam(n.parameters(), lr=1e-2, weight_decay=weight_decay, fused=True) for n in nets]
+    x = torch.randn(32, 5)
+    for step in range(4):  # the first step creates the state (through opt.step), the rest are direct
+        for i, (net, opt) in enumerate(zip(nets, opts, strict=True)):
+            zero_grad(list(net.parameters()))
+            net(x).square().mean().backward()
+            opt.step() if i == 0 else adam_step(opt)
+        if step == 0:
+            def no_fallback() -> None:
+                raise AssertionError("adam_step fell back to Optimizer.step")
+
+            opts[1].step = no_fallback  # type: ignore[method-assign]
+    for a, b in zip(nets[0].parameters(), nets[1].parameters(), strict=True):
+        assert torch.equal(a, b)
+        sa, sb = opts[0].state[a], opts[1].state[b]
+        assert all(torch.equal(sa[k], sb[k]) for k in ("step", "exp_avg", "exp_avg_sq"))
+    assert float(opts[1].state[next(nets[1].parameters())]["step"]) == 4.0

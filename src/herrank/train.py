@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from herrank.agent.ddpg import DDPG
+from herrank.agent.ddpg import DDPG, PreparedBatch
 from herrank.checkpoint import BEST, LAST_POLICY, STATE, atomic_savez, atomic_torch_save, safe_load
 from herrank.config import RESUME_MAY_CHANGE, TrainConfig
 from herrank.envs.make import env_info, make_env_fns, make_goal_env, make_vector_env
@@ -284,16 +284,16 @@ class Trainer:
             if self.detector is not None:
                 self._detect(episodes)
             with timed(timers, "sample"):
-                batch = self._sample()
+                batch = self.agent.prepare(self._sample())
             for i in range(cfg.n_batches):
-                # The next batch is sampled inside the update, while the parallel_update helper
-                # works (the RNG draws come in the same order as sampling after the update);
-                # that time counts as sampling, not as update.
-                ahead: list[dict[str, np.ndarray]] = []
+                # The next batch is sampled and prepared inside the update, while the
+                # parallel_update helper works (the RNG draws come in the same order as sampling
+                # after the update); that time counts as sampling, not as update.
+                ahead: list[PreparedBatch] = []
 
-                def fetch(ahead: list[dict[str, np.ndarray]] = ahead) -> None:
+                def fetch(ahead: list[PreparedBatch] = ahead) -> None:
                     with timed(timers, "sample"):
-                        ahead.append(self._sample())
+                        ahead.append(self.agent.prepare(self._sample()))
 
                 sampled = timers["sample"]
                 tic_u = time.perf_counter()

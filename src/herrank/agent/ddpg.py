@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import torch
 
+from herrank.agent.adam import adam_step, zero_grad
 from herrank.agent.networks import Actor, Critic, actor_loss, init_
 from herrank.agent.noise import Exploration
 from herrank.agent.normalizer import Normalizer
@@ -23,6 +25,15 @@ from herrank.agent.precision import bf16_supported, matmul_precision
 from herrank.config import TrainConfig
 from herrank.envs.make import EnvInfo
 from herrank.errors import UsageError
+
+
+@dataclass(frozen=True)
+class PreparedBatch:
+    """A transition batch ready for :meth:`DDPG.update` (see :meth:`DDPG.prepare`)."""
+
+    t: dict[str, torch.Tensor]
+    x: torch.Tensor
+    x2: torch.Tensor
 
 
 class DDPG:
@@ -116,23 +127,29 @@ class DDPG:
         self.o_norm.mean, self.o_norm.std, self.g_norm.mean, self.g_norm.std = state
 
     # --------------------------------------------------------------- learning
-    def update(self, batch: dict[str, np.ndarray],
+    def prepare(self, batch: dict[str, np.ndarray]) -> PreparedBatch:
+        """``batch`` as float32 tensors with the normalised inputs ``x = [o, g]`` and
+        ``x2 = [o2, g]``. Valid until the normalisers change (the next stored episodes)."""
+        t = {k: torch.from_numpy(np.ascontiguousarray(v, dtype=np.float32)) for k, v in batch.items()}
+        return PreparedBatch(t, self._prep_t(t["observation"], t["desired_goal"]),
+                             self._prep_t(t["next_observation"], t["desired_goal"]))
+
+    def update(self, batch: dict[str, np.ndarray] | PreparedBatch,
                meanwhile: Callable[[], object] | None = None) -> dict[str, float]:
         """One gradient step of critic and actor on a transition batch.
 
-        ``batch`` holds ``observation, next_observation, desired_goal, action, reward`` arrays.
+        ``batch`` holds ``observation, next_observation, desired_goal, action, reward`` arrays,
+        or is their :meth:`prepare` output (the trainer prepares the next batch ``meanwhile``).
         ``meanwhile``, if given, is called once, where this process would otherwise wait for
         the helper of ``parallel_update`` (the trainer samples the next batch there); it must
         not touch the networks. Returns ``critic_loss``, ``actor_loss`` and ``q_mean``.
         """
+        prepared = batch if isinstance(batch, PreparedBatch) else self.prepare(batch)
         with matmul_precision(self.cfg.matmul_precision):
-            return self._update(batch, meanwhile)
+            return self._update(prepared, meanwhile)
 
-    def _update(self, batch: dict[str, np.ndarray],
-                meanwhile: Callable[[], object] | None) -> dict[str, float]:
-        t = {k: torch.from_numpy(np.ascontiguousarray(v, dtype=np.float32)) for k, v in batch.items()}
-        x = self._prep_t(t["observation"], t["desired_goal"])
-        x2 = self._prep_t(t["next_observation"], t["desired_goal"])
+    def _update(self, batch: PreparedBatch, meanwhile: Callable[[], object] | None) -> dict[str, float]:
+        t, x, x2 = batch.t, batch.x, batch.x2
         # Both gradients come from the same parameters (baselines computes them in one session
         # run); only then do both optimisers step.
         if self.cfg.parallel_update:
@@ -142,13 +159,13 @@ class DDPG:
             if meanwhile is not None:
                 meanwhile()
             helper.wait_read()  # the helper is done with the critic's (pre-step) weights
-            self.critic_opt.step()
+            adam_step(self.critic_opt)
             actor_loss = helper.wait_done()
         else:
             critic_loss, q = self._critic_grad(x, x2, t)
             actor_loss = self._actor_grad(x)
-            self.critic_opt.step()
-            self.actor_opt.step()
+            adam_step(self.critic_opt)
+            adam_step(self.actor_opt)
             if meanwhile is not None:
                 meanwhile()
         return {
@@ -166,14 +183,14 @@ class DDPG:
             y = (t["reward"].unsqueeze(-1) + self.gamma * q2).clamp(-self.clip_return, 0.0)
         q = self.critic(x, t["action"])
         critic_loss = torch.mean(torch.square(y - q))
-        self.critic_opt.zero_grad(set_to_none=True)
+        zero_grad(self._critic_params)
         critic_loss.backward(inputs=self._critic_params)
         return critic_loss.detach(), q.detach()
 
     def _actor_grad(self, x: torch.Tensor) -> torch.Tensor:
         """Actor loss ``-mean(Q(o, pi(o))) + action_l2 mean((pi/max_u)^2)`` and its gradient."""
         loss = actor_loss(self.actor, self.critic, x, self.cfg.action_l2)
-        self.actor_opt.zero_grad(set_to_none=True)
+        zero_grad(self._actor_params)
         loss.backward(inputs=self._actor_params)
         return loss.detach()
 

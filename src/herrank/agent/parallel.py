@@ -24,6 +24,7 @@ from typing import Any
 import torch
 import torch.multiprocessing as mp
 
+from herrank.agent.adam import adam_step, zero_grad
 from herrank.agent.networks import Actor, Critic, actor_loss
 from herrank.agent.precision import matmul_precision
 from herrank.spin import spin
@@ -76,10 +77,10 @@ def _serve(actor: Actor, critic: Critic, states: list[dict[str, torch.Tensor]],
             return
         x = x_buf[:n]
         loss = actor_loss(actor, critic, x, action_l2)
-        opt.zero_grad(set_to_none=True)
+        zero_grad(params)
         loss.backward()
         read.release()
-        opt.step()
+        adam_step(opt)
         meta[1] = loss.detach()
         done.release()
 
