@@ -142,6 +142,9 @@ def test_episode_worker_errors_reach_the_trainer() -> None:
     agent = DDPG(info, TrainConfig(hidden=16), gamma=0.9)
     episodes = EpisodeRollouts(make_env_fns("herrank/PointPush-v0", 2), info.horizon, agent)
     try:
+        other = DDPG(info, TrainConfig(hidden=16), gamma=0.9)
+        with pytest.raises(ValueError, match="built with"):  # the workers hold the first agent
+            episodes.generate(other, True, np.random.default_rng(0))
         episodes.procs[0].kill()
         episodes.procs[0].join()
         with pytest.raises(RuntimeError, match="rollout worker"):

@@ -1,4 +1,5 @@
-"""Collect whole episodes from a vector of goal envs."""
+"""Collect whole episodes: from a vector of goal envs in lockstep (:class:`RolloutWorker`), or
+with each env running its own episode in a worker process (:class:`EpisodeRollouts`)."""
 
 from __future__ import annotations
 
@@ -31,6 +32,23 @@ class Actor(Protocol):
     def act(self, o: np.ndarray, g: np.ndarray, explore: bool,
             rng: np.random.Generator | None = None) -> np.ndarray:
         """Actions for observations ``o`` and goals ``g``; ``explore`` adds the training noise."""
+        ...
+
+
+class SharedActor(Actor, Protocol):
+    """What :class:`EpisodeRollouts` needs: an :class:`Actor` (the DDPG learner) that can put its
+    policy in shared memory and hand its input normalisation to forked copies of itself."""
+
+    def share_policy(self) -> None:
+        """Put the policy's weights in shared memory (before workers are forked)."""
+        ...
+
+    def inputs_state(self) -> tuple[np.ndarray, ...]:
+        """The current input normalisation."""
+        ...
+
+    def load_inputs_state(self, state: tuple[np.ndarray, ...]) -> None:
+        """Use another copy's :meth:`inputs_state`."""
         ...
 
 
@@ -67,7 +85,7 @@ class RolloutWorker:
         (:meth:`~herrank.agent.noise.Exploration.draw`), in the order a step-by-step draw makes.
         """
         n, T = self.num_envs, self.horizon
-        seeds, ex, noise = _draw(agent, explore, rng, n, T, self.venv.single_action_space)
+        seeds, explorer = _draw(agent, explore, rng, n, T, self.venv.single_action_space)
         tic = time.perf_counter()
         obs, _ = self.venv.reset(seed=seeds)  # type: ignore[arg-type]  # vector envs take a list
         self.timers["env"] += time.perf_counter() - tic
@@ -82,8 +100,8 @@ class RolloutWorker:
             g[:, t] = obs["desired_goal"]
             tic = time.perf_counter()
             action = agent.act(obs["observation"], obs["desired_goal"], False)
-            if noise is not None:
-                action = ex.apply(action, noise, t)
+            if explorer is not None:
+                action = explorer[0].apply(action, explorer[1], t)
             toc = time.perf_counter()
             obs, reward, _, _, info = self.venv.step(action)
             self.timers["inference"] += toc - tic
@@ -110,15 +128,24 @@ def _act_dim(space: gym.Space) -> int:
     return int(np.prod(space.shape or ()))
 
 
+Explorer = tuple[Exploration, Noise]
+
+
 def _draw(agent: Actor, explore: bool, rng: np.random.Generator, n: int, T: int,
-          action_space: gym.Space) -> tuple[list[int], Exploration, Noise | None]:
+          action_space: gym.Space) -> tuple[list[int], Explorer | None]:
     """A batch's env seeds, then (with ``explore``) its exploration noise, from ``rng``."""
     seeds = [int(s) for s in rng.integers(0, 2**31 - 1, size=n)]
+    if not explore:
+        return seeds, None
     ex = getattr(agent, "exploration", None)
-    if explore and not isinstance(ex, Exploration):
+    if not isinstance(ex, Exploration):
         raise TypeError(f"{type(agent).__name__} has no exploration noise; it cannot explore")
-    noise = ex.draw(rng, T, n, _act_dim(action_space)) if explore and ex is not None else None
-    return seeds, ex or Exploration(0.0, 0.0, 1.0), noise
+    return seeds, (ex, ex.draw(rng, T, n, _act_dim(action_space)))
+
+
+def _env_rows(explorer: Explorer | None, i: int) -> Explorer | None:
+    """Env ``i``'s part of a batch's noise."""
+    return None if explorer is None else (explorer[0], explorer[1].env(i))
 
 
 def _batch(o: np.ndarray, ag: np.ndarray, g: np.ndarray, u: np.ndarray, returns: np.ndarray,
@@ -146,12 +173,13 @@ class EpisodeRun:
     info: dict
 
 
-def run_episode(env: gym.Env, agent: Actor, seed: int, noise: Noise | None, ex: Exploration,
-                horizon: int, timers: defaultdict | None = None) -> EpisodeRun:
+def run_episode(env: gym.Env, agent: Actor, seed: int, explorer: Explorer | None, horizon: int,
+                timers: defaultdict | None = None) -> EpisodeRun:
     """One episode of one env, exactly as that env's row of :meth:`RolloutWorker.generate`.
 
     Observations are cast to the observation space's dtypes, as a vector env's batching does.
-    ``noise`` holds this env's draws (``Noise.env(i)``), or is ``None`` for no exploration.
+    ``explorer`` holds the noise and this env's draws (``Noise.env(i)``), or is ``None`` for no
+    exploration.
     """
     timers = timers if timers is not None else defaultdict(float)
     space = env.observation_space
@@ -175,8 +203,8 @@ def run_episode(env: gym.Env, agent: Actor, seed: int, noise: Noise | None, ex: 
         g[t] = obs["desired_goal"][0]
         tic = time.perf_counter()
         action = agent.act(obs["observation"], obs["desired_goal"], False)
-        if noise is not None:
-            action = ex.apply(action, noise, t)
+        if explorer is not None:
+            action = explorer[0].apply(action, explorer[1], t)
         toc = time.perf_counter()
         raw, reward, _, _, info = env.step(action[0])
         obs = batch1(raw)
@@ -195,8 +223,8 @@ class _InfoMerger(gym.vector.VectorEnv):
         self.num_envs = num_envs
 
 
-def _episode_worker(conn: Connection, env_fn: Callable[[], gym.Env], agent: Actor, horizon: int,
-                    parent: int) -> None:
+def _episode_worker(conn: Connection, env_fn: Callable[[], gym.Env], agent: SharedActor,
+                    horizon: int, parent: int) -> None:
     """A forked worker: builds its env, then runs whole episodes on request."""
     torch.set_num_threads(1)
     try:
@@ -217,9 +245,9 @@ def _episode_worker(conn: Connection, env_fn: Callable[[], gym.Env], agent: Acto
         if cmd != "run":
             break
         try:
-            seed, noise, ex, inputs = data
-            agent.load_inputs_state(inputs)  # type: ignore[attr-defined]
-            conn.send(("ok", run_episode(env, agent, seed, noise, ex, horizon)))
+            seed, explorer, inputs = data
+            agent.load_inputs_state(inputs)
+            conn.send(("ok", run_episode(env, agent, seed, explorer, horizon)))
         except Exception:  # noqa: BLE001 - reported to the parent, which raises
             conn.send(("error", traceback.format_exc()))
     env.close()
@@ -236,25 +264,30 @@ class EpisodeRollouts(RolloutWorker):
     current mean and std. Every number is :class:`RolloutWorker`'s over a ``SyncVectorEnv``.
     """
 
-    def __init__(self, env_fns: Sequence[Callable[[], gym.Env]], horizon: int, agent: Actor,
+    def __init__(self, env_fns: Sequence[Callable[[], gym.Env]], horizon: int, agent: SharedActor,
                  timers: defaultdict | None = None) -> None:
         self.horizon = horizon
         self.timers = timers if timers is not None else defaultdict(float)
-        agent.share_policy()  # type: ignore[attr-defined]
+        self.agent = agent
+        agent.share_policy()
         self.env = env_fns[0]()
         ctx = mp.get_context("fork")
         self.conns: list[Connection] = []
         self.procs: list[Any] = []
-        for fn in env_fns[1:]:
-            conn, child = ctx.Pipe()
-            proc = ctx.Process(target=_episode_worker, args=(child, fn, agent, horizon, os.getpid()),
-                               daemon=True, name="herrank-rollout")
-            proc.start()
-            child.close()
-            self.conns.append(conn)
-            self.procs.append(proc)
-        for i in range(len(self.conns)):
-            self._recv(i)
+        try:
+            for fn in env_fns[1:]:
+                conn, child = ctx.Pipe()
+                proc = ctx.Process(target=_episode_worker, args=(child, fn, agent, horizon, os.getpid()),
+                                   daemon=True, name="herrank-rollout")
+                proc.start()
+                child.close()
+                self.conns.append(conn)
+                self.procs.append(proc)
+            for i in range(len(self.conns)):
+                self._recv(i)  # each worker reports that its env was built
+        except BaseException:
+            self.close()
+            raise
 
     @property
     def num_envs(self) -> int:
@@ -278,17 +311,22 @@ class EpisodeRollouts(RolloutWorker):
     def generate(
         self, agent: Actor, explore: bool, rng: np.random.Generator
     ) -> tuple[Episodes, RolloutStats]:
-        """One batch of episodes, the same as :meth:`RolloutWorker.generate` gives."""
+        """One batch of episodes, the same as :meth:`RolloutWorker.generate` gives.
+
+        ``agent`` must be the one these rollouts were built with: the workers run their forked
+        copy of it.
+        """
+        if agent is not self.agent:
+            raise ValueError("EpisodeRollouts can only run the agent it was built with")
         n, T = self.num_envs, self.horizon
-        seeds, ex, noise = _draw(agent, explore, rng, n, T, self.env.action_space)
-        inputs = agent.inputs_state()  # type: ignore[attr-defined]
+        seeds, explorer = _draw(agent, explore, rng, n, T, self.env.action_space)
+        inputs = self.agent.inputs_state()
         for i, conn in enumerate(self.conns, start=1):
             try:
-                conn.send(("run", (seeds[i], noise.env(i) if noise is not None else None, ex, inputs)))
+                conn.send(("run", (seeds[i], _env_rows(explorer, i), inputs)))
             except OSError:  # BrokenPipeError: the worker is gone
                 raise RuntimeError(f"a rollout worker died (exit code {self.procs[i - 1].exitcode})") from None
-        runs = [run_episode(self.env, agent, seeds[0], noise.env(0) if noise is not None else None,
-                            ex, T, self.timers)]
+        runs = [run_episode(self.env, agent, seeds[0], _env_rows(explorer, 0), T, self.timers)]
         tic = time.perf_counter()
         runs += [self._recv(i) for i in range(len(self.conns))]
         self.timers["env"] += time.perf_counter() - tic
