@@ -1,9 +1,8 @@
 """A fused Adam step without ``Optimizer.step``'s per-call Python.
 
 ``torch.optim.Adam(fused=True).step()`` ends in one ``torch._fused_adam_`` kernel, but on the way
-it runs hooks, profiler records, state checks and tensor grouping: on a 3x256 critic that
-Python took as long as the kernel (about 200 against 120 us a step, ``benchmarks/update_kernels.py``),
-and a DDPG update steps two optimisers. :func:`adam_step` calls the same two ops the fused path
+it runs hooks, profiler records, state checks and tensor grouping in Python, on every step of
+both of a DDPG update's optimisers. :func:`adam_step` calls the same two ops the fused path
 does (``_foreach_add_`` on the step counts, then ``_fused_adam_``) with the same arguments, so
 the parameters and the optimiser's state come out identical; anything it does not cover (the
 first step, which creates the state, more than one group, amsgrad, tensor lrs, a missing grad,

@@ -2,8 +2,8 @@
 
 Every Fetch step builds its observation with ``mujoco_utils.robot_get_obs``, which looks up each
 of the robot's joints by name (``mj_name2id``) and slices ``qpos``/``qvel`` one joint at a time,
-only for the Fetch env to keep the last two (the gripper). On FetchPush that loop took about a
-quarter of a step (``benchmarks/env_step.py``). :func:`speed_up_robot_obs` gives one env a proxy
+only for the Fetch env to keep the last two (the gripper); ``benchmarks/env_step.py`` times a
+FetchPush step with and without the cache. :func:`speed_up_robot_obs` gives one env a proxy
 for the ``mujoco_utils`` module whose ``robot_get_obs`` reads the same addresses, resolved once,
 with one fancy index: the same float64 values in the same shape. Everything else is the module's.
 """
