@@ -35,7 +35,7 @@ from herrank.agent.ddpg import DDPG
 from herrank.config import VECTOR_MODES, TrainConfig
 from herrank.envs.fast import speed_up_robot_obs
 from herrank.envs.make import env_info, make_env_fns, make_goal_env, make_vector_env
-from herrank.rollout import EpisodeRollouts, RolloutWorker
+from herrank.rollout import EpisodeRollouts, Rollouts, RolloutWorker
 from herrank.spin import spin
 
 ENV = "FetchPush-v4"
@@ -53,7 +53,7 @@ def vector_ms(venv: gym.vector.VectorEnv, rng: np.random.Generator, episodes: in
     return 1e3 * total / (50 * episodes)
 
 
-def rollout_ms(worker: RolloutWorker, agent: DDPG, rng: np.random.Generator, batches: int = 5) -> float:
+def rollout_ms(worker: Rollouts, agent: DDPG, rng: np.random.Generator, batches: int = 5) -> float:
     """Milliseconds per step of ``batches`` batches of exploring episodes, resets included."""
     tic = time.perf_counter()
     for _ in range(batches):
@@ -141,7 +141,7 @@ def main() -> None:
     info = env_info(probe)
     probe.close()
     agent = DDPG(info, TrainConfig(env_id=ENV), gamma=0.98)
-    workers: dict[str, RolloutWorker] = {m: RolloutWorker(make_vector_env(ENV, args.envs, m), info.horizon)
+    workers: dict[str, Rollouts] = {m: RolloutWorker(make_vector_env(ENV, args.envs, m), info.horizon)
                                          for m in venvs}
     workers["episodes"] = EpisodeRollouts(make_env_fns(ENV, args.envs), info.horizon, agent)
     rollouts: dict[str, list[float]] = {m: [] for m in workers}

@@ -60,16 +60,45 @@ class RolloutStats:
     returns: np.ndarray
 
 
-class RolloutWorker:
-    """Runs ``venv.num_envs`` episodes of length ``horizon`` at a time, all envs in lockstep.
+class Rollouts:
+    """Batches of ``num_envs`` episodes of length ``horizon``: :meth:`generate` one batch,
+    :meth:`evaluate` deterministic ones. ``timers`` accumulates seconds spent in ``env``
+    (stepping) and ``inference`` (the actor)."""
 
-    ``timers`` accumulates seconds spent in ``env`` (stepping) and ``inference`` (the actor).
-    """
-
-    def __init__(self, venv: gym.vector.VectorEnv, horizon: int, timers: defaultdict | None = None) -> None:
-        self.venv = venv
+    def __init__(self, horizon: int, timers: defaultdict | None = None) -> None:
         self.horizon = horizon
         self.timers: defaultdict[str, float] = timers if timers is not None else defaultdict(float)
+
+    @property
+    def num_envs(self) -> int:
+        """Episodes per batch."""
+        raise NotImplementedError
+
+    def generate(
+        self, agent: Actor, explore: bool, rng: np.random.Generator
+    ) -> tuple[Episodes, RolloutStats]:
+        """One batch of episodes; env seeds (and noise) are drawn from ``rng``."""
+        raise NotImplementedError
+
+    def evaluate(self, agent: Actor, n_episodes: int, rng: np.random.Generator) -> RolloutStats:
+        """``n_episodes`` deterministic episodes (batches of ``num_envs``; extras dropped)."""
+        stats = [self.generate(agent, False, rng)[1] for _ in range(-(-n_episodes // self.num_envs))]
+        return RolloutStats(
+            np.concatenate([s.success for s in stats])[:n_episodes],
+            np.concatenate([s.returns for s in stats])[:n_episodes],
+        )
+
+    def close(self) -> None:
+        """Release the envs (and any worker processes)."""
+        raise NotImplementedError
+
+
+class RolloutWorker(Rollouts):
+    """Runs ``venv.num_envs`` episodes at a time, all envs in lockstep."""
+
+    def __init__(self, venv: gym.vector.VectorEnv, horizon: int, timers: defaultdict | None = None) -> None:
+        super().__init__(horizon, timers)
+        self.venv = venv
 
     @property
     def num_envs(self) -> int:
@@ -110,14 +139,6 @@ class RolloutWorker:
             o[:, t + 1], ag[:, t + 1] = obs["observation"], obs["achieved_goal"]
             returns += reward
         return _batch(o, ag, g, u, returns, info, n)
-
-    def evaluate(self, agent: Actor, n_episodes: int, rng: np.random.Generator) -> RolloutStats:
-        """``n_episodes`` deterministic episodes (batches of ``num_envs``; extras dropped)."""
-        stats = [self.generate(agent, False, rng)[1] for _ in range(-(-n_episodes // self.num_envs))]
-        return RolloutStats(
-            np.concatenate([s.success for s in stats])[:n_episodes],
-            np.concatenate([s.returns for s in stats])[:n_episodes],
-        )
 
     def close(self) -> None:
         """Close the envs."""
@@ -254,7 +275,7 @@ def _episode_worker(conn: Connection, env_fn: Callable[[], gym.Env], agent: Shar
     conn.close()
 
 
-class EpisodeRollouts(RolloutWorker):
+class EpisodeRollouts(Rollouts):
     """``--vector-mode episodes``: env 0 runs here, envs ``1..n-1`` in forked workers, each
     running its whole episode with the shared-memory actor; nothing is exchanged per step.
 
@@ -266,8 +287,7 @@ class EpisodeRollouts(RolloutWorker):
 
     def __init__(self, env_fns: Sequence[Callable[[], gym.Env]], horizon: int, agent: SharedActor,
                  timers: defaultdict | None = None) -> None:
-        self.horizon = horizon
-        self.timers = timers if timers is not None else defaultdict(float)
+        super().__init__(horizon, timers)
         self.agent = agent
         agent.share_policy()
         self.env = env_fns[0]()

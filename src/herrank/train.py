@@ -32,7 +32,7 @@ from herrank.replay.buffer import EpisodeBuffer
 from herrank.replay.episode import Episodes
 from herrank.replay.her import GoalStrategy, sample_her_transitions
 from herrank.replay.priority import SamplingScheme, trajectory_energy
-from herrank.rollout import EpisodeRollouts, RolloutWorker
+from herrank.rollout import EpisodeRollouts, Rollouts, RolloutWorker
 
 CKPT_FORMAT = 1
 RUN_MARKERS = ("config.json", "progress.csv", "checkpoints", "episodes")
@@ -168,7 +168,7 @@ class Trainer:
             "handle_size": self.detector.input_size if self.detector else 128,
         }
         n_envs = cfg.rollout_batch_size
-        self.worker: RolloutWorker
+        self.worker: Rollouts
         if cfg.vector_mode == "episodes":
             self.worker = EpisodeRollouts(make_env_fns(cfg.env_id, n_envs, **env_kw), T, self.agent,
                                           self.timers)
