@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from herrank.agent.networks import Actor
+from herrank.agent.networks import Actor, RowActor
 from herrank.agent.normalizer import Normalizer
 from herrank.errors import UsageError
 
@@ -70,6 +70,7 @@ class Policy:
         except (KeyError, RuntimeError) as exc:
             raise UsageError(f"checkpoint does not match its policy description: {exc}") from None
         self.actor.eval()
+        self._rows = RowActor(self.actor)  # the trainer's act(): the same numbers
         self.epoch = int(state.get("epoch", -1))
         self.env_id = str(state.get("env_id", ""))
 
@@ -88,8 +89,7 @@ class Policy:
         c = self.clip_obs
         x = np.concatenate([self.o_norm.normalize(np.clip(o2, -c, c)),
                             self.g_norm.normalize(np.clip(g2, -c, c))], axis=-1)
-        with torch.inference_mode():
-            u = self.actor(torch.from_numpy(x.astype(np.float32))).numpy().astype(np.float64)
+        u = self._rows(x.astype(np.float32)).astype(np.float64)
         return u[0] if single else u
 
 

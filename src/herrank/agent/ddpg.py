@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from herrank.agent.adam import adam_step, zero_grad
-from herrank.agent.networks import Actor, Critic, actor_loss, init_
+from herrank.agent.networks import Actor, Critic, RowActor, actor_loss, init_
 from herrank.agent.noise import Exploration
 from herrank.agent.normalizer import Normalizer
 from herrank.agent.parallel import ActorProcess
@@ -29,11 +29,13 @@ from herrank.errors import UsageError
 
 @dataclass(frozen=True)
 class PreparedBatch:
-    """A transition batch ready for :meth:`DDPG.update` (see :meth:`DDPG.prepare`)."""
+    """A transition batch ready for :meth:`DDPG.update` (see :meth:`DDPG.prepare`): the
+    normalised inputs ``x = [o, g]`` and ``x2 = [o2, g]``, actions ``u`` and rewards ``r``."""
 
-    t: dict[str, torch.Tensor]
     x: torch.Tensor
     x2: torch.Tensor
+    u: torch.Tensor
+    r: torch.Tensor
 
 
 class DDPG:
@@ -53,6 +55,7 @@ class DDPG:
         self.critic = Critic(n_in, info.act_dim, cfg.hidden, cfg.layers, info.max_u)
         init_(self.actor, cfg.init)
         init_(self.critic, cfg.init)
+        self._act_rows = RowActor(self.actor)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr_actor, fused=True)
@@ -67,18 +70,11 @@ class DDPG:
         self._helper: ActorProcess | None = None
 
     # ----------------------------------------------------------------- inputs
-    def _prep_np(self, o: np.ndarray, g: np.ndarray) -> torch.Tensor:
+    def _prep_np(self, o: np.ndarray, g: np.ndarray) -> np.ndarray:
         c = self.cfg.clip_obs
         on = self.o_norm.normalize(np.clip(o, -c, c))
         gn = self.g_norm.normalize(np.clip(g, -c, c))
-        return torch.from_numpy(np.concatenate([on, gn], axis=-1).astype(np.float32))
-
-    def _prep_t(self, o: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
-        c = self.cfg.clip_obs
-        return torch.cat(
-            [self.o_norm.normalize_t(o.clamp(-c, c)), self.g_norm.normalize_t(g.clamp(-c, c))],
-            dim=-1,
-        )
+        return np.concatenate([on, gn], axis=-1).astype(np.float32)
 
     def update_normalizers(self, o: np.ndarray, g: np.ndarray) -> None:
         """Add clipped observations and goals to the running statistics, then recompute."""
@@ -99,14 +95,12 @@ class DDPG:
     ) -> np.ndarray:
         """Actions for a batch ``o (n, obs_dim)``, ``g (n, goal_dim)``; exploration needs ``rng``.
 
-        The actor runs on one row at a time: a matmul's rounding can depend on how many rows it
-        has, and this way an env's actions are the same bits whether its rollout runs alone (in a
-        worker of ``--vector-mode episodes``) or beside others.
+        The actor runs in numpy on one row at a time (:class:`~herrank.agent.networks.RowActor`):
+        that is faster than torch at one row, and a matmul's rounding can depend on how many
+        rows it has, so this way an env's actions are the same bits whether its rollout runs
+        alone (in a worker of ``--vector-mode episodes``) or beside others.
         """
-        x = self._prep_np(o, g)
-        with torch.inference_mode():
-            y = self.actor(x) if x.shape[0] == 1 else torch.cat([self.actor(r) for r in x.split(1)])
-        u = y.numpy().astype(np.float64)
+        u = self._act_rows(self._prep_np(o, g)).astype(np.float64)
         if explore:
             assert rng is not None, "exploration needs an rng"
             ex = self.exploration
@@ -128,11 +122,21 @@ class DDPG:
 
     # --------------------------------------------------------------- learning
     def prepare(self, batch: dict[str, np.ndarray]) -> PreparedBatch:
-        """``batch`` as float32 tensors with the normalised inputs ``x = [o, g]`` and
-        ``x2 = [o2, g]``. Valid until the normalisers change (the next stored episodes)."""
-        t = {k: torch.from_numpy(np.ascontiguousarray(v, dtype=np.float32)) for k, v in batch.items()}
-        return PreparedBatch(t, self._prep_t(t["observation"], t["desired_goal"]),
-                             self._prep_t(t["next_observation"], t["desired_goal"]))
+        """The float32 tensors an update needs from ``batch`` (the other keys are ignored).
+        Valid until the normalisers change (the next stored episodes)."""
+        n = len(batch["reward"])
+        c = self.cfg.clip_obs
+        # o and o2 are normalised in one pass and g once, in place: the same float32 ops, element
+        # by element, as normalising each input on its own.
+        o = np.concatenate([batch["observation"], batch["next_observation"]]).astype(np.float32, copy=False)
+        g = np.array(batch["desired_goal"], dtype=np.float32)
+        self.o_norm.normalize_(np.clip(o, -c, c, out=o))
+        self.g_norm.normalize_(np.clip(g, -c, c, out=g))
+        x = np.concatenate([o[:n], g], axis=-1)
+        x2 = np.concatenate([o[n:], g], axis=-1)
+        return PreparedBatch(torch.from_numpy(x), torch.from_numpy(x2),
+                             torch.from_numpy(np.ascontiguousarray(batch["action"], dtype=np.float32)),
+                             torch.from_numpy(np.ascontiguousarray(batch["reward"], dtype=np.float32)))
 
     def update(self, batch: dict[str, np.ndarray] | PreparedBatch,
                meanwhile: Callable[[], object] | None = None) -> dict[str, float]:
@@ -149,20 +153,20 @@ class DDPG:
             return self._update(prepared, meanwhile)
 
     def _update(self, batch: PreparedBatch, meanwhile: Callable[[], object] | None) -> dict[str, float]:
-        t, x, x2 = batch.t, batch.x, batch.x2
+        x, x2 = batch.x, batch.x2
         # Both gradients come from the same parameters (baselines computes them in one session
         # run); only then do both optimisers step.
         if self.cfg.parallel_update:
             helper = self._start_helper(x.shape[0])
             helper.start(x)
-            critic_loss, q = self._critic_grad(x, x2, t)
+            critic_loss, q = self._critic_grad(x, x2, batch.u, batch.r)
             if meanwhile is not None:
                 meanwhile()
             helper.wait_read()  # the helper is done with the critic's (pre-step) weights
             adam_step(self.critic_opt)
             actor_loss = helper.wait_done()
         else:
-            critic_loss, q = self._critic_grad(x, x2, t)
+            critic_loss, q = self._critic_grad(x, x2, batch.u, batch.r)
             actor_loss = self._actor_grad(x)
             adam_step(self.critic_opt)
             adam_step(self.actor_opt)
@@ -175,13 +179,13 @@ class DDPG:
         }
 
     def _critic_grad(
-        self, x: torch.Tensor, x2: torch.Tensor, t: dict[str, torch.Tensor]
+        self, x: torch.Tensor, x2: torch.Tensor, u: torch.Tensor, r: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Critic loss ``mean((clip(r + gamma Q'(o2, pi'(o2))) - Q(o, u))^2)`` and its gradient."""
         with torch.no_grad():
             q2 = self.critic_target(x2, self.actor_target(x2))
-            y = (t["reward"].unsqueeze(-1) + self.gamma * q2).clamp(-self.clip_return, 0.0)
-        q = self.critic(x, t["action"])
+            y = (r.unsqueeze(-1) + self.gamma * q2).clamp(-self.clip_return, 0.0)
+        q = self.critic(x, u)
         critic_loss = torch.mean(torch.square(y - q))
         zero_grad(self._critic_params)
         critic_loss.backward(inputs=self._critic_params)

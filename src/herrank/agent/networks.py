@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -65,3 +66,46 @@ def actor_loss(actor: Actor, critic: Critic, x: torch.Tensor, action_l2: float) 
     """Baselines' actor loss ``-mean(Q(x, pi(x))) + action_l2 * mean((pi / max_u)^2)``."""
     pi = actor(x)
     return -critic(x, pi).mean() + action_l2 * torch.mean(torch.square(pi / actor.max_u))
+
+
+class RowActor:
+    """An :class:`Actor`'s forward pass in numpy float32, one input row at a time.
+
+    Acting runs the actor on one or two rows per env step, between MuJoCo steps that push its
+    weights out of cache; there torch's per-op dispatch costs more than the arithmetic, and a
+    BLAS matrix-vector product per layer is about twice as fast
+    (``benchmarks/env_step.py``, ``act_ms``). The arrays are views of the actor's live
+    parameters, rebuilt if a parameter's storage moves (``share_memory_``), so optimiser steps
+    and ``load_state_dict`` are seen at once. It is the same float32 function as
+    :meth:`Actor.forward` up to rounding, and row by row, so an env's actions do not depend on
+    how many envs are acted for together.
+    """
+
+    def __init__(self, actor: Actor) -> None:
+        self.actor = actor
+        self._linears = [m for m in actor.net if isinstance(m, nn.Linear)]
+        self._ptrs: tuple[int, ...] = ()
+        self._layers: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def _views(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        ptrs = tuple(t.data_ptr() for m in self._linears for t in (m.weight, m.bias))
+        if ptrs != self._ptrs:
+            self._layers = [(m.weight.detach().numpy(), m.bias.detach().numpy()) for m in self._linears]
+            self._ptrs = ptrs
+        return self._layers
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """Actions ``(n, act_dim)`` float32 for normalised float32 inputs ``x (n, n_in)``."""
+        layers = self._views()
+        out = np.empty((x.shape[0], layers[-1][1].shape[0]), np.float32)
+        for i, row in enumerate(np.asarray(x, dtype=np.float32)):
+            h = row
+            for w, b in layers[:-1]:
+                h = w @ h
+                h += b
+                np.maximum(h, 0.0, out=h)
+            w, b = layers[-1]
+            h = w @ h
+            h += b
+            out[i] = np.tanh(h) * np.float32(self.actor.max_u)
+        return out

@@ -50,6 +50,12 @@ class Normalizer:
         """Normalise a numpy array."""
         return np.clip((x - self.mean) / self.std, -self.clip, self.clip)
 
+    def normalize_(self, x: np.ndarray) -> np.ndarray:
+        """:meth:`normalize` in place, for a float32 array ``x``; returns ``x``."""
+        np.subtract(x, self.mean, out=x)
+        np.divide(x, self.std, out=x)
+        return np.clip(x, -self.clip, self.clip, out=x)
+
     def normalize_t(self, x: torch.Tensor) -> torch.Tensor:
         """Normalise a torch tensor."""
         return torch.clamp((x - self.mean_t) / self.std_t, -self.clip, self.clip)
