@@ -6,8 +6,10 @@ Interleaved in one process (each repetition times every mode once), medians over
 resets not timed. ``median_rollout_ms_per_step``: ``RolloutWorker`` / ``EpisodeRollouts``
 batches of exploring episodes with a FetchPush-sized DDPG actor (what a training cycle's rollout
 costs), resets included, per step of the batch. Also times one raw ``env.unwrapped.step`` of the
-stock env and of one with herrank's cached ``robot_get_obs`` (:mod:`herrank.envs.fast`), their
-20 ``mj_step`` calls, the floor of any mode, and the round trip of a pipe message to a process
+stock env and of one with herrank's faster Fetch step (:mod:`herrank.envs.fast`), their
+20 ``mj_step`` calls, the floor of any mode; one-row actions between MuJoCo steps, as a rollout
+computes them, with herrank's numpy ``RowActor`` and with the torch forward it replaced
+(``act_us``); and the round trip of a pipe message to a process
 that sat idle for a millisecond, when both sides block and when they spin first
 (:mod:`herrank.spin`): on this VM the blocking one pays the vCPU wake-up.
 
@@ -33,7 +35,7 @@ import torch
 
 from herrank.agent.ddpg import DDPG
 from herrank.config import VECTOR_MODES, TrainConfig
-from herrank.envs.fast import speed_up_robot_obs
+from herrank.envs.fast import speed_up_fetch
 from herrank.envs.make import env_info, make_env_fns, make_goal_env, make_vector_env
 from herrank.rollout import EpisodeRollouts, Rollouts, RolloutWorker
 from herrank.spin import spin
@@ -62,10 +64,10 @@ def rollout_ms(worker: Rollouts, agent: DDPG, rng: np.random.Generator, batches:
 
 
 def raw_ms(n: int = 500) -> dict[str, float]:
-    """One env's ``unwrapped.step`` (stock, and with the cached robot_get_obs) and its
+    """One env's ``unwrapped.step`` (stock, and with herrank's faster Fetch step) and its
     ``mj_step`` x n_substeps, in milliseconds."""
     env, fast = make_goal_env(ENV), make_goal_env(ENV)
-    speed_up_robot_obs(fast)
+    speed_up_fetch(fast)
     rng = np.random.default_rng(0)
     times = []
     for e in (env, fast):
@@ -83,8 +85,35 @@ def raw_ms(n: int = 500) -> dict[str, float]:
         mujoco.mj_step(u.model, u.data, nstep=substeps)  # type: ignore[attr-defined]
     physics = 1e3 * (time.perf_counter() - tic) / n
     env.close()
-    return {"unwrapped_step_ms": step, "unwrapped_step_cached_robot_obs_ms": fast_step,
+    return {"unwrapped_step_ms": step, "unwrapped_step_fast_ms": fast_step,
             "mj_step_x_substeps_ms": physics}
+
+
+def act_us(agent: DDPG, n: int = 300) -> dict[str, float]:
+    """Microseconds per one-row action, each computed right after 20 ``mj_step`` calls (as in a
+    rollout, where MuJoCo has pushed the actor's weights out of cache): ``agent.act`` (numpy,
+    :class:`~herrank.agent.networks.RowActor`) and the torch forward it replaced, alternated."""
+    env = make_goal_env(ENV)
+    u = env.unwrapped
+    obs, _ = env.reset(seed=0)
+    o, g = obs["observation"][None], obs["desired_goal"][None]
+
+    def torch_act() -> np.ndarray:
+        with torch.inference_mode():
+            return agent.actor(torch.from_numpy(agent._prep_np(o, g))).numpy().astype(np.float64)
+
+    def numpy_act() -> np.ndarray:
+        return agent.act(o, g, False)
+
+    total = {"torch": 0.0, "numpy": 0.0}
+    for _ in range(n):
+        for k, f in (("torch", torch_act), ("numpy", numpy_act)):
+            mujoco.mj_step(u.model, u.data, nstep=20)  # type: ignore[attr-defined]
+            tic = time.perf_counter()
+            f()
+            total[k] += time.perf_counter() - tic
+    env.close()
+    return {f"act_{k}_us": 1e6 * t / n for k, t in total.items()}
 
 
 def _echo(conn: Connection, spinning: bool) -> None:
@@ -153,7 +182,7 @@ def main() -> None:
                 runs[m].append(vector_ms(v, rng))
             for m, w in workers.items():
                 rollouts[m].append(rollout_ms(w, agent, rng))
-            raw.append(raw_ms())
+            raw.append(raw_ms() | act_us(agent))
             for k in wake:
                 wake[k].append(wakeup_us(k == "spinning"))
             print(f"rep {rep}: " + ", ".join(f"{m} {r[-1]:.2f} ms" for m, r in runs.items())

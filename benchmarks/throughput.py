@@ -55,13 +55,13 @@ def bench_herrank(cycles: int, threads: int, vector_mode: str, parallel_update: 
 
 
 def bench_sb3(cycles: int, threads: int, precision: str = "ieee",
-              cached_robot_obs: bool = False) -> dict[str, float]:
+              fast_env: bool = False) -> dict[str, float]:
     """Steps/s of SB3 DDPG + HerReplayBuffer over ``cycles * 100`` steps (after a warm-up).
 
     ``precision`` ``bf16`` runs all of SB3's learning (updates and inference) under oneDNN's
     bfloat16 float32-matmul mode, the same knob herrank's ``--matmul-precision bf16`` turns.
-    ``cached_robot_obs`` gives SB3's env herrank's exact, faster ``robot_get_obs``
-    (:mod:`herrank.envs.fast`; herrank's own envs always have it), to show what that part is worth.
+    ``fast_env`` gives SB3's env herrank's exact, faster Fetch step (:mod:`herrank.envs.fast`;
+    herrank's own envs always have it), to show what that part is worth.
     """
     import gymnasium as gym
     import gymnasium_robotics
@@ -70,10 +70,10 @@ def bench_sb3(cycles: int, threads: int, precision: str = "ieee",
     gym.register_envs(gymnasium_robotics)
     torch.set_num_threads(threads)
     env = gym.make(ENV)
-    if cached_robot_obs:
-        from herrank.envs.fast import speed_up_robot_obs
+    if fast_env:
+        from herrank.envs.fast import speed_up_fetch
 
-        assert speed_up_robot_obs(env)
+        assert speed_up_fetch(env)
     model = make_sb3_ddpg(env, seed=0, learning_starts=500)
     model.learn(total_timesteps=1000)  # warm-up, includes learning_starts
     steps = cycles * 100
@@ -99,8 +99,8 @@ def main() -> None:
                    help="herrank's float32 matmul precision in the updates")
     p.add_argument("--sb3-matmul-precision", default=None, choices=MATMUL_PRECISIONS,
                    help="the same knob around SB3's learn() (default: --matmul-precision)")
-    p.add_argument("--sb3-cached-robot-obs", action="store_true",
-                   help="give SB3's env herrank's cached robot_get_obs too (exact, faster)")
+    p.add_argument("--sb3-fast-env", action="store_true",
+                   help="give SB3's env herrank's faster Fetch step too (exact)")
     p.add_argument("--out", type=Path, default=None)
     args = p.parse_args()
     sb3_precision = args.sb3_matmul_precision or args.matmul_precision
@@ -109,7 +109,7 @@ def main() -> None:
         ours.append(bench_herrank(args.cycles, args.threads, args.vector_mode, args.parallel_update,
                                   args.matmul_precision))
         sb3.append(bench_sb3(args.cycles, args.sb3_threads or args.threads, sb3_precision,
-                             args.sb3_cached_robot_obs))
+                             args.sb3_fast_env))
         print(f"rep {rep}: herrank {ours[-1]['steps_per_s']:.0f} steps/s, SB3 {sb3[-1]['steps_per_s']:.0f} steps/s",
               flush=True)
     med = {k: statistics.median(r[k] for r in ours) for k in ours[0]}
@@ -122,12 +122,12 @@ def main() -> None:
                    + (f" --sb3-threads {args.sb3_threads}" if args.sb3_threads else "")
                    + (f" --matmul-precision {args.matmul_precision}" if args.matmul_precision != "ieee" else "")
                    + (f" --sb3-matmul-precision {args.sb3_matmul_precision}" if args.sb3_matmul_precision else "")
-                   + (" --sb3-cached-robot-obs" if args.sb3_cached_robot_obs else "")
+                   + (" --sb3-fast-env" if args.sb3_fast_env else "")
                    + (f" --out {args.out}" if args.out else ""),
         "env": ENV, "threads": args.threads, "vector_mode": args.vector_mode,
         "parallel_update": args.parallel_update, "sb3_threads": args.sb3_threads or args.threads,
         "matmul_precision": args.matmul_precision, "sb3_matmul_precision": sb3_precision,
-        "herrank_cached_robot_obs": True, "sb3_cached_robot_obs": args.sb3_cached_robot_obs,
+        "herrank_fast_env": True, "sb3_fast_env": args.sb3_fast_env,
         "schedule": "2 episodes : 40 updates of batch 256, 3x256 networks, HER future k=4",
         "machine": {"cpus": torch.get_num_threads() and __import__("os").cpu_count(),
                     "platform": platform.platform()},
@@ -142,7 +142,7 @@ def main() -> None:
         f"_{args.vector_mode}" if args.vector_mode != "sync" else "") + (
         f"_{args.matmul_precision}" if args.matmul_precision != "ieee" else "") + (
         f"_sb3{sb3_precision}" if sb3_precision != args.matmul_precision else "") + (
-        "_sb3cachedobs" if args.sb3_cached_robot_obs else "")
+        "_sb3fastenv" if args.sb3_fast_env else "")
     out = args.out or Path(__file__).parent / "results" / f"{name}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2) + "\n")

@@ -64,8 +64,13 @@ class Critic(nn.Module):
 
 def actor_loss(actor: Actor, critic: Critic, x: torch.Tensor, action_l2: float) -> torch.Tensor:
     """Baselines' actor loss ``-mean(Q(x, pi(x))) + action_l2 * mean((pi / max_u)^2)``."""
-    pi = actor(x)
-    return -critic(x, pi).mean() + action_l2 * torch.mean(torch.square(pi / actor.max_u))
+    return policy_loss(critic, x, actor(x), action_l2, actor.max_u)
+
+
+def policy_loss(critic: Critic, x: torch.Tensor, pi: torch.Tensor, action_l2: float,
+                max_u: float) -> torch.Tensor:
+    """:func:`actor_loss` for given actions ``pi = actor(x)``."""
+    return -critic(x, pi).mean() + action_l2 * torch.mean(torch.square(pi / max_u))
 
 
 class RowActor:

@@ -8,8 +8,9 @@ a helper process that shares memory with the learner:
 * the actor's and critic's parameters and the actor's Adam state live in shared memory, so the
   learner's ``state_dict``, ``act`` and target updates see what the helper wrote;
 * each update, the learner writes the normalised inputs ``x`` to a shared buffer and posts
-  ``go``; the helper computes ``-Q(x, pi(x)) + l2`` and its gradient, posts ``read`` (it no
-  longer needs the critic's weights), steps the actor's Adam, writes the loss and posts ``done``.
+  ``go``; the helper computes ``-Q(x, pi(x)) + l2`` and its gradient with respect to ``pi``,
+  posts ``read`` (it no longer needs the critic's weights), back-propagates through the actor,
+  steps the actor's Adam, writes the loss and posts ``done``.
   Meanwhile the learner computes the critic's gradient, waits for ``read``, steps the critic's
   Adam and waits for ``done``.
 
@@ -25,7 +26,7 @@ import torch
 import torch.multiprocessing as mp
 
 from herrank.agent.adam import adam_step, zero_grad
-from herrank.agent.networks import Actor, Critic, actor_loss
+from herrank.agent.networks import Actor, Critic, policy_loss
 from herrank.agent.precision import matmul_precision
 from herrank.spin import spin
 
@@ -76,10 +77,15 @@ def _serve(actor: Actor, critic: Critic, states: list[dict[str, torch.Tensor]],
         if n < 0:
             return
         x = x_buf[:n]
-        loss = actor_loss(actor, critic, x, action_l2)
+        pi = actor(x)
+        loss = policy_loss(critic, x, pi, action_l2, actor.max_u)
         zero_grad(params)
-        loss.backward()
+        # The backward pass in two parts: through the critic to the actions, after which the
+        # learner may step the critic, then through the actor. The same ops on the same values
+        # as one loss.backward(): the two terms' gradients meet at pi either way.
+        (grad_pi,) = torch.autograd.grad(loss, pi)
         read.release()
+        pi.backward(grad_pi)
         adam_step(opt)
         meta[1] = loss.detach()
         done.release()

@@ -10,7 +10,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from herrank.envs.fast import speed_up_robot_obs
+from herrank.envs.fast import speed_up_fetch
 from herrank.errors import UsageError
 
 GOAL_KEYS = ("observation", "achieved_goal", "desired_goal")
@@ -130,7 +130,7 @@ class _EnvFn:
 
         _ensure_registered(self.env_id)
         env = gym.make(self.env_id)
-        speed_up_robot_obs(env)  # exact; see herrank.envs.fast
+        speed_up_fetch(env)  # exact; see herrank.envs.fast
         if self.sim_state:
             from herrank.envs.state import SimStateInfo
 
