@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 INITS = ("torch", "xavier")
@@ -25,7 +26,25 @@ def init_(net: nn.Module, scheme: str) -> None:
             nn.init.zeros_(m.bias)
 
 
-def mlp(n_in: int, n_out: int, hidden: int, layers: int) -> nn.Sequential:
+class MLP(nn.Sequential):
+    """``Linear, ReLU, ..., Linear``. Its forward calls the same ops as ``nn.Sequential``'s
+    (``addmm``, in-place ``relu``) without a module call per layer, which costs more than the
+    ops themselves at these sizes."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """The network's output for ``x``."""
+        mods = list(self._modules.values())
+        for m in mods:
+            if isinstance(m, nn.Linear):
+                x = F.linear(x, m.weight, m.bias)
+            elif isinstance(m, nn.ReLU):
+                x = F.relu(x, inplace=m.inplace)
+            else:  # pragma: no cover - mlp() builds only the two
+                x = m(x)
+        return x
+
+
+def mlp(n_in: int, n_out: int, hidden: int, layers: int) -> MLP:
     """``layers`` hidden ReLU layers of width ``hidden``, then a linear output."""
     mods: list[nn.Module] = []
     width = n_in
@@ -33,7 +52,7 @@ def mlp(n_in: int, n_out: int, hidden: int, layers: int) -> nn.Sequential:
         mods += [nn.Linear(width, hidden), nn.ReLU(inplace=True)]
         width = hidden
     mods.append(nn.Linear(width, n_out))
-    return nn.Sequential(*mods)
+    return MLP(*mods)
 
 
 class Actor(nn.Module):
@@ -46,7 +65,8 @@ class Actor(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Actions in ``[-max_u, max_u]`` for normalised inputs ``x = [o, g]``."""
-        return self.max_u * torch.tanh(self.net(x))
+        y = torch.tanh(self.net(x))
+        return y if self.max_u == 1.0 else self.max_u * y  # 1.0 * y is y, bit for bit
 
 
 class Critic(nn.Module):
@@ -59,7 +79,7 @@ class Critic(nn.Module):
 
     def forward(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         """Q values, shape ``(batch, 1)``, for normalised ``x = [o, g]`` and actions ``u``."""
-        return self.net(torch.cat([x, u / self.max_u], dim=-1))
+        return self.net(torch.cat([x, u if self.max_u == 1.0 else u / self.max_u], dim=-1))
 
 
 def actor_loss(actor: Actor, critic: Critic, x: torch.Tensor, action_l2: float) -> torch.Tensor:
@@ -70,7 +90,8 @@ def actor_loss(actor: Actor, critic: Critic, x: torch.Tensor, action_l2: float) 
 def policy_loss(critic: Critic, x: torch.Tensor, pi: torch.Tensor, action_l2: float,
                 max_u: float) -> torch.Tensor:
     """:func:`actor_loss` for given actions ``pi = actor(x)``."""
-    return -critic(x, pi).mean() + action_l2 * torch.mean(torch.square(pi / max_u))
+    scaled = pi if max_u == 1.0 else pi / max_u
+    return -critic(x, pi).mean() + action_l2 * torch.mean(torch.square(scaled))
 
 
 class RowActor:
