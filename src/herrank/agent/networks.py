@@ -110,11 +110,12 @@ class RowActor:
     def __init__(self, actor: Actor) -> None:
         self.actor = actor
         self._linears = [m for m in actor.net if isinstance(m, nn.Linear)]
-        self._ptrs: tuple[int, ...] = ()
+        self._params = [t for m in self._linears for t in (m.weight, m.bias)]
+        self._ptrs: list[int] = []
         self._layers: list[tuple[np.ndarray, np.ndarray]] = []
 
     def _views(self) -> list[tuple[np.ndarray, np.ndarray]]:
-        ptrs = tuple(t.data_ptr() for m in self._linears for t in (m.weight, m.bias))
+        ptrs = [t.data_ptr() for t in self._params]
         if ptrs != self._ptrs:
             self._layers = [(m.weight.detach().numpy(), m.bias.detach().numpy()) for m in self._linears]
             self._ptrs = ptrs

@@ -161,6 +161,21 @@ class FastMujocoUtils:
             data.mocap_pos[mocap][:] = data.xpos[body]
             data.mocap_quat[mocap][:] = data.xquat[body]
 
+    def ctrl_set_action(self, model: Any, data: Any, action: np.ndarray) -> None:
+        """``mujoco_utils.ctrl_set_action``: the actuators' part of the action into ``ctrl``."""
+        if model is not self._model:
+            self._utils.ctrl_set_action(model, data, action)
+            return
+        if model.nmocap > 0:
+            action = action[model.nmocap * 7:]
+        if len(data.ctrl) > 0:
+            for i in range(action.shape[0]):
+                if model.actuator_biastype[i] == 0:
+                    data.ctrl[i] = action[i]
+                else:
+                    idx = model.jnt_qposadr[model.actuator_trnid[i, 0]]
+                    data.ctrl[i] = data.qpos[idx] + action[i]
+
     def mocap_set_action(self, model: Any, data: Any, action: np.ndarray) -> None:
         """``mujoco_utils.mocap_set_action``: move the mocap bodies by the action's deltas."""
         if model is not self._model:
