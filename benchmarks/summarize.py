@@ -157,7 +157,7 @@ def fetchpush() -> str:
 
 THROUGHPUT_SETTINGS = {
     "t1_par_episodes": "`--parallel-update --vector-mode episodes` (exact, the fastest)",
-    "t1_par_episodes_sb3cachedobs": "the same, with SB3's env given herrank's cached robot obs too",
+    "t1_par_episodes_sb3fastenv": "the same, with SB3's env given herrank's faster Fetch step too",
     "t1_par_episodes_bf16_sb3ieee": "the same + `--matmul-precision bf16` (SB3 in float32)",
     "t1": "1 thread (†)",
     "t2": "2 intra-op threads (†)",
@@ -188,8 +188,8 @@ def throughput() -> str:
             "in each JSON): herrank and SB3 interleaved in one process, 3 or 5 repetitions of 1,000 "
             "timed steps, medians; training runs paused meanwhile. Each row is one invocation; the shared "
             "host's speed drifts between invocations (see the SB3 column), so compare ratios. "
-            "Rows marked † were measured at earlier commits, before herrank's envs got the cached "
-            "`robot_get_obs` (`herrank/envs/fast.py`) and `--vector-mode episodes`. "
+            "Rows marked † were measured at earlier commits, before the numpy actor for acting, the "
+            "faster Fetch step (`herrank/envs/fast.py`) and, for most, `--vector-mode episodes`. "
             "The two-core settings are explained in [docs/throughput.md](docs/throughput.md).\n\n"
             "| herrank setting | SB3 threads | herrank steps/s | SB3 steps/s | ratio | herrank updates/s | "
             "ms/update | % time env / inference / sampling / update |\n|---|---|---|---|---|---|---|---|\n"
@@ -224,9 +224,12 @@ def env_steps() -> str:
                f"{roll['async']:.2f} async, {roll['split']:.2f} split and {roll['episodes']:.2f} with "
                f"`--vector-mode episodes` ({d['rollout_speedup_over_sync']['episodes']:.2f}x sync)." if roll else "")
             + f" One env's own step is {raw['unwrapped_step_ms']:.2f} ms"
-            + (f" (stock gymnasium-robotics; {raw['unwrapped_step_cached_robot_obs_ms']:.2f} ms with herrank's "
-               "cached `robot_get_obs`)" if "unwrapped_step_cached_robot_obs_ms" in raw else "")
+            + (f" (stock gymnasium-robotics; {raw['unwrapped_step_fast_ms']:.2f} ms with herrank's "
+               "faster Fetch step)" if "unwrapped_step_fast_ms" in raw else "")
             + f", {raw['mj_step_x_substeps_ms']:.2f} ms of it MuJoCo's 20 substeps."
+            + (f" One action for one env, computed right after a MuJoCo step as in a rollout, takes "
+               f"{raw['act_numpy_us']:.0f} us with herrank's numpy actor against {raw['act_torch_us']:.0f} us "
+               "through torch." if "act_numpy_us" in raw else "")
             + (f" A pipe round trip to a process that sat idle for 1 ms takes {wake['blocking']:.0f} us when "
                f"both sides block and {wake['spinning']:.0f} us when they spin first (`herrank/spin.py`)."
                if (wake := d.get("pipe_round_trip_after_1ms_idle_us")) else "") + "\n")
