@@ -64,29 +64,40 @@ def rollout_ms(worker: Rollouts, agent: DDPG, rng: np.random.Generator, batches:
 
 
 def raw_ms(n: int = 500) -> dict[str, float]:
-    """One env's ``unwrapped.step`` (stock, and with herrank's faster Fetch step) and its
-    ``mj_step`` x n_substeps, in milliseconds."""
+    """One env's ``unwrapped.step``, stock and with herrank's faster Fetch step, and the 20
+    ``mj_step`` calls inside the latter, in milliseconds.
+
+    Both envs start from the same seed and get the same actions, alternating step by step, so
+    (the fast step being exact) they pass through the same states.
+    """
     env, fast = make_goal_env(ENV), make_goal_env(ENV)
     speed_up_fetch(fast)
-    rng = np.random.default_rng(0)
-    times = []
+    u = fast.unwrapped
+    physics = [0.0]
+    mujoco_step = u._mujoco_step  # type: ignore[attr-defined]
+
+    def timed_mujoco_step(action: np.ndarray) -> None:
+        tic = time.perf_counter()
+        mujoco_step(action)
+        physics[0] += time.perf_counter() - tic
+
+    u._mujoco_step = timed_mujoco_step  # type: ignore[attr-defined]
+    actions = np.random.default_rng(0).uniform(-1, 1, (n, 4))
+    times = {"stock": 0.0, "fast": 0.0}
     for e in (env, fast):
         e.reset(seed=0)
-        tic = time.perf_counter()
-        for _ in range(n):
-            e.unwrapped.step(rng.uniform(-1, 1, 4))
-        times.append(1e3 * (time.perf_counter() - tic) / n)
-    fast.close()
-    step, fast_step = times
-    u = env.unwrapped
-    substeps = int(getattr(u, "n_substeps", 20))
-    tic = time.perf_counter()
-    for _ in range(n):
-        mujoco.mj_step(u.model, u.data, nstep=substeps)  # type: ignore[attr-defined]
-    physics = 1e3 * (time.perf_counter() - tic) / n
+    for i, a in enumerate(actions):
+        if i % 50 == 0:
+            for e in (env, fast):
+                e.reset(seed=i)
+        for k, e in (("stock", env), ("fast", fast)):
+            tic = time.perf_counter()
+            e.unwrapped.step(a)
+            times[k] += time.perf_counter() - tic
     env.close()
-    return {"unwrapped_step_ms": step, "unwrapped_step_fast_ms": fast_step,
-            "mj_step_x_substeps_ms": physics}
+    fast.close()
+    return {"unwrapped_step_ms": 1e3 * times["stock"] / n, "unwrapped_step_fast_ms": 1e3 * times["fast"] / n,
+            "mj_step_x_substeps_ms": 1e3 * physics[0] / n}
 
 
 def act_us(agent: DDPG, n: int = 300) -> dict[str, float]:

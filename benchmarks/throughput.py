@@ -51,7 +51,8 @@ def bench_herrank(cycles: int, threads: int, vector_mode: str, parallel_update: 
             "update_ms": 1e3 * row["time/update_s"] / (cycles * cfg.n_batches),
             "share_env": row["time/env_s"] / t, "share_inference": row["time/inference_s"] / t,
             "share_sample": row["time/sample_s"] / t, "share_update": row["time/update_s"] / t,
-            "share_store": row["time/store_s"] / t}
+            "share_store": row["time/store_s"] / t,
+            "share_helper_wait": row.get("time/helper_wait_s", 0.0) / t}
 
 
 def bench_sb3(cycles: int, threads: int, precision: str = "ieee",

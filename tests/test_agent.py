@@ -111,3 +111,55 @@ def test_direct_fused_adam_step_is_optimizer_step(weight_decay: float) -> None:
         sa, sb = opts[0].state[a], opts[1].state[b]
         assert all(torch.equal(sa[k], sb[k]) for k in ("step", "exp_avg", "exp_avg_sq"))
     assert float(opts[1].state[next(nets[1].parameters())]["step"]) == 4.0
+
+
+def test_mlp_forward_and_gradients_are_sequentials_bit_for_bit() -> None:
+    from torch import nn
+
+    from herrank.agent.networks import Actor, Critic, mlp
+
+    torch.manual_seed(0)
+    net = mlp(7, 3, 16, 3)
+    x = torch.randn(33, 7)
+    grads = []
+    for forward in (net.forward, lambda t: nn.Sequential.forward(net, t)):
+        net.zero_grad(set_to_none=True)
+        y = forward(x)
+        y.square().sum().backward()
+        grads.append((y.detach(), [p.grad.clone() for p in net.parameters()]))
+    assert torch.equal(grads[0][0], grads[1][0])
+    for a, b in zip(grads[0][1], grads[1][1], strict=True):
+        assert torch.equal(a, b)
+    # max_u = 1 skips the identity multiply and divide: the same bits as doing them
+    actor, critic = Actor(5, 2, 16, 2, 1.0), Critic(5, 2, 16, 2, 1.0)
+    x, u = torch.randn(9, 5), torch.rand(9, 2)
+    assert torch.equal(actor(x), 1.0 * torch.tanh(actor.net(x)))
+    assert torch.equal(critic(x, u), critic.net(torch.cat([x, u / 1.0], dim=-1)))
+    big = Actor(5, 2, 16, 2, 2.5)
+    assert torch.equal(big(x), 2.5 * torch.tanh(big.net(x)))
+
+
+def test_row_actor_follows_the_live_weights_row_by_row() -> None:
+    from herrank.agent.networks import RowActor
+
+    torch.manual_seed(0)
+    agent = DDPG(INFO, TrainConfig(hidden=32), gamma=0.9)
+    rows = RowActor(agent.actor)
+    x = np.random.default_rng(0).normal(size=(4, 5)).astype(np.float32)
+    with torch.no_grad():
+        ref = agent.actor(torch.from_numpy(x)).numpy()
+    out = rows(x)
+    assert out.dtype == np.float32 and out.shape == (4, 2)
+    np.testing.assert_allclose(out, ref, atol=1e-6)
+    np.testing.assert_array_equal(rows(x[2:3]), out[2:3])  # a row's result does not depend on the others
+    with torch.no_grad():  # in-place steps are seen at once
+        for p in agent.actor.parameters():
+            p.mul_(1.5)
+        ref = agent.actor(torch.from_numpy(x)).numpy()
+    np.testing.assert_allclose(rows(x), ref, atol=1e-6)
+    agent.share_policy()  # storage moves to shared memory: the views follow
+    with torch.no_grad():
+        for p in agent.actor.parameters():
+            p.mul_(0.5)
+        ref = agent.actor(torch.from_numpy(x)).numpy()
+    np.testing.assert_allclose(rows(x), ref, atol=1e-6)

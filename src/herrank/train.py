@@ -271,6 +271,7 @@ class Trainer:
         cfg, timers = self.cfg, self.timers
         timers.clear()
         start_stored = self.buffer.total_stored
+        helper_wait0 = self.agent.helper_wait_s
         train_success, train_return, losses = [], [], defaultdict(list)
         tic = time.perf_counter()
         for _ in range(cfg.n_cycles):
@@ -335,6 +336,8 @@ class Trainer:
         for k in ("env", "inference", "store", "rank", "sample", "update", "test"):
             row[f"time/{k}_s"] = timers[k]
         row["time/train_s"] = train_s
+        # part of time/update_s: the learner waiting for the --parallel-update helper (0 without)
+        row["time/helper_wait_s"] = self.agent.helper_wait_s - helper_wait0
         row["sys/peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         self._new_chunk = (start_stored, self.buffer.total_stored)
         return row

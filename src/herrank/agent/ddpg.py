@@ -9,6 +9,7 @@ exploration is Gaussian noise plus a ``random_eps`` chance of a uniform random a
 from __future__ import annotations
 
 import copy
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -68,6 +69,8 @@ class DDPG:
         # parallel_update: the actor's half of each update runs in a helper process (started at
         # the first update, after any load_state_dict) while the critic's runs here. Same math.
         self._helper: ActorProcess | None = None
+        #: Seconds this process has waited for the helper so far (``parallel_update``).
+        self.helper_wait_s = 0.0
 
     # ----------------------------------------------------------------- inputs
     def _prep_np(self, o: np.ndarray, g: np.ndarray) -> np.ndarray:
@@ -162,9 +165,13 @@ class DDPG:
             critic_loss, q = self._critic_grad(x, x2, batch.u, batch.r)
             if meanwhile is not None:
                 meanwhile()
+            tic = time.perf_counter()
             helper.wait_read()  # the helper is done with the critic's (pre-step) weights
+            toc = time.perf_counter()
             adam_step(self.critic_opt)
+            tac = time.perf_counter()
             actor_loss = helper.wait_done()
+            self.helper_wait_s += toc - tic + time.perf_counter() - tac
         else:
             critic_loss, q = self._critic_grad(x, x2, batch.u, batch.r)
             actor_loss = self._actor_grad(x)
