@@ -255,10 +255,11 @@ def _episode_worker(conn: Connection, env_fn: Callable[[], gym.Env], agent: Shar
         conn.send(("error", traceback.format_exc()))
         return
     while True:
-        if not spin(conn.poll):
-            while not conn.poll(POLL_S):
-                if os.getppid() != parent:  # the trainer died without closing us
-                    return
+        # No spinning here: the next batch comes after a cycle's updates, a spin would only take
+        # a core from them.
+        while not conn.poll(POLL_S):
+            if os.getppid() != parent:  # the trainer died without closing us
+                return
         try:
             cmd, data = conn.recv()
         except EOFError:  # the parent is gone
