@@ -33,7 +33,8 @@ def _batch(rng: np.random.Generator, n: int = 64) -> dict[str, np.ndarray]:
 
 @pytest.mark.parametrize("precision", ["ieee", pytest.param("bf16", marks=bf16)])
 def test_helper_process_update_is_the_same_update(precision: str) -> None:
-    """Losses, weights and the actor's Adam state (which the helper owns) match one process."""
+    """Losses, weights and the actor's Adam state (stepped on the helper's gradient) match one
+    process."""
     torch.manual_seed(0)
     seq = DDPG(INFO, TrainConfig(hidden=32, matmul_precision=precision), gamma=0.9)
     par = DDPG(INFO, TrainConfig(hidden=32, parallel_update=True, matmul_precision=precision), gamma=0.9)

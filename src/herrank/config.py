@@ -104,8 +104,8 @@ class TrainConfig:
                           "runs its whole episode in a worker with a shared-memory copy of the "
                           "policy; the fastest). sync, split and episodes give the same numbers")
     torch_threads: int = _f(1, "torch threads for updates; >1 only on otherwise idle cores")
-    parallel_update: bool = _f(False, "compute the actor's gradient and Adam step in a helper "
-                               "process while the critic's run here (same numbers; for a free second "
+    parallel_update: bool = _f(False, "compute the actor's gradient in a helper process while "
+                               "the critic's runs here (same numbers; for a free second "
                                "core, with --torch-threads 1; docs/throughput.md)")
     matmul_precision: str = _f("ieee", "float32 matmuls of the gradient updates: 'ieee' (exact "
                                "float32, baselines) or 'bf16' (oneDNN computes them with bfloat16 "

@@ -66,8 +66,8 @@ class DDPG:
         self._main = self._actor_params + self._critic_params
         self._target: list[torch.Tensor] = [*self.actor_target.parameters(),
                                             *self.critic_target.parameters()]
-        # parallel_update: the actor's half of each update runs in a helper process (started at
-        # the first update, after any load_state_dict) while the critic's runs here. Same math.
+        # parallel_update: the actor's gradient of each update runs in a helper process (started
+        # at the first update, after any load_state_dict) while the critic's runs here. Same math.
         self._helper: ActorProcess | None = None
         #: Seconds this process has waited for the helper so far (``parallel_update``).
         self.helper_wait_s = 0.0
@@ -172,6 +172,7 @@ class DDPG:
             tac = time.perf_counter()
             actor_loss = helper.wait_done()
             self.helper_wait_s += toc - tic + time.perf_counter() - tac
+            adam_step(self.actor_opt)
         else:
             critic_loss, q = self._critic_grad(x, x2, batch.u, batch.r)
             actor_loss = self._actor_grad(x)
@@ -210,7 +211,7 @@ class DDPG:
         if self._helper is not None and self._helper.rows < rows:
             self.close()
         if self._helper is None:
-            self._helper = ActorProcess(self.actor, self.critic, self.actor_opt, self.cfg.action_l2,
+            self._helper = ActorProcess(self.actor, self.critic, self.cfg.action_l2,
                                         self.cfg.matmul_precision, max(rows, self.cfg.batch_size),
                                         self.info.obs_dim + self.info.goal_dim)
         return self._helper
@@ -243,7 +244,7 @@ class DDPG:
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict` output."""
-        self.close()  # the helper shares the old optimiser state; a new one starts at the next update
+        self.close()  # a new helper (sharing the loaded weights) starts at the next update
         self.actor.load_state_dict(state["actor"])
         self.critic.load_state_dict(state["critic"])
         self.actor_target.load_state_dict(state["actor_target"])
