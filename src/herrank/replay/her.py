@@ -88,7 +88,6 @@ def sample_her_transitions(
         u = rng.random(batch_size) * episode_cdf[n_episodes - 1]
         ep = np.minimum(np.searchsorted(episode_cdf[:n_episodes], u, side="right"), n_episodes - 1)
     t = rng.integers(0, horizon, size=batch_size)
-    goal = episodes["desired_goal"][ep, t]
     relabel = rng.random(batch_size) < relabel_probability(replay_k, strategy)
     if relabel_mask is not None:
         relabel &= relabel_mask[ep]
@@ -99,19 +98,28 @@ def sample_her_transitions(
         t_goal = np.full(batch_size, horizon)
     else:  # EPISODE (NONE never relabels)
         t_goal = rng.integers(0, horizon + 1, size=batch_size)
+    # Gather rows through flat (episode-major) indices: one 1-D take per array, the same values
+    # as indexing [ep, t].
+    obs, ag = _rows(episodes["observation"]), _rows(episodes["achieved_goal"])
+    i = ep * (horizon + 1) + t  # row of (ep, t) in the (T+1)-step arrays
+    goal = np.take(_rows(episodes["desired_goal"]), ep * horizon + t, axis=0)
     if relabel.any():
-        goal = goal.copy()
-        goal[relabel] = episodes["achieved_goal"][ep[relabel], t_goal[relabel]]
-    next_ag = episodes["achieved_goal"][ep, t + 1]
+        goal[relabel] = np.take(ag, (ep * (horizon + 1) + t_goal)[relabel], axis=0)
+    next_ag = np.take(ag, i + 1, axis=0)
     return {
-        "observation": episodes["observation"][ep, t],
-        "next_observation": episodes["observation"][ep, t + 1],
-        "achieved_goal": episodes["achieved_goal"][ep, t],
+        "observation": np.take(obs, i, axis=0),
+        "next_observation": np.take(obs, i + 1, axis=0),
+        "achieved_goal": np.take(ag, i, axis=0),
         "next_achieved_goal": next_ag,
         "desired_goal": goal,
-        "action": episodes["action"][ep, t],
+        "action": np.take(_rows(episodes["action"]), ep * horizon + t, axis=0),
         "reward": np.asarray(reward_fn(next_ag, goal, {}), dtype=np.float32).reshape(batch_size),
         "episode": ep,
         "t": t,
         "relabelled": relabel,
     }
+
+
+def _rows(a: np.ndarray) -> np.ndarray:
+    """``a (N, T, d)`` as ``(N * T, d)`` rows: a view of a contiguous (episode-major) buffer."""
+    return np.ascontiguousarray(a).reshape(-1, a.shape[-1])
