@@ -157,6 +157,7 @@ def fetchpush() -> str:
 
 THROUGHPUT_SETTINGS = {
     "t1_par_episodes": "`--parallel-update --vector-mode episodes` (exact, the fastest)",
+    "t1_par_episodes_rerun": "the same, a second invocation",
     "t1_par_episodes_sb3fastenv": "the same, with SB3's env given herrank's faster Fetch step too",
     "t1_par_episodes_bf16_sb3ieee": "the same + `--matmul-precision bf16` (SB3 in float32)",
     "t1": "1 thread (†)",
@@ -186,14 +187,26 @@ def throughput() -> str:
             "`python benchmarks/throughput.py --reps R --cycles 10 --threads T [--parallel-update] "
             "[--vector-mode episodes] [--matmul-precision bf16] [--sb3-threads T]` (the exact command is "
             "in each JSON): herrank and SB3 interleaved in one process, 3 or 5 repetitions of 1,000 "
-            "timed steps, medians; training runs paused meanwhile. Each row is one invocation; the shared "
+            "timed steps, medians; nothing else ran meanwhile (training runs paused). Each row is one invocation; the shared "
             "host's speed drifts between invocations (see the SB3 column), so compare ratios. "
             "Rows marked † were measured at earlier commits, before the numpy actor for acting, the "
             "faster Fetch step (`herrank/envs/fast.py`) and, for most, `--vector-mode episodes`. "
             "The two-core settings are explained in [docs/throughput.md](docs/throughput.md).\n\n"
             "| herrank setting | SB3 threads | herrank steps/s | SB3 steps/s | ratio | herrank updates/s | "
             "ms/update | % time env / inference / sampling / update |\n|---|---|---|---|---|---|---|---|\n"
-            + "\n".join(out) + "\n" + parallel_update() + env_steps() + update_kernels())
+            + "\n".join(out) + "\n" + vs_commit() + parallel_update() + env_steps() + update_kernels())
+
+
+def vs_commit() -> str:
+    """herrank against an earlier commit of itself, from throughput_vs_*.json."""
+    out = []
+    for path in sorted(RES.glob("throughput_vs_*.json")):
+        d = json.loads(path.read_text())
+        pairs = ", ".join(f"{x:.2f}" for x in d["speedup_per_pair"])
+        out.append(f"\nherrank at {d['new_commit']} against {d['old_commit']}, alternating in fresh processes "
+                   f"(`{d['command']}`): {d['old']['median_steps_per_s']:.0f} -> {d['new']['median_steps_per_s']:.0f} "
+                   f"steps/s, **{d['speedup_median']:.2f}x** (median of pairs {pairs}).\n")
+    return "".join(out)
 
 
 def parallel_update() -> str:
