@@ -152,6 +152,7 @@ def test_row_actor_follows_the_live_weights_row_by_row() -> None:
     assert out.dtype == np.float32 and out.shape == (4, 2)
     np.testing.assert_allclose(out, ref, atol=1e-6)
     np.testing.assert_array_equal(rows(x[2:3]), out[2:3])  # a row's result does not depend on the others
+    np.testing.assert_array_equal(rows(x[2]), out[2])  # one 1-D row
     with torch.no_grad():  # in-place steps are seen at once
         for p in agent.actor.parameters():
             p.mul_(1.5)

@@ -99,8 +99,8 @@ class RowActor:
 
     Acting runs the actor on one or two rows per env step, between MuJoCo steps that push its
     weights out of cache; there torch's per-op dispatch costs more than the arithmetic, and a
-    BLAS matrix-vector product per layer is about twice as fast
-    (``benchmarks/env_step.py``, ``act_ms``). The arrays are views of the actor's live
+    BLAS matrix-vector product per layer is about 1.7x as fast (``benchmarks/env_step.py``:
+    ``act_numpy_us`` against ``act_torch_us``). The arrays are views of the actor's live
     parameters, rebuilt if a parameter's storage moves (``share_memory_``), so optimiser steps
     and ``load_state_dict`` are seen at once. It is the same float32 function as
     :meth:`Actor.forward` up to rounding, and row by row, so an env's actions do not depend on
@@ -122,7 +122,10 @@ class RowActor:
         return self._layers
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        """Actions ``(n, act_dim)`` float32 for normalised float32 inputs ``x (n, n_in)``."""
+        """Actions ``(n, act_dim)`` float32 for normalised inputs ``x (n, n_in)`` (or one row
+        ``(n_in,)``, giving ``(act_dim,)``)."""
+        if np.ndim(x) == 1:
+            return self(np.asarray(x)[None])[0]
         layers = self._views()
         out = np.empty((x.shape[0], layers[-1][1].shape[0]), np.float32)
         for i, row in enumerate(np.asarray(x, dtype=np.float32)):
