@@ -1,8 +1,9 @@
 """A faster, exact step for gymnasium-robotics' MuJoCo Fetch envs.
 
-A Fetch step spends about a fifth of its time outside MuJoCo, in Python helpers that look
-objects up by name on every call (``mj_name2id``), and in ``rotations.mat2euler``, which
-evaluates both branches of its formula with a dozen numpy calls on 0-d arrays. For one env,
+A stock Fetch step spends a large part of its time outside MuJoCo's substeps
+(``benchmarks/env_step.py`` times both), much of it in Python helpers that look objects up by
+name on every call (``mj_name2id``) and in ``rotations.mat2euler``, which evaluates both
+branches of its formula with a dozen numpy calls on 0-d arrays. For one env,
 :func:`speed_up_fetch` installs
 
 * :class:`FastMujocoUtils`, a proxy for the ``mujoco_utils`` module (``env._utils``) whose
