@@ -10,7 +10,7 @@ import numpy as np
 import torch
 
 from herrank.agent.networks import Actor, RowActor
-from herrank.agent.normalizer import Normalizer
+from herrank.agent.normalizer import Normalizer, actor_inputs
 from herrank.errors import UsageError
 
 STATE = "state.pt"
@@ -86,10 +86,8 @@ class Policy:
         """Action from observation and goal arrays (the rollout worker's interface)."""
         single = o.ndim == 1
         o2, g2 = np.atleast_2d(o), np.atleast_2d(g)
-        c = self.clip_obs
-        x = np.concatenate([self.o_norm.normalize(np.clip(o2, -c, c)),
-                            self.g_norm.normalize(np.clip(g2, -c, c))], axis=-1)
-        u = self._rows(x.astype(np.float32)).astype(np.float64)
+        x = actor_inputs(o2, g2, self.o_norm, self.g_norm, self.clip_obs)
+        u = self._rows(x).astype(np.float64)
         return u[0] if single else u
 
 

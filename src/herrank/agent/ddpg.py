@@ -20,7 +20,7 @@ import torch
 from herrank.agent.adam import adam_step, zero_grad
 from herrank.agent.networks import Actor, Critic, RowActor, actor_loss, init_
 from herrank.agent.noise import Exploration
-from herrank.agent.normalizer import Normalizer
+from herrank.agent.normalizer import Normalizer, actor_inputs
 from herrank.agent.parallel import ActorProcess
 from herrank.agent.precision import bf16_supported, matmul_precision
 from herrank.config import TrainConfig
@@ -74,10 +74,7 @@ class DDPG:
 
     # ----------------------------------------------------------------- inputs
     def _prep_np(self, o: np.ndarray, g: np.ndarray) -> np.ndarray:
-        c = self.cfg.clip_obs
-        on = self.o_norm.normalize(np.clip(o, -c, c))
-        gn = self.g_norm.normalize(np.clip(g, -c, c))
-        return np.concatenate([on, gn], axis=-1).astype(np.float32)
+        return actor_inputs(o, g, self.o_norm, self.g_norm, self.cfg.clip_obs)
 
     def update_normalizers(self, o: np.ndarray, g: np.ndarray) -> None:
         """Add clipped observations and goals to the running statistics, then recompute."""

@@ -33,8 +33,7 @@ class MLP(nn.Sequential):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """The network's output for ``x``."""
-        mods = list(self._modules.values())
-        for m in mods:
+        for m in self._modules.values():
             if isinstance(m, nn.Linear):
                 x = F.linear(x, m.weight, m.bias)
             elif isinstance(m, nn.ReLU):

@@ -22,8 +22,6 @@ class Normalizer:
         self.count = 0
         self.mean = np.zeros(size, dtype=np.float32)
         self.std = np.ones(size, dtype=np.float32)
-        self.mean_t = torch.zeros(size)
-        self.std_t = torch.ones(size)
 
     def update(self, x: np.ndarray) -> None:
         """Add a batch of rows ``x`` of shape ``(..., size)`` to the statistics."""
@@ -36,15 +34,12 @@ class Normalizer:
         """Refresh ``mean`` and ``std`` from the running sums (0 and 1 before any data)."""
         if self.count == 0:
             self.mean, self.std = np.zeros(self.size, np.float32), np.ones(self.size, np.float32)
-            self.mean_t, self.std_t = torch.zeros(self.size), torch.ones(self.size)
             return
         n = self.count
         mean = self.sum / n
         var = np.maximum(self.eps**2, self.sumsq / n - np.square(mean))
         self.mean = mean.astype(np.float32)
         self.std = np.sqrt(var).astype(np.float32)
-        self.mean_t = torch.from_numpy(self.mean.copy())
-        self.std_t = torch.from_numpy(self.std.copy())
 
     def normalize(self, x: np.ndarray) -> np.ndarray:
         """Normalise a numpy array."""
@@ -58,7 +53,8 @@ class Normalizer:
 
     def normalize_t(self, x: torch.Tensor) -> torch.Tensor:
         """Normalise a torch tensor."""
-        return torch.clamp((x - self.mean_t) / self.std_t, -self.clip, self.clip)
+        return torch.clamp((x - torch.from_numpy(self.mean)) / torch.from_numpy(self.std),
+                           -self.clip, self.clip)
 
     def state_dict(self) -> dict[str, Any]:
         """Serialisable state."""
@@ -73,3 +69,11 @@ class Normalizer:
         self.eps = float(state["eps"])
         self.clip = float(state["clip"])
         self.recompute()
+
+
+def actor_inputs(o: np.ndarray, g: np.ndarray, o_norm: Normalizer, g_norm: Normalizer,
+                 clip_obs: float) -> np.ndarray:
+    """The actor's float32 input ``[norm(clip(o)), norm(clip(g))]`` (baselines' preprocessing)."""
+    c = clip_obs
+    return np.concatenate([o_norm.normalize(np.clip(o, -c, c)), g_norm.normalize(np.clip(g, -c, c))],
+                          axis=-1).astype(np.float32)

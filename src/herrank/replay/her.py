@@ -102,7 +102,8 @@ def sample_her_transitions(
     # as indexing [ep, t].
     obs, ag = _rows(episodes["observation"]), _rows(episodes["achieved_goal"])
     i = ep * (horizon + 1) + t  # row of (ep, t) in the (T+1)-step arrays
-    goal = np.take(_rows(episodes["desired_goal"]), ep * horizon + t, axis=0)
+    j = ep * horizon + t  # and in the T-step ones
+    goal = np.take(_rows(episodes["desired_goal"]), j, axis=0)
     if relabel.any():
         goal[relabel] = np.take(ag, (ep * (horizon + 1) + t_goal)[relabel], axis=0)
     next_ag = np.take(ag, i + 1, axis=0)
@@ -112,7 +113,7 @@ def sample_her_transitions(
         "achieved_goal": np.take(ag, i, axis=0),
         "next_achieved_goal": next_ag,
         "desired_goal": goal,
-        "action": np.take(_rows(episodes["action"]), ep * horizon + t, axis=0),
+        "action": np.take(_rows(episodes["action"]), j, axis=0),
         "reward": np.asarray(reward_fn(next_ag, goal, {}), dtype=np.float32).reshape(batch_size),
         "episode": ep,
         "t": t,
