@@ -64,7 +64,7 @@ def main() -> None:
                 old.append(measure(tree / "src", args.cycles, args.vector_mode, args.parallel_update))
                 new.append(measure(ROOT / "src", args.cycles, args.vector_mode, args.parallel_update))
                 print(f"rep {rep}: {args.commit} {old[-1]['steps_per_s']:.0f} steps/s, "
-                      f"{head} {new[-1]['steps_per_s']:.0f} steps/s", flush=True)
+                      f"{head}{'+uncommitted' if dirty else ''} {new[-1]['steps_per_s']:.0f} steps/s", flush=True)
         finally:
             subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=ROOT, check=False)
     ratios = [n["steps_per_s"] / o["steps_per_s"] for o, n in zip(old, new, strict=True)]

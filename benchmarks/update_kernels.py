@@ -52,16 +52,15 @@ def gemm_gflops(dtype: torch.dtype, n: int = 1000) -> float:
     return 2 * 256**3 * n / (time.perf_counter() - tic) / 1e9
 
 
-def update_ms(agent: DDPG, batch: dict[str, np.ndarray], bf16: bool, n: int = 100) -> float:
-    """Milliseconds per ``agent.update``."""
-    for _ in range(10):
-        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-            agent.update(batch)
-    tic = time.perf_counter()
-    for _ in range(n):
-        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-            agent.update(batch)
-    return 1e3 * (time.perf_counter() - tic) / n
+def update_ms(agent: DDPG, batch: dict[str, np.ndarray], bf16: bool, n: int = 120) -> float:
+    """Milliseconds per update, in runs of 40 (a cycle's ``agent.update_batches``)."""
+    prepared = agent.prepare(batch)
+    with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+        agent.update_batches(10, lambda: prepared)
+        tic = time.perf_counter()
+        for _ in range(n // 40):
+            agent.update_batches(40, lambda: prepared)
+        return 1e3 * (time.perf_counter() - tic) / (40 * (n // 40))
 
 
 def gemm_share(agent: DDPG, batch: dict[str, np.ndarray], n: int = 50) -> dict[str, float]:

@@ -139,6 +139,48 @@ def test_mlp_forward_and_gradients_are_sequentials_bit_for_bit() -> None:
     assert torch.equal(big(x), 2.5 * torch.tanh(big.net(x)))
 
 
+@pytest.mark.parametrize(("max_u", "action_l2", "rows"), [(1.0, 1.0, 256), (2.5, 0.3, 37)])
+def test_written_out_gradients_are_autograds_bit_for_bit(max_u: float, action_l2: float,
+                                                         rows: int) -> None:
+    """herrank.agent.grads against autograd through the modules: losses, Q and every gradient."""
+    from herrank.agent.networks import Actor, Critic
+
+    torch.manual_seed(0)
+    info = EnvInfo(obs_dim=25, goal_dim=3, act_dim=4, max_u=max_u, horizon=50)
+    agent = DDPG(info, TrainConfig(hidden=64, action_l2=action_l2), gamma=0.98)
+    with torch.no_grad():  # targets unlike the main networks
+        for p in [*agent.actor_target.parameters(), *agent.critic_target.parameters()]:
+            p.add_(0.05 * torch.randn_like(p))
+    x, x2 = torch.randn(rows, 28), torch.randn(rows, 28)
+    u, r = max_u * (2 * torch.rand(rows, 4) - 1), -(torch.rand(rows) < 0.7).float()
+    from herrank.agent.ddpg import PreparedBatch
+
+    loss, q = agent._critic_grad(PreparedBatch(x, x2, u, r))
+    ours = [p.grad for p in agent.critic.parameters()]
+    actor_loss = agent._actor_grad(x)
+    ours_actor = [p.grad for p in agent.actor.parameters()]
+
+    def reference_critic(actor_t: Actor, critic_t: Critic, critic: Critic):
+        with torch.no_grad():
+            y = (r.unsqueeze(-1) + 0.98 * critic_t(x2, actor_t(x2))).clamp(-agent.clip_return, 0.0)
+        q = critic(x, u)
+        loss = torch.mean(torch.square(y - q))
+        return loss, q, torch.autograd.grad(loss, list(critic.parameters())), y
+
+    ref_loss, ref_q, ref, y = reference_critic(agent.actor_target, agent.critic_target, agent.critic)
+    assert torch.equal(loss, ref_loss) and torch.equal(q, ref_q)
+    assert (y == 0).any() and (y < 0).any()  # the clip at 0 is active for some rows
+    for a, b in zip(ours, ref, strict=True):
+        assert torch.equal(a, b)
+    pi = agent.actor(x)
+    scaled = pi / max_u
+    ref_actor_loss = -agent.critic(x, pi).mean() + action_l2 * torch.mean(torch.square(scaled))
+    assert torch.equal(actor_loss, ref_actor_loss.detach())
+    ref_actor = torch.autograd.grad(ref_actor_loss, list(agent.actor.parameters()))
+    for a, b in zip(ours_actor, ref_actor, strict=True):
+        assert torch.equal(a, b)
+
+
 def test_row_actor_follows_the_live_weights_row_by_row() -> None:
     from herrank.agent.networks import RowActor
 

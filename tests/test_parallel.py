@@ -60,6 +60,39 @@ def test_helper_process_update_is_the_same_update(precision: str) -> None:
     assert par._helper is None
 
 
+@pytest.mark.parametrize("precision", ["ieee", pytest.param("bf16", marks=bf16)])
+def test_overlapped_updates_are_the_same_updates(precision: str) -> None:
+    """update_batches overlaps step i+1's critic half with step i's actor half in the helper:
+    every loss, weight and Adam moment is still the one-process learner's, bit for bit."""
+    torch.manual_seed(1)
+    seq = DDPG(INFO, TrainConfig(hidden=32, batch_size=64, matmul_precision=precision), gamma=0.9)
+    par = DDPG(INFO, TrainConfig(hidden=32, batch_size=64, parallel_update=True,
+                                 matmul_precision=precision), gamma=0.9)
+    par.load_state_dict(seq.state_dict())
+    for n, sizes in ((7, [64] * 7), (5, [64, 64, 300, 64, 64])):  # 300 rows restart the helper
+        batches = [_batch(np.random.default_rng(n), k) for k in sizes]
+        calls: list[int] = []
+
+        def nxt(bs=batches, calls=calls):
+            calls.append(len(calls))
+            return bs[len(calls) - 1]
+
+        a = seq.update_batches(n, iter(batches).__next__)
+        b = par.update_batches(n, nxt)
+        assert calls == list(range(n))
+        assert a == b and len(b["actor_loss"]) == n  # floats compared exactly
+        s, p = seq.state_dict(), par.state_dict()
+        for key in ("actor", "critic"):
+            for name in s[key]:
+                assert torch.equal(s[key][name], p[key][name]), (key, name)
+        for opt in ("actor_opt", "critic_opt"):
+            for x, y in zip(s[opt]["state"].values(), p[opt]["state"].values(), strict=True):
+                for k in ("step", "exp_avg", "exp_avg_sq"):
+                    assert torch.equal(x[k], y[k]), (opt, k)
+    assert par.update_batches(0, nxt) == {"critic_loss": [], "actor_loss": [], "q_mean": []}
+    par.close()
+
+
 def test_helper_exits_when_the_learner_is_killed(tmp_path) -> None:
     code = (
         "import os, numpy as np\n"

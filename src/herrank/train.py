@@ -272,7 +272,8 @@ class Trainer:
         timers.clear()
         start_stored = self.buffer.total_stored
         helper_wait0 = self.agent.helper_wait_s
-        train_success, train_return, losses = [], [], defaultdict(list)
+        train_success, train_return = [], []
+        losses: defaultdict[str, list[float]] = defaultdict(list)
         tic = time.perf_counter()
         for _ in range(cfg.n_cycles):
             torch.set_num_threads(1)  # batch-of-2 inference: extra threads only add wake-ups
@@ -284,26 +285,19 @@ class Trainer:
                 self._store(episodes)
             if self.detector is not None:
                 self._detect(episodes)
-            with timed(timers, "sample"):
-                batch = self.agent.prepare(self._sample())
-            for i in range(cfg.n_batches):
-                # The next batch is sampled and prepared inside the update, while the
-                # parallel_update helper works (the RNG draws come in the same order as sampling
-                # after the update); that time counts as sampling, not as update.
-                ahead: list[PreparedBatch] = []
+            # Batches are sampled and prepared inside update_batches (with --parallel-update
+            # while the helper works; the rng draws come in the same order either way). That
+            # time counts as sampling, not as update.
+            def fetch() -> PreparedBatch:
+                with timed(timers, "sample"):
+                    return self.agent.prepare(self._sample())
 
-                def fetch(ahead: list[PreparedBatch] = ahead) -> None:
-                    with timed(timers, "sample"):
-                        ahead.append(self.agent.prepare(self._sample()))
-
-                sampled = timers["sample"]
-                tic_u = time.perf_counter()
-                metrics = self.agent.update(batch, fetch if i + 1 < cfg.n_batches else None)
-                timers["update"] += time.perf_counter() - tic_u - (timers["sample"] - sampled)
-                if ahead:
-                    batch = ahead[0]
-                for k, v in metrics.items():
-                    losses[k].append(v)
+            sampled = timers["sample"]
+            tic_u = time.perf_counter()
+            metrics = self.agent.update_batches(cfg.n_batches, fetch)
+            timers["update"] += time.perf_counter() - tic_u - (timers["sample"] - sampled)
+            for k, v in metrics.items():
+                losses[k] += v
             with timed(timers, "update"):
                 self.agent.update_target()
             if self.bar is not None:

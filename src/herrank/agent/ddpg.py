@@ -17,8 +17,15 @@ from typing import Any
 import numpy as np
 import torch
 
-from herrank.agent.adam import adam_step, zero_grad
-from herrank.agent.networks import Actor, Critic, RowActor, actor_loss, init_
+from herrank.agent.adam import adam_step
+from herrank.agent.grads import (
+    actor_grad_from_pi,
+    actor_grad_to_pi,
+    critic_grads,
+    mlp_layers,
+    set_grads,
+)
+from herrank.agent.networks import Actor, Critic, RowActor, init_
 from herrank.agent.noise import Exploration
 from herrank.agent.normalizer import Normalizer, actor_inputs
 from herrank.agent.parallel import ActorProcess
@@ -138,78 +145,97 @@ class DDPG:
                              torch.from_numpy(np.ascontiguousarray(batch["action"], dtype=np.float32)),
                              torch.from_numpy(np.ascontiguousarray(batch["reward"], dtype=np.float32)))
 
-    def update(self, batch: dict[str, np.ndarray] | PreparedBatch,
-               meanwhile: Callable[[], object] | None = None) -> dict[str, float]:
+    def update(self, batch: dict[str, np.ndarray] | PreparedBatch) -> dict[str, float]:
         """One gradient step of critic and actor on a transition batch.
 
         ``batch`` holds ``observation, next_observation, desired_goal, action, reward`` arrays,
-        or is their :meth:`prepare` output (the trainer prepares the next batch ``meanwhile``).
-        ``meanwhile``, if given, is called once, where this process would otherwise wait for
-        the helper of ``parallel_update`` (the trainer samples the next batch there); it must
-        not touch the networks. Returns ``critic_loss``, ``actor_loss`` and ``q_mean``.
+        or is their :meth:`prepare` output. Returns ``critic_loss``, ``actor_loss`` and
+        ``q_mean``. (:meth:`update_batches` runs several steps, overlapping them.)
         """
-        prepared = batch if isinstance(batch, PreparedBatch) else self.prepare(batch)
+        return {k: v[0] for k, v in self.update_batches(1, lambda: batch).items()}
+
+    def update_batches(
+        self, n: int, next_batch: Callable[[], dict[str, np.ndarray] | PreparedBatch]
+    ) -> dict[str, list[float]]:
+        """``n`` gradient steps, each on the next batch of ``next_batch()`` (called ``n`` times,
+        in order, and never inside a step's math, so it may sample with the trainer's rng).
+
+        With ``parallel_update``, batch ``i + 1`` is fetched while the helper works on step
+        ``i``'s actor half, and step ``i + 1``'s critic half starts without waiting for it (see
+        :mod:`herrank.agent.parallel`); all steps are finished when this returns. Returns each
+        step's ``critic_loss``, ``actor_loss`` and ``q_mean``.
+        """
+        out: dict[str, list[float]] = {"critic_loss": [], "actor_loss": [], "q_mean": []}
+        if n <= 0:
+            return out
+
+        def fetch() -> PreparedBatch:
+            b = next_batch()
+            return b if isinstance(b, PreparedBatch) else self.prepare(b)
+
         with matmul_precision(self.cfg.matmul_precision):
-            return self._update(prepared, meanwhile)
+            batch = fetch()
+            if not self.cfg.parallel_update:
+                for i in range(n):
+                    critic_loss, q = self._critic_grad(batch)
+                    actor_loss = self._actor_grad(batch.x)
+                    adam_step(self.critic_opt)
+                    adam_step(self.actor_opt)
+                    out["critic_loss"].append(critic_loss.item())
+                    out["actor_loss"].append(actor_loss.item())
+                    out["q_mean"].append(q.mean().item())
+                    if i + 1 < n:
+                        batch = fetch()
+                return out
+            helper = self._start_helper(max(batch.x.shape[0], self.cfg.batch_size))
+            try:
+                for i in range(n):
+                    if batch.x.shape[0] > helper.rows:  # a bigger batch than the helper's buffer
+                        out["actor_loss"] += helper.drain()
+                        helper = self._start_helper(batch.x.shape[0])
+                    helper.start(batch.x)
+                    critic_loss, q = self._critic_grad(batch)
+                    tic = time.perf_counter()
+                    helper.wait_read()  # the helper is done with the critic's (pre-step) weights
+                    self.helper_wait_s += time.perf_counter() - tic
+                    adam_step(self.critic_opt)
+                    out["critic_loss"].append(critic_loss.item())
+                    out["q_mean"].append(q.mean().item())
+                    if i + 1 < n:
+                        batch = fetch()
+            finally:
+                tic = time.perf_counter()
+                out["actor_loss"] += helper.drain()
+                self.helper_wait_s += time.perf_counter() - tic
+        return out
 
-    def _update(self, batch: PreparedBatch, meanwhile: Callable[[], object] | None) -> dict[str, float]:
-        x, x2 = batch.x, batch.x2
-        # Both gradients come from the same parameters (baselines computes them in one session
-        # run); only then do both optimisers step.
-        if self.cfg.parallel_update:
-            helper = self._start_helper(x.shape[0])
-            helper.start(x)
-            critic_loss, q = self._critic_grad(x, x2, batch.u, batch.r)
-            if meanwhile is not None:
-                meanwhile()
-            tic = time.perf_counter()
-            helper.wait_read()  # the helper is done with the critic's (pre-step) weights
-            toc = time.perf_counter()
-            adam_step(self.critic_opt)
-            tac = time.perf_counter()
-            actor_loss = helper.wait_done()
-            self.helper_wait_s += toc - tic + time.perf_counter() - tac
-            adam_step(self.actor_opt)
-        else:
-            critic_loss, q = self._critic_grad(x, x2, batch.u, batch.r)
-            actor_loss = self._actor_grad(x)
-            adam_step(self.critic_opt)
-            adam_step(self.actor_opt)
-            if meanwhile is not None:
-                meanwhile()
-        return {
-            "critic_loss": critic_loss.item(),
-            "actor_loss": actor_loss.item(),
-            "q_mean": q.mean().item(),
-        }
-
-    def _critic_grad(
-        self, x: torch.Tensor, x2: torch.Tensor, u: torch.Tensor, r: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Critic loss ``mean((clip(r + gamma Q'(o2, pi'(o2))) - Q(o, u))^2)`` and its gradient."""
+    def _critic_grad(self, batch: PreparedBatch) -> tuple[torch.Tensor, torch.Tensor]:
+        """Critic loss ``mean((clip(r + gamma Q'(o2, pi'(o2))) - Q(o, u))^2)`` and its gradient
+        (in the critic's ``.grad``); returns the loss and ``Q(o, u)``."""
         with torch.no_grad():
-            q2 = self.critic_target(x2, self.actor_target(x2))
-            y = (r.unsqueeze(-1) + self.gamma * q2).clamp(-self.clip_return, 0.0)
-        q = self.critic(x, u)
-        critic_loss = torch.mean(torch.square(y - q))
-        zero_grad(self._critic_params)
-        critic_loss.backward(inputs=self._critic_params)
-        return critic_loss.detach(), q.detach()
+            loss, q, grads = critic_grads(mlp_layers(self.actor_target.net), mlp_layers(self.critic_target.net),
+                                          mlp_layers(self.critic.net), batch.x, batch.x2, batch.u, batch.r,
+                                          self.gamma, self.clip_return, self.max_u)
+        set_grads(self._critic_params, grads)
+        return loss, q
 
     def _actor_grad(self, x: torch.Tensor) -> torch.Tensor:
-        """Actor loss ``-mean(Q(o, pi(o))) + action_l2 mean((pi/max_u)^2)`` and its gradient."""
-        loss = actor_loss(self.actor, self.critic, x, self.cfg.action_l2)
-        zero_grad(self._actor_params)
-        loss.backward(inputs=self._actor_params)
-        return loss.detach()
+        """Actor loss ``-mean(Q(o, pi(o))) + action_l2 mean((pi/max_u)^2)`` and its gradient
+        (in the actor's ``.grad``); returns the loss."""
+        with torch.no_grad():
+            actor = mlp_layers(self.actor.net)
+            loss, acts, dt = actor_grad_to_pi(actor, mlp_layers(self.critic.net), x, self.cfg.action_l2,
+                                              self.max_u)
+            set_grads(self._actor_params, actor_grad_from_pi(actor[0], acts, dt))
+        return loss
 
     def _start_helper(self, rows: int) -> ActorProcess:
         """The ``parallel_update`` helper process, started on first use (or for bigger batches)."""
         if self._helper is not None and self._helper.rows < rows:
             self.close()
         if self._helper is None:
-            self._helper = ActorProcess(self.actor, self.critic, self.cfg.action_l2,
-                                        self.cfg.matmul_precision, max(rows, self.cfg.batch_size),
+            self._helper = ActorProcess(self.actor, self.critic, self.actor_opt, self.cfg.action_l2,
+                                        self.cfg.matmul_precision, rows,
                                         self.info.obs_dim + self.info.goal_dim)
         return self._helper
 
