@@ -150,7 +150,7 @@ class DDPG:
 
         ``batch`` holds ``observation, next_observation, desired_goal, action, reward`` arrays,
         or is their :meth:`prepare` output. Returns ``critic_loss``, ``actor_loss`` and
-        ``q_mean``. (:meth:`update_batches` runs several steps, overlapping them.)
+        ``q_mean``. (:meth:`update_batches` runs several steps.)
         """
         return {k: v[0] for k, v in self.update_batches(1, lambda: batch).items()}
 
@@ -160,10 +160,9 @@ class DDPG:
         """``n`` gradient steps, each on the next batch of ``next_batch()`` (called ``n`` times,
         in order, and never inside a step's math, so it may sample with the trainer's rng).
 
-        With ``parallel_update``, batch ``i + 1`` is fetched while the helper works on step
-        ``i``'s actor half, and step ``i + 1``'s critic half starts without waiting for it (see
-        :mod:`herrank.agent.parallel`); all steps are finished when this returns. Returns each
-        step's ``critic_loss``, ``actor_loss`` and ``q_mean``.
+        With ``parallel_update``, batch ``i + 1`` is fetched while the helper finishes step ``i``
+        (:mod:`herrank.agent.parallel`). Returns each step's ``critic_loss``, ``actor_loss`` and
+        ``q_mean``.
         """
         out: dict[str, list[float]] = {"critic_loss": [], "actor_loss": [], "q_mean": []}
         if n <= 0:
@@ -188,34 +187,33 @@ class DDPG:
                         batch = fetch()
                 return out
             helper = self._start_helper(max(batch.x.shape[0], self.cfg.batch_size))
-            try:
-                for i in range(n):
-                    if batch.x.shape[0] > helper.rows:  # a bigger batch than the helper's buffer
-                        out["actor_loss"] += helper.drain()
-                        helper = self._start_helper(batch.x.shape[0])
-                    helper.start(batch.x)
-                    critic_loss, q = self._critic_grad(batch)
-                    tic = time.perf_counter()
-                    helper.wait_read()  # the helper is done with the critic's (pre-step) weights
-                    self.helper_wait_s += time.perf_counter() - tic
-                    adam_step(self.critic_opt)
-                    out["critic_loss"].append(critic_loss.item())
-                    out["q_mean"].append(q.mean().item())
-                    if i + 1 < n:
-                        batch = fetch()
-            finally:
+            for i in range(n):
+                if batch.x.shape[0] > helper.rows:  # a bigger batch than the helper's buffer
+                    helper = self._start_helper(batch.x.shape[0])
+                helper.start(batch.x)
+                critic_loss, q, grads = self._critic_loss_and_grads(batch)
+                helper.step_critic(grads)
+                out["critic_loss"].append(critic_loss.item())
+                out["q_mean"].append(q.mean().item())
+                if i + 1 < n:
+                    batch = fetch()
                 tic = time.perf_counter()
-                out["actor_loss"] += helper.drain()
+                out["actor_loss"].append(helper.wait_done())
                 self.helper_wait_s += time.perf_counter() - tic
         return out
 
-    def _critic_grad(self, batch: PreparedBatch) -> tuple[torch.Tensor, torch.Tensor]:
-        """Critic loss ``mean((clip(r + gamma Q'(o2, pi'(o2))) - Q(o, u))^2)`` and its gradient
-        (in the critic's ``.grad``); returns the loss and ``Q(o, u)``."""
+    def _critic_loss_and_grads(self, batch: PreparedBatch) -> tuple[torch.Tensor, torch.Tensor, list[torch.Tensor]]:
+        """Critic loss ``mean((clip(r + gamma Q'(o2, pi'(o2))) - Q(o, u))^2)``, ``Q(o, u)`` and
+        the loss's gradients with respect to the critic's parameters."""
         with torch.no_grad():
-            loss, q, grads = critic_grads(mlp_layers(self.actor_target.net), mlp_layers(self.critic_target.net),
-                                          mlp_layers(self.critic.net), batch.x, batch.x2, batch.u, batch.r,
-                                          self.gamma, self.clip_return, self.max_u)
+            return critic_grads(mlp_layers(self.actor_target.net), mlp_layers(self.critic_target.net),
+                                mlp_layers(self.critic.net), batch.x, batch.x2, batch.u, batch.r,
+                                self.gamma, self.clip_return, self.max_u)
+
+    def _critic_grad(self, batch: PreparedBatch) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`_critic_loss_and_grads` with the gradient put in the critic's ``.grad``;
+        returns the loss and ``Q(o, u)``."""
+        loss, q, grads = self._critic_loss_and_grads(batch)
         set_grads(self._critic_params, grads)
         return loss, q
 
@@ -234,7 +232,8 @@ class DDPG:
         if self._helper is not None and self._helper.rows < rows:
             self.close()
         if self._helper is None:
-            self._helper = ActorProcess(self.actor, self.critic, self.actor_opt, self.cfg.action_l2,
+            self._helper = ActorProcess(self.actor, self.critic, self.actor_opt, self.critic_opt,
+                                        self.cfg.action_l2,
                                         self.cfg.matmul_precision, rows,
                                         self.info.obs_dim + self.info.goal_dim)
         return self._helper
