@@ -158,8 +158,8 @@ def fetchpush() -> str:
 THROUGHPUT_SETTINGS = {
     "t1_par_episodes": "`--parallel-update --vector-mode episodes` (exact, the fastest)",
     "t1_par_episodes_rerun": "the same, a second invocation",
-    "t1_par_episodes_sb3fastenv": "the same, with SB3's env given herrank's faster Fetch step too",
-    "t1_par_episodes_bf16_sb3ieee": "the same + `--matmul-precision bf16` (SB3 in float32)",
+    "t1_par_episodes_sb3fastenv": "the same, with SB3's env given herrank's faster Fetch step too (†)",
+    "t1_par_episodes_bf16_sb3ieee": "the same + `--matmul-precision bf16` (SB3 in float32) (†)",
     "t1": "1 thread (†)",
     "t2": "2 intra-op threads (†)",
     "t1_par": "`--parallel-update` (actor half in a helper process) (†)",
@@ -189,8 +189,10 @@ def throughput() -> str:
             "in each JSON): herrank and SB3 interleaved in one process, 3 or 5 repetitions of 1,000 "
             "timed steps, medians; nothing else ran meanwhile (training runs paused). Each row is one invocation; the shared "
             "host's speed drifts between invocations (see the SB3 column), so compare ratios. "
-            "Rows marked † were measured at earlier commits, before the numpy actor for acting, the "
-            "faster Fetch step (`herrank/envs/fast.py`) and, for most, `--vector-mode episodes`. "
+            "Rows marked † were measured at earlier commits: the first two of them at b55a0c0, before "
+            "the written-out update (`herrank/agent/grads.py`) and both Adam steps in the helper; the "
+            "others also before the numpy actor for acting, the faster Fetch step "
+            "(`herrank/envs/fast.py`) and, for most, `--vector-mode episodes`. "
             "The two-core settings are explained in [docs/throughput.md](docs/throughput.md).\n\n"
             "| herrank setting | SB3 threads | herrank steps/s | SB3 steps/s | ratio | herrank updates/s | "
             "ms/update | % time env / inference / sampling / update |\n|---|---|---|---|---|---|---|---|\n"
@@ -253,38 +255,19 @@ def update_kernels() -> str:
     d = result("update_kernels_t1.json")
     if d is None:
         return ""
-    m = d["median"]
-    return ("\nThe floor on one core (`python benchmarks/update_kernels.py --threads 1`, training paused): "
-            f"a 256^3 matmul runs at {m['gemm_fp32_gflops']:.0f} GFLOP/s in float32 and "
+    m, prof = d["median"], d["profile"]
+    cap = 1e3 / (0.4 * prof["gemm_ms"])
+    return ("\nThe floor on one core (`" + d["command"] + "`" + (f", {d['note']}" if d.get("note") else "")
+            + f"): a 256^3 matmul runs at {m['gemm_fp32_gflops']:.0f} GFLOP/s in float32 and "
             f"{m['gemm_bf16_gflops']:.0f} in bfloat16; one update ({d['update_gflop']:.2f} GFLOP) takes "
             f"{m['update_fp32_ms']:.1f} ms in float32 ({100 * d['fp32_update_share_of_gemm_peak']:.0f} % of GEMM peak) "
-            f"and {m['update_bf16_autocast_ms']:.1f} ms under bfloat16 autocast. At 0.4 updates per env step, "
+            f"and {m['update_bf16_matmul_ms']:.1f} ms with bfloat16 GEMMs. At 0.4 updates per env step, "
             f"the updates alone cap one core at {d['max_steps_per_s_if_only_fp32_updates']:.0f} env steps/s "
-            f"({d['max_steps_per_s_if_only_bf16_updates']:.0f} in bfloat16), before any env step; 3x SB3 "
-            "would be 350-400." + compiled_update() + "\n")
-
-
-def compiled_update() -> str:
-    """The torch.compile try and the GEMM share of an eager update, if measured."""
-    d = result("update_kernels_compile_t1.json")
-    if d is None:
-        return ""
-    m, prof = d["median"], d["eager_profile"]
-    ratio = d["compiled_over_eager"]
-    verdict = f"{ratio:.2f}x slower" if ratio >= 1 else f"{1 / ratio:.2f}x faster"
-    cap = 1e3 / (0.4 * prof["gemm_ms"])
-    lead = "Fusing the rest does not help" if ratio > 0.9 else "Fusing the rest helps"
-    diff = d.get("compiled_vs_eager_same_init", {}).get("max_rel_diff_of_losses_first_3_updates")
-    same = f"; from the same initial weights their losses differ by at most {diff:.0e} (relative)" \
-        if diff is not None else ""
-    return (f" {lead}: with both gradient functions through `torch.compile` "
-            f"(inductor), an update took {m['update_fp32_compiled_ms']:.1f} ms against "
-            f"{m['update_fp32_ms']:.1f} ms eager ({verdict}), medians of {d['reps']} interleaved reps{same}. "
-            f"A profile of the eager update puts {100 * prof['gemm_ms'] / prof['profiled_update_ms']:.0f} % "
-            f"of its time in the GEMMs themselves ({prof['gemm_ms']:.1f} of "
-            f"{prof['profiled_update_ms']:.1f} ms under the profiler), so with "
-            f"every other op gone the updates alone would cap one core at about {cap:.0f} env steps/s, "
-            f"before any env step (`{d['command']}`" + (f"; {d['note']}" if d.get("note") else "") + ").")
+            f"({d['max_steps_per_s_if_only_bf16_updates']:.0f} in bfloat16), before any env step. A profile "
+            f"of the float32 update puts {100 * prof['gemm_ms'] / prof['profiled_update_ms']:.0f} % of its time "
+            f"in the GEMMs themselves ({prof['gemm_ms']:.1f} of {prof['profiled_update_ms']:.1f} ms under the "
+            f"profiler): with every other op gone, the updates alone would cap one core at about {cap:.0f} "
+            "env steps/s.\n")
 
 
 def memory() -> str:
