@@ -2,12 +2,13 @@
 
 An update of two 3x256 MLPs at batch 256 is about 20 GEMMs and as many small ops. Run through
 ``nn.Module`` calls and autograd, each of those small ops pays Python, dispatcher and autograd
-bookkeeping that costs more than its arithmetic. These functions make the same ATen calls that
-autograd makes for ``Linear``/``ReLU``/``tanh`` networks (``addmm`` forward; ``mm`` for the input
-and weight gradients, with autograd's operand order; ``sum`` for the bias; ``threshold_backward``
-and ``tanh_backward``; the loss terms' backward formulas op for op), in one TorchScript graph, so
-the results are the autograd results bit for bit: ``tests/test_agent.py`` compares every loss and
-gradient with autograd's through the modules.
+bookkeeping that costs more than its arithmetic. These functions compute what autograd computes
+for ``Linear``/``ReLU``/``tanh`` networks with the same kernels: the forward GEMM and then the
+bias added (TorchScript itself splits ``addmm`` that way; here the add is in place), ``mm`` for
+the input and weight gradients in autograd's operand order, ``sum`` for the biases,
+``threshold_backward`` (in place) and ``tanh_backward``, and the loss terms' backward formulas op
+for op. Each half of an update is one TorchScript graph. The results are autograd's bit for bit:
+``tests/test_agent.py`` compares every loss and gradient with autograd's through the modules.
 
 Layers are given as lists of weights ``ws`` (``out x in``) and biases ``bs``; ``acts[i]`` is the
 input of layer ``i`` (post-ReLU), ``acts[-1]`` the network's output.
@@ -41,7 +42,7 @@ def mlp_forward(ws: list[Tensor], bs: list[Tensor], x: Tensor) -> list[Tensor]:
     h = x
     n = len(ws)
     for i in range(n):
-        h = torch.addmm(bs[i], h, ws[i].t())
+        h = torch.mm(h, ws[i].t()).add_(bs[i])
         if i < n - 1:
             h = h.relu_()
         acts.append(h)
@@ -59,7 +60,8 @@ def mlp_param_grads(ws: list[Tensor], acts: list[Tensor], dy: Tensor) -> list[Te
         gw.append(torch.mm(dy.t(), acts[i]))
         gb.append(dy.sum(0))
         if i > 0:
-            dy = torch.ops.aten.threshold_backward(torch.mm(dy, ws[i]), acts[i], 0)
+            dx = torch.mm(dy, ws[i])
+            dy = torch.ops.aten.threshold_backward.grad_input(dx, acts[i], 0, grad_input=dx)
     out: list[Tensor] = []
     for j in range(n):
         out.append(gw[n - 1 - j])
@@ -75,7 +77,7 @@ def mlp_input_grad(ws: list[Tensor], acts: list[Tensor], dy: Tensor) -> Tensor:
         i = n - 1 - j
         dy = torch.mm(dy, ws[i])
         if i > 0:
-            dy = torch.ops.aten.threshold_backward(dy, acts[i], 0)
+            dy = torch.ops.aten.threshold_backward.grad_input(dy, acts[i], 0, grad_input=dy)
     return dy
 
 
