@@ -94,6 +94,27 @@ def test_overlapped_updates_are_the_same_updates(precision: str) -> None:
     par.close()
 
 
+def test_an_error_between_updates_stops_the_helper() -> None:
+    """A failing batch source mid-run raises, the helper is stopped (not left waiting for a
+    gradient), and the next run of updates starts a new one."""
+    agent = DDPG(INFO, TrainConfig(hidden=16, batch_size=8, parallel_update=True), gamma=0.9)
+    rng = np.random.default_rng(0)
+    calls = []
+
+    def flaky():
+        calls.append(1)
+        if len(calls) == 3:
+            raise ValueError("no batch")
+        return _batch(rng, 8)
+
+    with pytest.raises(ValueError, match="no batch"):
+        agent.update_batches(5, flaky)
+    assert agent._helper is None
+    out = agent.update_batches(2, lambda: _batch(rng, 8))
+    assert len(out["actor_loss"]) == 2 and agent._helper is not None and agent._helper.proc.is_alive()
+    agent.close()
+
+
 def test_helper_exits_when_the_learner_is_killed(tmp_path) -> None:
     code = (
         "import os, numpy as np\n"

@@ -187,19 +187,26 @@ class DDPG:
                         batch = fetch()
                 return out
             helper = self._start_helper(max(batch.x.shape[0], self.cfg.batch_size))
-            for i in range(n):
-                if batch.x.shape[0] > helper.rows:  # a bigger batch than the helper's buffer
-                    helper = self._start_helper(batch.x.shape[0])
-                helper.start(batch.x)
-                critic_loss, q, grads = self._critic_loss_and_grads(batch)
-                helper.step_critic(grads)
-                out["critic_loss"].append(critic_loss.item())
-                out["q_mean"].append(q.mean().item())
-                if i + 1 < n:
-                    batch = fetch()
-                tic = time.perf_counter()
-                out["actor_loss"].append(helper.wait_done())
-                self.helper_wait_s += time.perf_counter() - tic
+            try:
+                for i in range(n):
+                    if batch.x.shape[0] > helper.rows:  # a bigger batch than the helper's buffer
+                        helper = self._start_helper(batch.x.shape[0])
+                    helper.start(batch.x)
+                    critic_loss, q, grads = self._critic_loss_and_grads(batch)
+                    helper.step_critic(grads)
+                    out["critic_loss"].append(critic_loss.item())
+                    out["q_mean"].append(q.mean().item())
+                    if i + 1 < n:
+                        batch = fetch()
+                    tic = time.perf_counter()
+                    out["actor_loss"].append(helper.wait_done())
+                    self.helper_wait_s += time.perf_counter() - tic
+            except BaseException:
+                # mid-update the helper may be waiting for a gradient that will not come: stop
+                # it now; the next update starts a new one
+                helper.kill()
+                self._helper = None
+                raise
         return out
 
     def _critic_loss_and_grads(self, batch: PreparedBatch) -> tuple[torch.Tensor, torch.Tensor, list[torch.Tensor]]:

@@ -150,8 +150,14 @@ class ActorProcess:
                     raise RuntimeError(f"the actor helper process died (exit code {self.proc.exitcode})")
         return float(self.meta[1])
 
+    def kill(self) -> None:
+        """Stop the helper process at once, wherever it is in an update."""
+        if self.proc.is_alive():
+            self.proc.terminate()
+        self.proc.join()
+
     def close(self) -> None:
-        """Stop the helper process."""
+        """Stop the helper process (between updates)."""
         if self.proc.is_alive():
             self.meta[0] = -1
             self.go.release()
