@@ -190,7 +190,7 @@ def throughput() -> str:
             "timed steps, medians; nothing else ran meanwhile (training runs paused). Each row is one invocation; the shared "
             "host's speed drifts between invocations (see the SB3 column), so compare ratios. "
             "Rows marked † were measured at earlier commits: the first two of them at b55a0c0, before "
-            "the written-out update (`herrank/agent/grads.py`) and both Adam steps in the helper; the "
+            "the written-out update (`herrank/agent/grads.py`) and the actor's Adam step in the helper; the "
             "others also before the numpy actor for acting, the faster Fetch step "
             "(`herrank/envs/fast.py`) and, for most, `--vector-mode episodes`. "
             "The two-core settings are explained in [docs/throughput.md](docs/throughput.md).\n\n"

@@ -160,8 +160,8 @@ class DDPG:
         """``n`` gradient steps, each on the next batch of ``next_batch()`` (called ``n`` times,
         in order, and never inside a step's math, so it may sample with the trainer's rng).
 
-        With ``parallel_update``, batch ``i + 1`` is fetched while the helper finishes step ``i``
-        (:mod:`herrank.agent.parallel`). Returns each step's ``critic_loss``, ``actor_loss`` and
+        With ``parallel_update``, the actor's half of each step runs in the helper and batch
+        ``i + 1`` is fetched while it finishes step ``i`` (:mod:`herrank.agent.parallel`). Returns each step's ``critic_loss``, ``actor_loss`` and
         ``q_mean``.
         """
         out: dict[str, list[float]] = {"critic_loss": [], "actor_loss": [], "q_mean": []}
@@ -192,8 +192,11 @@ class DDPG:
                     if batch.x.shape[0] > helper.rows:  # a bigger batch than the helper's buffer
                         helper = self._start_helper(batch.x.shape[0])
                     helper.start(batch.x)
-                    critic_loss, q, grads = self._critic_loss_and_grads(batch)
-                    helper.step_critic(grads)
+                    critic_loss, q = self._critic_grad(batch)
+                    tic = time.perf_counter()
+                    helper.wait_read()  # the helper is done with the critic's (pre-step) weights
+                    self.helper_wait_s += time.perf_counter() - tic
+                    adam_step(self.critic_opt)
                     out["critic_loss"].append(critic_loss.item())
                     out["q_mean"].append(q.mean().item())
                     if i + 1 < n:
@@ -209,18 +212,13 @@ class DDPG:
                 raise
         return out
 
-    def _critic_loss_and_grads(self, batch: PreparedBatch) -> tuple[torch.Tensor, torch.Tensor, list[torch.Tensor]]:
-        """Critic loss ``mean((clip(r + gamma Q'(o2, pi'(o2))) - Q(o, u))^2)``, ``Q(o, u)`` and
-        the loss's gradients with respect to the critic's parameters."""
-        with torch.no_grad():
-            return critic_grads(mlp_layers(self.actor_target.net), mlp_layers(self.critic_target.net),
-                                mlp_layers(self.critic.net), batch.x, batch.x2, batch.u, batch.r,
-                                self.gamma, self.clip_return, self.max_u)
-
     def _critic_grad(self, batch: PreparedBatch) -> tuple[torch.Tensor, torch.Tensor]:
-        """:meth:`_critic_loss_and_grads` with the gradient put in the critic's ``.grad``;
-        returns the loss and ``Q(o, u)``."""
-        loss, q, grads = self._critic_loss_and_grads(batch)
+        """Critic loss ``mean((clip(r + gamma Q'(o2, pi'(o2))) - Q(o, u))^2)`` and its gradient
+        (in the critic's ``.grad``); returns the loss and ``Q(o, u)``."""
+        with torch.no_grad():
+            loss, q, grads = critic_grads(mlp_layers(self.actor_target.net), mlp_layers(self.critic_target.net),
+                                          mlp_layers(self.critic.net), batch.x, batch.x2, batch.u, batch.r,
+                                          self.gamma, self.clip_return, self.max_u)
         set_grads(self._critic_params, grads)
         return loss, q
 
@@ -239,8 +237,7 @@ class DDPG:
         if self._helper is not None and self._helper.rows < rows:
             self.close()
         if self._helper is None:
-            self._helper = ActorProcess(self.actor, self.critic, self.actor_opt, self.critic_opt,
-                                        self.cfg.action_l2,
+            self._helper = ActorProcess(self.actor, self.critic, self.actor_opt, self.cfg.action_l2,
                                         self.cfg.matmul_precision, rows,
                                         self.info.obs_dim + self.info.goal_dim)
         return self._helper

@@ -1,4 +1,4 @@
-"""The actor's half of each DDPG update, and both Adam steps, in a second process
+"""The actor's half of each DDPG update, and the actor's Adam step, in a second process
 (``--parallel-update``).
 
 Baselines computes the critic's and the actor's gradients from the same parameters, then steps
@@ -6,19 +6,15 @@ both optimisers. The two gradients are independent, so they can run at once on t
 threads cannot do that for small networks (every op takes the GIL), so the actor's half runs in
 a helper process that shares memory with the learner:
 
-* the actor's and critic's parameters, both optimisers' Adam state and a buffer for the
-  critic's gradient live in shared memory, so the learner's ``state_dict``, ``act`` and target
-  updates see every step the helper made;
+* the actor's and critic's parameters and the actor's Adam state live in shared memory, so the
+  learner's ``state_dict``, ``act`` and target updates see every step the helper made;
 * each update, the learner writes the normalised inputs ``x`` to a shared buffer and posts
-  ``go``. The helper computes ``-Q(x, pi(x)) + l2`` and the actor's gradient
-  (:mod:`herrank.agent.grads`) and steps the actor's Adam. Meanwhile the learner computes the
-  critic's gradient from the same (pre-step) critic, copies it to the shared buffer and posts
-  ``cgrad``, then fetches the next batch. The helper, once it is done with the actor and has
-  the critic's gradient, steps the critic's Adam, writes the actor loss and posts ``done``; the
-  learner waits for ``done`` before the next update reads the critic.
+  ``go``. The helper computes ``-Q(x, pi(x)) + l2`` and its gradient with respect to ``pi``
+  (:mod:`herrank.agent.grads`), posts ``read`` (it no longer needs the critic's weights),
+  back-propagates through the actor, steps the actor's Adam, writes the loss and posts ``done``;
+* meanwhile the learner computes the critic's gradient from the same (pre-step) critic, waits
+  for ``read``, steps the critic's Adam, fetches the next batch and waits for ``done``.
 
-Both Adam steps run in the helper because the learner's half (the critic's gradient, which
-needs the target networks' forward passes too, then fetching the next batch) is the longer one.
 The math, and so every number, is the one-process update's: the same ops on the same tensors in
 the same order.
 """
@@ -57,76 +53,65 @@ def share_adam_state(opt: torch.optim.Adam) -> list[dict[str, torch.Tensor]]:
     return states
 
 
-def _helper_main(actor: Actor, critic: Critic, actor_opt: torch.optim.Adam,
-                 critic_opt: torch.optim.Adam, critic_grads: list[torch.Tensor], action_l2: float,
-                 precision: str, x_buf: torch.Tensor, meta: torch.Tensor, go: Any, cgrad: Any,
+def _helper_main(actor: Actor, critic: Critic, opt: torch.optim.Adam, action_l2: float,
+                 precision: str, x_buf: torch.Tensor, meta: torch.Tensor, go: Any, read: Any,
                  done: Any, parent: int) -> None:
     """The helper's loop (runs in the forked process)."""
     torch.set_num_threads(1)
     with matmul_precision(precision):
-        _serve(actor, critic, actor_opt, critic_opt, critic_grads, action_l2, x_buf, meta, go,
-               cgrad, done, parent)
+        _serve(actor, critic, opt, action_l2, x_buf, meta, go, read, done, parent)
 
 
-def _serve(actor: Actor, critic: Critic, actor_opt: torch.optim.Adam, critic_opt: torch.optim.Adam,
-           critic_grads: list[torch.Tensor], action_l2: float, x_buf: torch.Tensor,
-           meta: torch.Tensor, go: Any, cgrad: Any, done: Any, parent: int) -> None:
-    """Run the actor's half of updates, and both Adam steps, until told to stop (rows ``< 0``)
-    or the learner dies.
+def _serve(actor: Actor, critic: Critic, opt: torch.optim.Adam, action_l2: float,
+           x_buf: torch.Tensor, meta: torch.Tensor, go: Any, read: Any, done: Any,
+           parent: int) -> None:
+    """Run the actor's half of updates until told to stop (rows ``< 0``) or the learner dies.
 
-    The optimisers are the forked copies of the learner's: their state tensors are the
+    ``opt`` is the forked copy of the learner's actor optimiser: its state tensors are the
     learner's, in shared memory."""
-    actor_params, critic_params = list(actor.parameters()), list(critic.parameters())
-
-    def wait(sem: Any) -> bool:
-        while not spin(lambda: sem.acquire(False)) and not sem.acquire(timeout=POLL_S):
-            if os.getppid() != parent:  # the learner died without closing us
-                return False
-        return True
-
+    params = list(actor.parameters())
     while True:
-        if not wait(go):
-            return
+        if not spin(lambda: go.acquire(False)) and not go.acquire(timeout=POLL_S):
+            if os.getppid() != parent:  # the learner died without closing us
+                return
+            continue
         n = int(meta[0])
         if n < 0:
             return
         x = x_buf[:n]
         with torch.no_grad():
+            # The backward pass in two parts: through the critic to the actions, after which
+            # the learner may step the critic, then through the actor (the same ops as
+            # DDPG._actor_grad, which runs them back to back).
             layers = mlp_layers(actor.net)
             loss, acts, dt = actor_grad_to_pi(layers, mlp_layers(critic.net), x, action_l2, actor.max_u)
-            set_grads(actor_params, actor_grad_from_pi(layers[0], acts, dt))
-        adam_step(actor_opt)
+            read.release()
+            set_grads(params, actor_grad_from_pi(layers[0], acts, dt))
+        adam_step(opt)
         meta[1] = loss
-        if not wait(cgrad):  # the learner's critic gradient, from the same (pre-step) critic
-            return
-        set_grads(critic_params, critic_grads)
-        adam_step(critic_opt)
         done.release()
 
 
 class ActorProcess:
-    """Runs the actor's half of each update, and both Adam steps, in a helper process."""
+    """Runs the actor's half of each update (gradient and Adam step) in a helper process."""
 
-    def __init__(self, actor: Actor, critic: Critic, actor_opt: torch.optim.Adam,
-                 critic_opt: torch.optim.Adam, action_l2: float, precision: str, rows: int,
-                 n_in: int) -> None:
+    def __init__(self, actor: Actor, critic: Critic, opt: torch.optim.Adam, action_l2: float,
+                 precision: str, rows: int, n_in: int) -> None:
         # fork: the helper gets the shared tensors without pickling, and no script has to guard
         # its main module (spawn re-imports it). It uses one torch thread, so no OpenMP pool
         # of the parent is ever touched in the child.
         ctx = mp.get_context("fork")
         actor.share_memory()
         critic.share_memory()
-        share_adam_state(actor_opt)
-        share_adam_state(critic_opt)
+        share_adam_state(opt)
         self.rows = rows
         self.x_buf = torch.zeros(rows, n_in).share_memory_()
-        self.critic_grads = [torch.zeros_like(p).share_memory_() for p in critic.parameters()]
         self.meta = torch.zeros(2).share_memory_()  # [rows of the update (-1: stop), actor loss]
-        self.go, self.cgrad, self.done = ctx.Semaphore(0), ctx.Semaphore(0), ctx.Semaphore(0)
+        self.go, self.read, self.done = ctx.Semaphore(0), ctx.Semaphore(0), ctx.Semaphore(0)
         self.proc = ctx.Process(
             target=_helper_main, daemon=True, name="herrank-actor",
-            args=(actor, critic, actor_opt, critic_opt, self.critic_grads, action_l2, precision,
-                  self.x_buf, self.meta, self.go, self.cgrad, self.done, os.getpid()))
+            args=(actor, critic, opt, action_l2, precision, self.x_buf, self.meta,
+                  self.go, self.read, self.done, os.getpid()))
         self.proc.start()
 
     def start(self, x: torch.Tensor) -> None:
@@ -136,19 +121,21 @@ class ActorProcess:
         self.meta[0] = n
         self.go.release()
 
-    def step_critic(self, grads: list[torch.Tensor]) -> None:
-        """Hand the helper this update's critic gradient, for the critic's Adam step."""
-        for buf, g in zip(self.critic_grads, grads, strict=True):
-            buf.copy_(g)
-        self.cgrad.release()
+    def wait_read(self) -> None:
+        """Block until the helper no longer reads the critic's weights."""
+        self._wait(self.read)
 
     def wait_done(self) -> float:
-        """Block until both Adam steps of this update are done; returns its actor loss."""
-        if not spin(lambda: self.done.acquire(False)):
-            while not self.done.acquire(timeout=POLL_S):
-                if not self.proc.is_alive():
-                    raise RuntimeError(f"the actor helper process died (exit code {self.proc.exitcode})")
+        """Block until the actor's Adam step is done; returns the update's actor loss."""
+        self._wait(self.done)
         return float(self.meta[1])
+
+    def _wait(self, sem: Any) -> None:
+        if spin(lambda: sem.acquire(False)):
+            return
+        while not sem.acquire(timeout=POLL_S):
+            if not self.proc.is_alive():
+                raise RuntimeError(f"the actor helper process died (exit code {self.proc.exitcode})")
 
     def kill(self) -> None:
         """Stop the helper process at once, wherever it is in an update."""
