@@ -95,8 +95,8 @@ def test_overlapped_updates_are_the_same_updates(precision: str) -> None:
 
 
 def test_an_error_between_updates_stops_the_helper() -> None:
-    """A failing batch source mid-run raises, the helper is stopped (not left waiting for a
-    gradient), and the next run of updates starts a new one."""
+    """A failing batch source mid-run raises, the helper is stopped after its step (the same
+    weights as a one-process learner after those steps), and the next run starts a new one."""
     agent = DDPG(INFO, TrainConfig(hidden=16, batch_size=8, parallel_update=True), gamma=0.9)
     rng = np.random.default_rng(0)
     calls = []
@@ -107,9 +107,22 @@ def test_an_error_between_updates_stops_the_helper() -> None:
             raise ValueError("no batch")
         return _batch(rng, 8)
 
+    seq = DDPG(INFO, TrainConfig(hidden=16, batch_size=8), gamma=0.9)
+    seq.load_state_dict(agent.state_dict())
+    batches: list[dict[str, np.ndarray]] = []
+
+    def flaky_and_kept():
+        b = flaky()
+        batches.append(b)
+        return b
+
     with pytest.raises(ValueError, match="no batch"):
-        agent.update_batches(5, flaky)
+        agent.update_batches(5, flaky_and_kept)
     assert agent._helper is None
+    seq.update_batches(2, iter(batches).__next__)  # the two steps that ran before the error
+    for key in ("actor", "critic"):
+        for name, value in seq.state_dict()[key].items():
+            assert torch.equal(value, agent.state_dict()[key][name]), (key, name)
     out = agent.update_batches(2, lambda: _batch(rng, 8))
     assert len(out["actor_loss"]) == 2 and agent._helper is not None and agent._helper.proc.is_alive()
     agent.close()

@@ -8,6 +8,7 @@ exploration is Gaussian noise plus a ``random_eps`` chance of a uniform random a
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import time
 from collections.abc import Callable
@@ -187,11 +188,13 @@ class DDPG:
                         batch = fetch()
                 return out
             helper = self._start_helper(max(batch.x.shape[0], self.cfg.batch_size))
+            in_flight = False
             try:
                 for i in range(n):
                     if batch.x.shape[0] > helper.rows:  # a bigger batch than the helper's buffer
                         helper = self._start_helper(batch.x.shape[0])
                     helper.start(batch.x)
+                    in_flight = True
                     critic_loss, q = self._critic_grad(batch)
                     tic = time.perf_counter()
                     helper.wait_read()  # the helper is done with the critic's (pre-step) weights
@@ -203,12 +206,15 @@ class DDPG:
                         batch = fetch()
                     tic = time.perf_counter()
                     out["actor_loss"].append(helper.wait_done())
+                    in_flight = False
                     self.helper_wait_s += time.perf_counter() - tic
             except BaseException:
-                # mid-update the helper may be waiting for a gradient that will not come: stop
-                # it now; the next update starts a new one
-                helper.kill()
-                self._helper = None
+                # Let the helper finish the step it is on (it needs nothing more from here), so
+                # the networks hold whole steps, then stop it; the next update starts a new one.
+                if in_flight:
+                    with contextlib.suppress(Exception):
+                        helper.wait_done()
+                self.close()
                 raise
         return out
 

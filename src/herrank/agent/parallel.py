@@ -137,12 +137,6 @@ class ActorProcess:
             if not self.proc.is_alive():
                 raise RuntimeError(f"the actor helper process died (exit code {self.proc.exitcode})")
 
-    def kill(self) -> None:
-        """Stop the helper process at once, wherever it is in an update."""
-        if self.proc.is_alive():
-            self.proc.terminate()
-        self.proc.join()
-
     def close(self) -> None:
         """Stop the helper process (between updates)."""
         if self.proc.is_alive():
