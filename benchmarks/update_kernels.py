@@ -9,7 +9,7 @@ fixes a floor on the update time per env step. A ``torch.profiler`` split of the
 float32 update gives its GEMM time (``aten::addmm`` + ``aten::mm``) and the rest.
 Results: ``benchmarks/results/update_kernels_t<threads>.json``.
 
-``--parallel`` adds agents with ``--parallel-update`` (the actor's half and both Adam steps in a
+``--parallel`` adds agents with ``--parallel-update`` (the actor's half and its Adam step in a
 helper process), in both precisions, timed in the same loop.
 
     python benchmarks/update_kernels.py --threads 1 --reps 5

@@ -62,9 +62,9 @@ def test_helper_process_update_is_the_same_update(precision: str) -> None:
 
 @pytest.mark.parametrize("precision", ["ieee", pytest.param("bf16", marks=bf16)])
 def test_overlapped_updates_are_the_same_updates(precision: str) -> None:
-    """Runs of updates with the actor's half and both Adam steps in the helper (and the next
-    batch fetched meanwhile): every loss, weight and Adam moment is the one-process learner's,
-    bit for bit."""
+    """Runs of updates with the actor's half and its Adam step in the helper (and the next batch
+    fetched meanwhile): every loss, weight and Adam moment is the one-process learner's, bit for
+    bit."""
     torch.manual_seed(1)
     seq = DDPG(INFO, TrainConfig(hidden=32, batch_size=64, matmul_precision=precision), gamma=0.9)
     par = DDPG(INFO, TrainConfig(hidden=32, batch_size=64, parallel_update=True,

@@ -74,7 +74,11 @@ class DDPG:
         self._main = self._actor_params + self._critic_params
         self._target: list[torch.Tensor] = [*self.actor_target.parameters(),
                                             *self.critic_target.parameters()]
-        # parallel_update: the actor's gradient of each update runs in a helper process (started
+        # The networks' layers for herrank.agent.grads (the parameter objects stay the same
+        # through optimiser steps, load_state_dict and share_memory_).
+        self._layers = {name: mlp_layers(getattr(self, name).net)
+                        for name in ("actor", "critic", "actor_target", "critic_target")}
+        # parallel_update: the actor's half of each update (gradient, Adam step) runs in a helper (started
         # at the first update, after any load_state_dict) while the critic's runs here. Same math.
         self._helper: ActorProcess | None = None
         #: Seconds this process has waited for the helper so far (``parallel_update``).
@@ -222,9 +226,10 @@ class DDPG:
         """Critic loss ``mean((clip(r + gamma Q'(o2, pi'(o2))) - Q(o, u))^2)`` and its gradient
         (in the critic's ``.grad``); returns the loss and ``Q(o, u)``."""
         with torch.no_grad():
-            loss, q, grads = critic_grads(mlp_layers(self.actor_target.net), mlp_layers(self.critic_target.net),
-                                          mlp_layers(self.critic.net), batch.x, batch.x2, batch.u, batch.r,
-                                          self.gamma, self.clip_return, self.max_u)
+            layers = self._layers
+            loss, q, grads = critic_grads(layers["actor_target"], layers["critic_target"], layers["critic"],
+                                          batch.x, batch.x2, batch.u, batch.r, self.gamma,
+                                          self.clip_return, self.max_u)
         set_grads(self._critic_params, grads)
         return loss, q
 
@@ -232,8 +237,8 @@ class DDPG:
         """Actor loss ``-mean(Q(o, pi(o))) + action_l2 mean((pi/max_u)^2)`` and its gradient
         (in the actor's ``.grad``); returns the loss."""
         with torch.no_grad():
-            actor = mlp_layers(self.actor.net)
-            loss, acts, dt = actor_grad_to_pi(actor, mlp_layers(self.critic.net), x, self.cfg.action_l2,
+            actor = self._layers["actor"]
+            loss, acts, dt = actor_grad_to_pi(actor, self._layers["critic"], x, self.cfg.action_l2,
                                               self.max_u)
             set_grads(self._actor_params, actor_grad_from_pi(actor[0], acts, dt))
         return loss

@@ -81,18 +81,6 @@ class Critic(nn.Module):
         return self.net(torch.cat([x, u if self.max_u == 1.0 else u / self.max_u], dim=-1))
 
 
-def actor_loss(actor: Actor, critic: Critic, x: torch.Tensor, action_l2: float) -> torch.Tensor:
-    """Baselines' actor loss ``-mean(Q(x, pi(x))) + action_l2 * mean((pi / max_u)^2)``."""
-    return policy_loss(critic, x, actor(x), action_l2, actor.max_u)
-
-
-def policy_loss(critic: Critic, x: torch.Tensor, pi: torch.Tensor, action_l2: float,
-                max_u: float) -> torch.Tensor:
-    """:func:`actor_loss` for given actions ``pi = actor(x)``."""
-    scaled = pi if max_u == 1.0 else pi / max_u
-    return -critic(x, pi).mean() + action_l2 * torch.mean(torch.square(scaled))
-
-
 class RowActor:
     """An :class:`Actor`'s forward pass in numpy float32, one input row at a time.
 

@@ -37,9 +37,8 @@ from herrank.spin import spin
 POLL_S = 1.0
 
 
-def share_adam_state(opt: torch.optim.Adam) -> list[dict[str, torch.Tensor]]:
+def share_adam_state(opt: torch.optim.Adam) -> None:
     """Create ``opt``'s per-parameter state now (as its first step would) in shared memory."""
-    states = []
     for group in opt.param_groups:
         for p in group["params"]:
             st = opt.state[p]
@@ -49,8 +48,6 @@ def share_adam_state(opt: torch.optim.Adam) -> list[dict[str, torch.Tensor]]:
                 st["exp_avg_sq"] = torch.zeros_like(p, memory_format=torch.preserve_format)
             for t in st.values():
                 t.share_memory_()
-            states.append(st)
-    return states
 
 
 def _helper_main(actor: Actor, critic: Critic, opt: torch.optim.Adam, action_l2: float,
@@ -70,6 +67,7 @@ def _serve(actor: Actor, critic: Critic, opt: torch.optim.Adam, action_l2: float
     ``opt`` is the forked copy of the learner's actor optimiser: its state tensors are the
     learner's, in shared memory."""
     params = list(actor.parameters())
+    layers, critic_layers = mlp_layers(actor.net), mlp_layers(critic.net)
     while True:
         if not spin(lambda: go.acquire(False)) and not go.acquire(timeout=POLL_S):
             if os.getppid() != parent:  # the learner died without closing us
@@ -83,8 +81,7 @@ def _serve(actor: Actor, critic: Critic, opt: torch.optim.Adam, action_l2: float
             # The backward pass in two parts: through the critic to the actions, after which
             # the learner may step the critic, then through the actor (the same ops as
             # DDPG._actor_grad, which runs them back to back).
-            layers = mlp_layers(actor.net)
-            loss, acts, dt = actor_grad_to_pi(layers, mlp_layers(critic.net), x, action_l2, actor.max_u)
+            loss, acts, dt = actor_grad_to_pi(layers, critic_layers, x, action_l2, actor.max_u)
             read.release()
             set_grads(params, actor_grad_from_pi(layers[0], acts, dt))
         adam_step(opt)
