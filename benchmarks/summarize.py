@@ -73,6 +73,12 @@ def curves(variant_dir: Path, dirs: list[Path] | None = None) -> tuple[np.ndarra
     return ep, episodes, ys
 
 
+def reach_at(ep: np.ndarray, episodes: np.ndarray, med: np.ndarray, level: float) -> str:
+    """``LEVEL at epoch E (N episodes)`` or ``LEVEL not reached by epoch E``."""
+    text = first_reach(ep, episodes, med, level)
+    return f"{level} {text}" if text.startswith("not") else f"{level} at {text}"
+
+
 def first_reach(ep: np.ndarray, episodes: np.ndarray, med: np.ndarray, level: float) -> str:
     """``epoch E (N episodes)`` of the first median >= level, or 'not reached by epoch E'."""
     hit = np.nonzero(med >= level)[0]
@@ -99,12 +105,12 @@ def fetchreach() -> str:
             "| seed | test success per epoch | first epoch >= 0.95 |\n|---|---|---|\n" + "\n".join(rows) + "\n")
 
 
-def variant_cell(variant_dir: Path) -> tuple[str, int]:
-    """A variant's 'median reaches 0.5 / 0.9; median (IQR) at its last epoch' text, and the index
-    of that epoch (to read another variant's median there)."""
-    ep, episodes, ys = curves(variant_dir)
+def variant_cell(variant_dir: Path, dirs: list[Path] | None = None) -> tuple[str, int]:
+    """A variant's (or the seed directories ``dirs``') 'median reaches 0.5 / 0.9; median (IQR) at
+    its last epoch' text, and the index of that epoch (to read another variant's median there)."""
+    ep, episodes, ys = curves(variant_dir, dirs)
     med, q1, q3 = np.median(ys, 0), np.percentile(ys, 25, 0), np.percentile(ys, 75, 0)
-    return (f"0.5 at {first_reach(ep, episodes, med, 0.5)}; 0.9 at {first_reach(ep, episodes, med, 0.9)}; "
+    return (f"{reach_at(ep, episodes, med, 0.5)}; {reach_at(ep, episodes, med, 0.9)}; "
             f"median (IQR) at epoch {int(ep[-1])} {med[-1]:.2f} ({q1[-1]:.2f}-{q3[-1]:.2f})"), int(ep[-1]) - 1
 
 
@@ -129,7 +135,7 @@ def fetchpush() -> str:
         "--runs runs/fetchpush --results benchmarks/results/fetchpush` and "
         "`python benchmarks/fetchpush_sb3.py --steps 750000 --seed 0 --run-dir runs/fetchpush/sb3-ddpg-her/seed0` (add `--resume` to continue it)\n",
         "![FetchPush](benchmarks/results/fetchpush/fetchpush.png)\n",
-        "| | herrank DDPG+HER (`ddpg-her`: the code of 2026-12-13, before row-by-row acting and `--flush-denormal`) |\n|---|---|",
+        "| | herrank DDPG+HER (`ddpg-her`: the code of 2026-12-13, before row-by-row acting and `--flush-denormal`, on an earlier machine) |\n|---|---|",
         f"| seeds | {len(ys)} (epochs reached: {', '.join(str(int(r['epoch'])) for r in last)}){in_progress(behind)} |",
         f"| median success 0.5 | {first_reach(ep, episodes, med, 0.5)} |",
         f"| median success 0.9 | {first_reach(ep, episodes, med, 0.9)} |",
@@ -141,15 +147,23 @@ def fetchpush() -> str:
     if fl:
         flast = [read_progress(d / "progress.csv")[-1] for d in fl]
         text, k = variant_cell(base / "ddpg-her-flush")
-        lines.append(f"| `ddpg-her-flush`: the present code (with `--flush-denormal`, the default since 7362a9c), "
+        lines.append(f"| `ddpg-her-flush`: the present code (with `--flush-denormal`, the default since 7362a9c; "
+                     f"the sweep above with `--seeds {' '.join(d.name[4:] for d in fl)} --variant ddpg-her-flush=`), "
                      f"{len(fl)} seeds (epochs reached: {', '.join(str(int(r['epoch'])) for r in flast)}) | "
                      f"{text}, `ddpg-her` there {med[min(k, len(med) - 1)]:.2f} |")
+    same = result("same_as_1f433af.json")
+    if fl and same is not None and same["first_different_epoch"] is None:
+        pooled = done + fl
+        text, _ = variant_cell(ours, pooled)
+        lines.append(f"| both together, {len(pooled)} seeds: one algorithm (the present code acting as "
+                     f"1f433af did trains bit for bit as 1f433af for {same['epochs_compared']} epochs, "
+                     f"`same_as_1f433af.json`) | {text} |")
     xav = seeds(base / "ddpg-her-xavier")
     if xav:
         xe, xepi, xys = curves(base / "ddpg-her-xavier")
         xmed = np.median(xys, 0)
         lines.append(f"| `--init xavier` (baselines' init), {len(xys)} seed(s) to epoch {int(xe[-1])} | "
-                     f"0.5 at {first_reach(xe, xepi, xmed, 0.5)}; 0.9 at {first_reach(xe, xepi, xmed, 0.9)} |")
+                     f"{reach_at(xe, xepi, xmed, 0.5)}; {reach_at(xe, xepi, xmed, 0.9)} |")
     bf = seeds(base / "ddpg-her-bf16")
     if bf:
         text, k = variant_cell(base / "ddpg-her-bf16")
@@ -163,7 +177,7 @@ def fetchpush() -> str:
                      f"{int(r[-1]['env_steps']):,} steps; best test success {best:.2f}, last "
                      f"{r[-1]['test/success_rate']:.2f} |")
         k = min(len(r), len(med))
-        lines.append(f"| herrank median at the same {int(r[k - 1]['env_steps']):,} steps | {med[k - 1]:.2f} |")
+        lines.append(f"| herrank `ddpg-her` median at the same {int(r[k - 1]['env_steps']):,} steps | {med[k - 1]:.2f} |")
     return "\n".join(lines) + "\n"
 
 
