@@ -18,6 +18,7 @@ one row at a time, since ``90be15a``), on the same weights and inputs.
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import os
 import shlex
@@ -28,6 +29,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
+from gitutil import worktree
 
 ROOT = Path(__file__).resolve().parent.parent
 SKIP = ("time/", "sys/")
@@ -52,23 +54,15 @@ def src_commits(since: str) -> list[str]:
 
 def run_at(commit: str, tmp: Path, train_args: list[str]) -> list[dict[str, str]]:
     """The ``progress.csv`` rows (timings and memory dropped) of a run at ``commit``."""
-    tree = tmp / f"wt-{commit}"
-    subprocess.run(["git", "worktree", "add", "--detach", str(tree), commit], cwd=ROOT, check=True,
-                   capture_output=True)
-    try:
+    with worktree(commit, tmp / f"wt-{commit}") as tree:
         run_dir = tmp / f"run-{commit}"
         env = dict(os.environ, PYTHONPATH=str(tree / "src"), MUJOCO_GL="egl")
         code = CHILD.format(src=str(tree / "src"))
         subprocess.run([sys.executable, "-c", code, "train", *train_args, "--run-dir", str(run_dir),
                         "--no-progress", "--torch-threads", "1"],
                        env=env, capture_output=True, text=True, check=True)
-        import csv
-
-        with open(run_dir / "progress.csv", newline="") as fh:
-            return [{k: v for k, v in row.items() if not k.startswith(SKIP)} for row in csv.DictReader(fh)]
-    finally:
-        subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=ROOT, check=False,
-                       capture_output=True)
+    with open(run_dir / "progress.csv", newline="") as fh:
+        return [{k: v for k, v in row.items() if not k.startswith(SKIP)} for row in csv.DictReader(fh)]
 
 
 def changed_columns(a: list[dict[str, str]], b: list[dict[str, str]]) -> list[str]:

@@ -11,8 +11,11 @@ and reports the first epoch at which their logs differ (``None``: identical). Id
 over whole epochs (rollouts, HER sampling, normalisers, updates, target updates, test episodes,
 checkpoints) mean the rest of the algorithm is the same, bit for bit.
 
-    python benchmarks/same_as_commit.py --commit 1f433af --env FetchPush-v4 --epochs 3 --seed 0 \\
+    python benchmarks/same_as_commit.py --commit 1f433af --env FetchPush-v4 --epochs 10 --seed 0 \\
         --out benchmarks/results/same_as_1f433af.json
+
+``--unpatched`` is the control: the working tree as it is, which must differ at the first epoch
+(``benchmarks/results/same_as_1f433af_unpatched.json``).
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from compare_runs import first_difference  # noqa: E402
+from gitutil import head_label, worktree  # noqa: E402
 
 OLD = """
 import sys
@@ -71,45 +75,41 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--epochs", type=int, default=3)
     p.add_argument("--n-cycles", type=int, default=None, help="default: the env's baselines value")
+    p.add_argument("--unpatched", action="store_true",
+                   help="a control: run the working tree as it is (row-by-row acting, default flags), "
+                   "which should differ from the earlier commit at once")
     p.add_argument("--out", type=Path, default=None)
     args = p.parse_args()
     train = ["train", "--env", args.env, "--seed", str(args.seed), "--epochs", str(args.epochs),
              "--no-progress", "--torch-threads", "1"]
     if args.n_cycles is not None:
         train += ["--n-cycles", str(args.n_cycles)]
-    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
-                          text=True, check=True).stdout.strip()
-    dirty = bool(subprocess.run(["git", "status", "--porcelain", "src"], cwd=ROOT, capture_output=True,
-                                text=True, check=True).stdout.strip())
-    with tempfile.TemporaryDirectory() as tmp_:
+    label = head_label()
+    with tempfile.TemporaryDirectory() as tmp_, worktree(args.commit, Path(tmp_) / "old") as tree:
         tmp = Path(tmp_)
-        tree = tmp / "old"
-        subprocess.run(["git", "worktree", "add", "--detach", str(tree), args.commit], cwd=ROOT,
-                       check=True, capture_output=True)
-        try:
-            jobs = {
-                "old": (OLD.format(src=str(tree / "src")), tree / "src", []),
-                "new": (BATCHED.format(src=str(ROOT / "src")), ROOT / "src", ["--no-flush-denormal"]),
-            }
-            procs = {}
-            for name, (code, src, extra) in jobs.items():
-                env = dict(os.environ, PYTHONPATH=str(src), MUJOCO_GL="egl")
-                procs[name] = subprocess.Popen(
-                    [sys.executable, "-c", code, *train, *extra, "--run-dir", str(tmp / name)],
-                    env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-            for name, proc in procs.items():
-                out, _ = proc.communicate()
-                if proc.returncode != 0:
-                    raise SystemExit(f"the {name} run failed:\n{out}")
-            diff = first_difference(tmp / "old", tmp / "new")
-        finally:
-            subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=ROOT, check=False)
+        jobs = {
+            "old": (OLD.format(src=str(tree / "src")), tree / "src", []),
+            "new": ((OLD if args.unpatched else BATCHED).format(src=str(ROOT / "src")), ROOT / "src",
+                    [] if args.unpatched else ["--no-flush-denormal"]),
+        }
+        procs = {}
+        for name, (code, src, extra) in jobs.items():
+            env = dict(os.environ, PYTHONPATH=str(src), MUJOCO_GL="egl")
+            procs[name] = subprocess.Popen(
+                [sys.executable, "-c", code, *train, *extra, "--run-dir", str(tmp / name)],
+                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        for name, proc in procs.items():
+            out, _ = proc.communicate()
+            if proc.returncode != 0:
+                raise SystemExit(f"the {name} run failed:\n{out}")
+        diff = first_difference(tmp / "old", tmp / "new")
     result = {
         "command": shlex.join(["python", "benchmarks/same_as_commit.py", *sys.argv[1:]]),
         "old_commit": args.commit,
-        "new_commit": head + ("+uncommitted" if dirty else ""),
-        "new_acting": "DDPG.act replaced by the batched torch forward of the code before ce7d529; "
-                      "--no-flush-denormal",
+        "new_commit": label,
+        "new_acting": ("unpatched (control)" if args.unpatched else
+                       "DDPG.act replaced by the batched torch forward of the code before ce7d529; "
+                       "--no-flush-denormal"),
         **diff,
     }
     text = json.dumps(result, indent=2)

@@ -21,6 +21,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from gitutil import head_label, worktree
+
 ROOT = Path(__file__).resolve().parent.parent
 
 CHILD = """
@@ -50,27 +52,18 @@ def main() -> None:
     p.add_argument("--parallel-update", action="store_true")
     p.add_argument("--out", type=Path, default=None)
     args = p.parse_args()
-    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
-                          text=True, check=True).stdout.strip()
-    dirty = bool(subprocess.run(["git", "status", "--porcelain", "src"], cwd=ROOT, capture_output=True,
-                                text=True, check=True).stdout.strip())
-    with tempfile.TemporaryDirectory() as tmp:
-        tree = Path(tmp) / "old"
-        subprocess.run(["git", "worktree", "add", "--detach", str(tree), args.commit], cwd=ROOT,
-                       check=True, capture_output=True)
-        try:
-            old, new = [], []
-            for rep in range(args.reps):
-                old.append(measure(tree / "src", args.cycles, args.vector_mode, args.parallel_update))
-                new.append(measure(ROOT / "src", args.cycles, args.vector_mode, args.parallel_update))
-                print(f"rep {rep}: {args.commit} {old[-1]['steps_per_s']:.0f} steps/s, "
-                      f"{head}{'+uncommitted' if dirty else ''} {new[-1]['steps_per_s']:.0f} steps/s", flush=True)
-        finally:
-            subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=ROOT, check=False)
+    label = head_label()
+    with tempfile.TemporaryDirectory() as tmp, worktree(args.commit, Path(tmp) / "old") as tree:
+        old, new = [], []
+        for rep in range(args.reps):
+            old.append(measure(tree / "src", args.cycles, args.vector_mode, args.parallel_update))
+            new.append(measure(ROOT / "src", args.cycles, args.vector_mode, args.parallel_update))
+            print(f"rep {rep}: {args.commit} {old[-1]['steps_per_s']:.0f} steps/s, "
+                  f"{label} {new[-1]['steps_per_s']:.0f} steps/s", flush=True)
     ratios = [n["steps_per_s"] / o["steps_per_s"] for o, n in zip(old, new, strict=True)]
     result = {
         "command": shlex.join(["python", "benchmarks/throughput_vs_commit.py", *sys.argv[1:]]),
-        "old_commit": args.commit, "new_commit": head + ("+uncommitted" if dirty else ""),
+        "old_commit": args.commit, "new_commit": label,
         "vector_mode": args.vector_mode, "parallel_update": args.parallel_update, "cycles": args.cycles,
         "old": {"median_steps_per_s": statistics.median(r["steps_per_s"] for r in old), "runs": old},
         "new": {"median_steps_per_s": statistics.median(r["steps_per_s"] for r in new), "runs": new},
