@@ -160,10 +160,13 @@ def fetchpush() -> str:
                      f"`same_as_1f433af.json`) | {text} |")
     xav = seeds(base / "ddpg-her-xavier")
     if xav:
-        xe, xepi, xys = curves(base / "ddpg-her-xavier")
-        xmed = np.median(xys, 0)
-        lines.append(f"| `--init xavier` (baselines' init), {len(xys)} seed(s) to epoch {int(xe[-1])} | "
-                     f"{reach_at(xe, xepi, xmed, 0.5)}; {reach_at(xe, xepi, xmed, 0.9)} |")
+        text, k = variant_cell(base / "ddpg-her-xavier")
+        ref = ""
+        if fl:
+            _, _, pys = curves(ours, done + fl)
+            ref = f", the {len(pys)} `ddpg-her` and `ddpg-her-flush` seeds there {np.median(pys, 0)[min(k, pys.shape[1] - 1)]:.2f}"
+        lines.append(f"| `--init xavier` (baselines' init: Xavier-uniform weights, zero biases; the sweep above with "
+                     f"`--variant \"ddpg-her-xavier=--init xavier\"`), {len(xav)} seed(s) to epoch {k + 1} | {text}{ref} |")
     bf = seeds(base / "ddpg-her-bf16")
     if bf:
         text, k = variant_cell(base / "ddpg-her-bf16")
