@@ -150,7 +150,7 @@ def fetchpush() -> str:
         lines.append(f"| `ddpg-her-flush`: the present code (with `--flush-denormal`, the default since 7362a9c; "
                      f"the sweep above with `--seeds {' '.join(d.name[4:] for d in fl)} --variant ddpg-her-flush=`), "
                      f"{len(fl)} seeds (epochs reached: {', '.join(str(int(r['epoch'])) for r in flast)}) | "
-                     f"{text}, `ddpg-her` there {med[min(k, len(med) - 1)]:.2f} |")
+                     f"{text}" + (f", `ddpg-her` there {med[k]:.2f}" if k < len(med) else "") + " |")
     same = result("same_as_1f433af.json")
     if fl and same is not None and same["first_different_epoch"] is None:
         pooled = done + fl
