@@ -164,7 +164,8 @@ def fetchpush() -> str:
         ref = ""
         if fl:
             _, _, pys = curves(ours, done + fl)
-            ref = f", the {len(pys)} `ddpg-her` and `ddpg-her-flush` seeds there {np.median(pys, 0)[min(k, pys.shape[1] - 1)]:.2f}"
+            if k < pys.shape[1]:  # the pooled seeds' median at the same epoch, where they have it
+                ref = f", the {len(pys)} `ddpg-her` and `ddpg-her-flush` seeds there {np.median(pys[:, k]):.2f}"
         lines.append(f"| `--init xavier` (baselines' init: Xavier-uniform weights, zero biases; the sweep above with "
                      f"`--variant \"ddpg-her-xavier=--init xavier\"`), {len(xav)} seed(s) to epoch {k + 1} | {text}{ref} |")
     bf = seeds(base / "ddpg-her-bf16")
