@@ -29,3 +29,11 @@ def head_label() -> str:
     dirty = bool(subprocess.run(["git", "status", "--porcelain", "src"], cwd=ROOT, capture_output=True,
                                 text=True, check=True).stdout.strip())
     return head + ("+uncommitted" if dirty else "")
+
+
+def cli_child(src: Path, patch: str = "") -> str:
+    """``python -c`` code that runs herrank's CLI (``sys.argv`` after ``-c``) with the package
+    imported from ``src`` (checked), after running ``patch`` (source lines, or nothing)."""
+    return (f"import sys\nimport herrank\n"
+            f"assert herrank.__file__.startswith({str(src)!r}), herrank.__file__\n"
+            f"{patch}\nfrom herrank.cli import main\nsys.exit(main())\n")

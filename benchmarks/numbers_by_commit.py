@@ -29,20 +29,10 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
-from gitutil import worktree
+from compare_runs import SKIP
+from gitutil import cli_child, worktree
 
 ROOT = Path(__file__).resolve().parent.parent
-SKIP = ("time/", "sys/")
-
-CHILD = """
-import sys
-import herrank
-assert herrank.__file__.startswith({src!r}), herrank.__file__
-from herrank.cli import main
-sys.exit(main())
-"""
-
-
 def src_commits(since: str) -> list[str]:
     """``since`` and every later commit (oldest first) that touched ``src/``."""
     out = subprocess.run(["git", "log", "--reverse", "--format=%h", f"{since}..HEAD", "--", "src"],
@@ -57,7 +47,7 @@ def run_at(commit: str, tmp: Path, train_args: list[str]) -> list[dict[str, str]
     with worktree(commit, tmp / f"wt-{commit}") as tree:
         run_dir = tmp / f"run-{commit}"
         env = dict(os.environ, PYTHONPATH=str(tree / "src"), MUJOCO_GL="egl")
-        code = CHILD.format(src=str(tree / "src"))
+        code = cli_child(tree / "src")
         subprocess.run([sys.executable, "-c", code, "train", *train_args, "--run-dir", str(run_dir),
                         "--no-progress", "--torch-threads", "1"],
                        env=env, capture_output=True, text=True, check=True)

@@ -33,24 +33,13 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from compare_runs import first_difference  # noqa: E402
-from gitutil import head_label, worktree  # noqa: E402
-
-OLD = """
-import sys
-import herrank
-assert herrank.__file__.startswith({src!r}), herrank.__file__
-from herrank.cli import main
-sys.exit(main())
-"""
+from gitutil import cli_child, head_label, worktree  # noqa: E402
 
 # The working tree, acting as the code before ce7d529 did: the actor on the whole batch of rows
 # in torch, then the same exploration draws.
-BATCHED = """
-import sys
+BATCHED_ACTING = """
 import numpy as np
 import torch
-import herrank
-assert herrank.__file__.startswith({src!r}), herrank.__file__
 from herrank.agent.ddpg import DDPG
 
 def act(self, o, g, explore, rng=None):
@@ -62,8 +51,6 @@ def act(self, o, g, explore, rng=None):
     return u
 
 DDPG.act = act
-from herrank.cli import main
-sys.exit(main())
 """
 
 
@@ -88,8 +75,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp_, worktree(args.commit, Path(tmp_) / "old") as tree:
         tmp = Path(tmp_)
         jobs = {
-            "old": (OLD.format(src=str(tree / "src")), tree / "src", []),
-            "new": ((OLD if args.unpatched else BATCHED).format(src=str(ROOT / "src")), ROOT / "src",
+            "old": (cli_child(tree / "src"), tree / "src", []),
+            "new": (cli_child(ROOT / "src", "" if args.unpatched else BATCHED_ACTING), ROOT / "src",
                     [] if args.unpatched else ["--no-flush-denormal"]),
         }
         procs = {}
