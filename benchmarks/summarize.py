@@ -182,6 +182,8 @@ def fetchpush() -> str:
                      f"{r[-1]['test/success_rate']:.2f} |")
         k = min(len(r), len(med))
         lines.append(f"| herrank `ddpg-her` median at the same {int(r[k - 1]['env_steps']):,} steps | {med[k - 1]:.2f} |")
+    present = [(v, f"`{v}`") for v in ("ddpg-her", "ddpg-her-flush", "ddpg-her-xavier") if seeds(base / v)]
+    lines += ["", per_seed_table(base, present, (0.5, 0.9))]
     return "\n".join(lines) + "\n"
 
 
