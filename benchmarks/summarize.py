@@ -2,9 +2,14 @@
 
     python benchmarks/summarize.py          # writes plots, benchmarks/results/summary.md, README.md
 
-Definitions: "median success" at an epoch is the median over seeds of each seed's test success
-(10 deterministic episodes), smoothed by a trailing mean over 5 epochs; "epoch to X" is the first
-epoch at which it reaches X. IQR bands in plots are the 25th-75th percentiles over seeds.
+Definitions (:mod:`herrank.stats`, which every table here uses): test successes are counted as
+integers (10 deterministic episodes an epoch); "smoothed success" is their exact trailing mean
+over 5 epochs; "median success" at an epoch is the median over seeds of the smoothed success;
+"episodes to X" of a seed is the episodes at the first epoch whose smoothed success reaches X
+(censored at the horizon if never); across seeds, the median curve's crossing, and the per-seed
+median (IQR) and IQM with a stratified-bootstrap 95 % CI (rliable). A ratio is IQM(DDPG+HER
+episodes) / IQM(variant episodes) with its bootstrap 95 % CI. IQR bands in plots are the
+25th-75th percentiles over seeds of the same smoothed success.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from herrank import stats
 from herrank.logger import read_progress
 from herrank.plot import plot_runs
 
@@ -32,16 +38,6 @@ def result(*parts: str) -> dict[str, Any] | None:
 def seeds(variant_dir: Path) -> list[Path]:
     """Seed directories of one variant that hold a progress.csv."""
     return sorted(d for d in variant_dir.glob("seed*") if (d / "progress.csv").exists())
-
-
-def smoothed(y: np.ndarray, k: int = 5) -> np.ndarray:
-    """Trailing mean over ``k`` epochs."""
-    c = np.cumsum(np.insert(y, 0, 0.0))
-    out = np.empty_like(y, dtype=float)
-    for i in range(len(y)):
-        lo = max(0, i + 1 - k)
-        out[i] = (c[i + 1] - c[lo]) / (i + 1 - lo)
-    return out
 
 
 def n_epochs(seed_dir: Path) -> int:
@@ -63,29 +59,95 @@ def longest_seeds(variant_dir: Path) -> tuple[list[Path], list[Path]]:
     return [d for d in ds if n[d] == top], [d for d in ds if n[d] < top]
 
 
+def runs_of(variant_dir: Path, dirs: list[Path] | None = None) -> list[stats.Run]:
+    """The runs (integer successes) of a variant's seeds, or of the seed directories ``dirs``."""
+    return [stats.load_run(d) for d in (dirs if dirs is not None else seeds(variant_dir))]
+
+
 def curves(variant_dir: Path, dirs: list[Path] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(epochs, episodes, per-seed smoothed success) over the epochs every seed has reached."""
-    runs = [read_progress(d / "progress.csv") for d in (dirs if dirs is not None else seeds(variant_dir))]
+    """(epochs, episodes, per-seed smoothed success) over the epochs every seed has reached.
+
+    For display (medians, IQR); crossings are found exactly with :mod:`herrank.stats`."""
+    runs = runs_of(variant_dir, dirs)
     n = min(len(r) for r in runs)
-    ys = np.stack([smoothed(np.array([row["test/success_rate"] for row in r[:n]])) for r in runs])
-    ep = np.array([r["epoch"] for r in runs[0][:n]])
-    episodes = np.array([r["episodes"] for r in runs[0][:n]])
-    return ep, episodes, ys
+    ys = np.stack([[float(x) for x in stats.smoothed(r.truncated(n))] for r in runs])
+    return runs[0].epochs[:n], runs[0].episodes[:n], ys
 
 
-def reach_at(ep: np.ndarray, episodes: np.ndarray, med: np.ndarray, level: float) -> str:
+def reach_at(runs: list[stats.Run], level: float) -> str:
     """``LEVEL at epoch E (N episodes)`` or ``LEVEL not reached by epoch E``."""
-    text = first_reach(ep, episodes, med, level)
+    text = first_reach(runs, level)
     return f"{level} {text}" if text.startswith("not") else f"{level} at {text}"
 
 
-def first_reach(ep: np.ndarray, episodes: np.ndarray, med: np.ndarray, level: float) -> str:
-    """``epoch E (N episodes)`` of the first median >= level, or 'not reached by epoch E'."""
-    hit = np.nonzero(med >= level)[0]
-    if len(hit) == 0:
-        return f"not reached by epoch {int(ep[-1])}"
-    i = hit[0]
-    return f"epoch {int(ep[i])} ({int(episodes[i]):,} episodes)"
+def first_reach(runs: list[stats.Run], level: float) -> str:
+    """``epoch E (N episodes)`` of the median curve's first crossing, or 'not reached by epoch E'."""
+    r = stats.median_reach(runs, level)
+    if r.censored:
+        return f"not reached by epoch {min(len(x) for x in runs)}"
+    return f"epoch {r.epoch} ({r.episodes:,} episodes)"
+
+
+STATS_HEADER = ("Uncertainty (`herrank.stats`): success is the exact trailing mean over 5 epochs of the "
+                "integer test successes (10 episodes an epoch); \"reaches\" is the first epoch at which it is "
+                ">= the level; a seed that never reaches it is censored at the horizon (the shortest run) "
+                f"and counted as the horizon; IQM with stratified-bootstrap 95 % CIs (rliable, {stats.REPS:,} "
+                "reps); ratio = IQM(DDPG+HER episodes) / IQM(variant episodes), above 1 is faster.")
+
+
+def stats_table(base: Path, present: list[tuple[str, str]], levels: tuple[float, ...],
+                ref: str = "ddpg-her", runs: dict[str, list[Path]] | None = None,
+                budgets: tuple[int, ...] = (), horizon: int | None = None) -> str:
+    """Per variant and level: the median curve's crossing, per-seed median (IQR), IQM with a
+    95 % CI, and the IQM ratio against ``ref`` with its CI. Censored seeds count as the horizon
+    (the variant's shortest run) and are counted in the table. ``budgets``: smoothed success at
+    those episode counts, IQM [95 % CI] over seeds."""
+    runs = runs or {v: seeds(base / v) for v, _ in present}
+    loaded = {v: runs_of(base / v, runs[v]) for v, _ in present if runs.get(v)}
+    if horizon is None:
+        horizon = min(int(r.episodes[-1]) for rs in loaded.values() for r in rs)
+    loaded = {v: [r.truncated(int(np.searchsorted(r.episodes, horizon, side="right"))) for r in rs]
+              for v, rs in loaded.items()}
+    lines = ["| variant | seeds | level | median curve reaches | per seed: median (IQR) | censored | "
+             "IQM [95 % CI] | ratio vs DDPG+HER, IQM [95 % CI] | interval excludes 1.0x |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    per_seed: dict[tuple[str, float], np.ndarray] = {}
+    for v, _ in present:
+        if v not in loaded:
+            continue
+        for lv in levels:
+            per_seed[v, lv] = np.array([r.episodes for r in stats.episodes_to_level(loaded[v], lv)], float)
+    for v, name in present:
+        if v not in loaded:
+            continue
+        rs = loaded[v]
+        for lv in levels:
+            reach = stats.episodes_to_level(rs, lv)
+            x = per_seed[v, lv]
+            med, q1, q3 = stats.quartiles(x)
+            est = stats.iqm_ci(x)
+            mc = stats.median_reach(rs, lv)
+            ratio_txt, excl = "-", "-"
+            if v != ref and (ref, lv) in per_seed:
+                r = stats.ratio_ci(per_seed[ref, lv], x)
+                ratio_txt, excl = r.text("{:.2f}") + "x", "yes" if r.excludes(1.0) else "no"
+            lines.append(f"| {name} | {len(rs)} | {lv} | {mc.text()} | {med:,.0f} ({q1:,.0f}-{q3:,.0f}) | "
+                         f"{sum(r.censored for r in reach)} of {len(reach)} | {est.text()} | {ratio_txt} | {excl} |")
+    out = "\n".join(lines)
+    if budgets:
+        bl = ["| variant | " + " | ".join(f"success at {b:,} episodes, IQM [95 % CI] (seeds)" for b in budgets) + " |",
+              "|---|" + "---|" * len(budgets)]
+        for v, name in present:
+            if v not in loaded:
+                continue
+            cells = []
+            for b in budgets:
+                vals = [x for r in loaded[v] if (x := stats.success_at(r, b)) is not None]
+                cells.append(f"{stats.iqm_ci(np.array([float(x) for x in vals])).text('{:.2f}')} ({len(vals)})"
+                             if vals else "-")
+            bl.append(f"| {name} | " + " | ".join(cells) + " |")
+        out += "\n\n" + "\n".join(bl)
+    return out
 
 
 def fetchreach() -> str:
@@ -110,7 +172,8 @@ def variant_cell(variant_dir: Path, dirs: list[Path] | None = None) -> tuple[str
     its last epoch' text, and the index of that epoch (to read another variant's median there)."""
     ep, episodes, ys = curves(variant_dir, dirs)
     med, q1, q3 = np.median(ys, 0), np.percentile(ys, 25, 0), np.percentile(ys, 75, 0)
-    return (f"{reach_at(ep, episodes, med, 0.5)}; {reach_at(ep, episodes, med, 0.9)}; "
+    rs = runs_of(variant_dir, dirs)
+    return (f"{reach_at(rs, 0.5)}; {reach_at(rs, 0.9)}; "
             f"median (IQR) at epoch {int(ep[-1])} {med[-1]:.2f} ({q1[-1]:.2f}-{q3[-1]:.2f})"), int(ep[-1]) - 1
 
 
@@ -137,8 +200,8 @@ def fetchpush() -> str:
         "![FetchPush](benchmarks/results/fetchpush/fetchpush.png)\n",
         "| | herrank DDPG+HER (`ddpg-her`: the code of 2026-12-13, before row-by-row acting and `--flush-denormal`, on an earlier machine) |\n|---|---|",
         f"| seeds | {len(ys)} (epochs reached: {', '.join(str(int(r['epoch'])) for r in last)}){in_progress(behind)} |",
-        f"| median success 0.5 | {first_reach(ep, episodes, med, 0.5)} |",
-        f"| median success 0.9 | {first_reach(ep, episodes, med, 0.9)} |",
+        f"| median success 0.5 | {first_reach(runs_of(ours, done), 0.5)} |",
+        f"| median success 0.9 | {first_reach(runs_of(ours, done), 0.9)} |",
         f"| median (IQR) at epoch {int(ep[-1])} | {med[-1]:.2f} ({q1[-1]:.2f}-{q3[-1]:.2f}) |",
         f"| wall-clock per epoch (median over epochs and seeds) | "
         f"{np.median([x['time/train_s'] + x['time/test_s'] for d in done for x in read_progress(d / 'progress.csv')]):.0f} s |",
@@ -184,6 +247,15 @@ def fetchpush() -> str:
         lines.append(f"| herrank `ddpg-her` median at the same {int(r[k - 1]['env_steps']):,} steps | {med[k - 1]:.2f} |")
     present = [(v, f"`{v}`") for v in ("ddpg-her", "ddpg-her-flush", "ddpg-her-xavier") if seeds(base / v)]
     lines += ["", per_seed_table(base, present, (0.5, 0.9))]
+    groups = {"ddpg-her": done, "ddpg-her-flush": fl, "pooled": done + fl, "ddpg-her-xavier": xav, "ddpg-her-bf16": bf}
+    names = [("ddpg-her", "`ddpg-her`"), ("ddpg-her-flush", "`ddpg-her-flush`"),
+             ("pooled", "`ddpg-her` + `ddpg-her-flush` (one algorithm)"), ("ddpg-her-xavier", "`--init xavier`"),
+             ("ddpg-her-bf16", "`--matmul-precision bf16`")]
+    cut = min(stats.load_run(d).episodes[-1] for ds in groups.values() for d in ds)
+    lines += ["", STATS_HEADER + f" Ratios against `ddpg-her`; every run cut at {cut:,} episodes (the shortest).", "",
+              stats_table(base, [(v, n) for v, n in names if groups[v]], (0.5, 0.9),
+                          runs={v: g for v, g in groups.items() if g}, budgets=(5000, 10000, int(cut)),
+                          horizon=int(cut))]
     return "\n".join(lines) + "\n"
 
 
@@ -343,10 +415,10 @@ RANK_VARIANTS = (("ddpg-her", "DDPG+HER"), ("ddpg-her-rank", "+ ranking (oracle,
                  ("ddpg-her-rank-ebp", "+ ranking + EBP"), ("ddpg-her-ercnn", "+ ranking (ER-CNN, filter)"))
 
 
-def episodes_to(ep: np.ndarray, episodes: np.ndarray, med: np.ndarray, level: float) -> int | None:
-    """Episodes at the first epoch whose median reaches ``level`` (None if never)."""
-    hit = np.nonzero(med >= level)[0]
-    return int(episodes[hit[0]]) if len(hit) else None
+def episodes_to(runs: list[stats.Run], level: float) -> int | None:
+    """Episodes at the median curve's first crossing of ``level`` (None if never)."""
+    r = stats.median_reach(runs, level)
+    return None if r.censored else r.episodes
 
 
 def per_seed_table(base: Path, present: list[tuple[str, str]], levels: tuple[float, ...]) -> str:
@@ -360,8 +432,8 @@ def per_seed_table(base: Path, present: list[tuple[str, str]], levels: tuple[flo
     for v, name in present:
         cells = {}
         for d in done[v]:
-            ep, episodes, ys = curves(base / v, [d])
-            cells[d.name] = " / ".join(f"{x:,}" if (x := episodes_to(ep, episodes, ys[0], lv)) else "-"
+            run = stats.load_run(d)
+            cells[d.name] = " / ".join(f"{x:,}" if (x := episodes_to([run], lv)) else "-"
                                        for lv in levels)
         lines.append(f"| {name} | " + " | ".join(cells.get(n, "unfinished") for n in all_seeds) + " |")
     return "\n".join(lines)
@@ -399,7 +471,8 @@ def interim_table(base: Path, present: list[tuple[str, str]], levels: tuple[floa
         ep, episodes, ys = curves(base / v, runs[v])
         ep, episodes, ys = ep[:cut], episodes[:cut], ys[:, :cut]
         med = np.median(ys, 0)
-        reach = {x: episodes_to(ep, episodes, med, x) for x in levels}
+        cut_runs = [r.truncated(cut) for r in runs_of(base / v, runs[v])]
+        reach = {x: episodes_to(cut_runs, x) for x in levels}
         if v == "ddpg-her":
             ref = reach
         cells, ratios = reach_cells(reach, ref, cut)
@@ -431,7 +504,7 @@ def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9), base
         med = np.median(ys, 0)
         q1, q3 = np.percentile(ys, 25, 0), np.percentile(ys, 75, 0)
         logs = [read_progress(d / "progress.csv") for d in done]
-        reach = {x: episodes_to(ep, episodes, med, x) for x in levels}
+        reach = {x: episodes_to(runs_of(base / v, done), x) for x in levels}
         if v == "ddpg-her":
             ref = reach
         cost = np.median([r["time/rank_s"] / r["time/train_s"] for lg in logs for r in lg if "time/rank_s" in r])  \
@@ -449,6 +522,11 @@ def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9), base
                     + f"{np.median(tail):.2f} ({np.percentile(tail, 25):.2f}-{np.percentile(tail, 75):.2f}) | "
                     + (f"{100 * cost:.2f} %" if cost == cost else "-") + f" | {filt_txt} | {agree_txt} |")
     rows.append("\n" + per_seed_table(base, present, levels))
+    done_runs = {v: longest_seeds(base / v)[0] for v, _ in present}
+    horizon = min(stats.load_run(d).episodes[-1] for ds in done_runs.values() for d in ds)
+    budgets = tuple(int(round(horizon * f / 1000) * 1000) for f in (1 / 3, 2 / 3, 1.0))
+    rows.append("\n" + STATS_HEADER + "\n\n" + stats_table(base, present, levels, runs=done_runs,
+                                                            budgets=budgets))
     interim = interim_table(base, present, levels)
     if interim:
         rows.append("\n" + interim)
@@ -650,7 +728,7 @@ def door() -> str:
         ep, episodes, ys = curves(vdir)
         med = np.median(ys, 0)
         text += ("\nDDPG+HER on the door, baselines schedule, "
-                 f"{len(ys)} seeds: median success 0.9 at {first_reach(ep, episodes, med, 0.9)}; "
+                 f"{len(ys)} seeds: median success 0.9 at {first_reach(runs_of(vdir), 0.9)}; "
                  f"median at epoch {int(ep[-1])}: {med[-1]:.2f}. "
                  "![door](benchmarks/results/door/door.png)\n")
     return text

@@ -57,3 +57,20 @@ def test_nbytes_matches_raw_arrays() -> None:
     buf = EpisodeBuffer(1000 * T, T, 3, 2, 1)
     raw = 1000 * ((T + 1) * 3 + (T + 1) * 2 + T * 2 + T * 1) * 4 + 1000 * (1 + 4)
     assert buf.nbytes() == raw
+
+
+def test_store_keeps_only_the_declared_info_fields(tmp_path) -> None:
+    """Handle-detector frames (10 x 128 x 128 x 3 uint8 an episode) and sim states ride on the
+    episodes to the rankers and detectors; the buffer keeps none of it, in memory or on disk."""
+    buf = EpisodeBuffer(1_000_000, T, 3, 2, 1)  # 250,000 episodes: frames would be 123 GB
+    ep = episodes(3, 0)
+    ep.final_info["handle_frames"] = np.ones((3, 10, 128, 128, 3), np.uint8)
+    ep.final_info["sim_state"] = np.ones((3, 40))
+    before = buf.nbytes()
+    buf.store(ep)
+    assert set(buf.final_info) == {"is_success"}
+    assert buf.nbytes() - before == buf.capacity * 8  # one float64 a row: is_success only
+    buf.save_chunk(tmp_path / "c.npz", 0, 3)
+    with np.load(tmp_path / "c.npz") as z:
+        assert {k for k in z.files if k.startswith("info.")} == {"info.is_success"}
+    assert set(buf.get(np.arange(3)).final_info) == {"is_success"}

@@ -14,7 +14,7 @@ import pytest
 import torch
 
 from herrank.agent.ddpg import DDPG
-from herrank.agent.precision import bf16_supported, matmul_precision
+from herrank.agent.precision import bf16_effective, matmul_precision
 from herrank.config import TrainConfig, preset
 from herrank.envs.make import EnvInfo, make_env_fns, make_vector_env
 from herrank.logger import read_progress
@@ -22,7 +22,8 @@ from herrank.rollout import EpisodeRollouts, RolloutWorker
 from herrank.train import Trainer
 
 INFO = EnvInfo(obs_dim=3, goal_dim=2, act_dim=2, max_u=1.0, horizon=10)
-bf16 = pytest.mark.skipif(not bf16_supported(), reason="no bfloat16 matmuls on this CPU")
+# Decided by what the CPU does: oneDNN may report bf16 support and still compute exact float32.
+bf16 = pytest.mark.skipif(not bf16_effective(), reason="the bf16 matmul knob has no effect here")
 
 
 def _batch(rng: np.random.Generator, n: int = 64) -> dict[str, np.ndarray]:
@@ -250,6 +251,23 @@ def test_bf16_matmuls_are_close_to_ieee_and_scoped() -> None:
     err = float((low.double() - exact).abs().max() / exact.abs().max())
     assert 1e-5 < err < 1e-2  # really rounded to bfloat16 inputs, and only that much
     assert float(((x @ w).double() - exact).abs().max() / exact.abs().max()) < 1e-5  # restored
+
+
+def test_bf16_request_warns_exactly_where_it_has_no_effect(tmp_path) -> None:
+    """A bf16 run warns (once) where the knob changes nothing, and then trains ieee's numbers;
+    where the knob works it does not warn."""
+    cfg = TrainConfig(**{**preset("fast", "herrank/PointGoal-v0"), "env_id": "herrank/PointGoal-v0",
+                         "epochs": 1, "matmul_precision": "bf16"})
+    tr = Trainer(cfg, tmp_path / "run", progress=False, tensorboard=False)
+    try:
+        warned = [m for m in tr.messages if "bf16 has no effect" in m]
+        assert len(warned) == (0 if bf16_effective() else 1)
+        assert tr.agent.bf16_active == bf16_effective()
+    finally:
+        tr.close()
+    if not bf16_effective():
+        assert _epochs(tmp_path, "bf16", epochs=1, matmul_precision="bf16") == \
+            _epochs(tmp_path, "ieee", epochs=1)
 
 
 def test_resume_may_switch_to_the_two_core_modes(tmp_path) -> None:

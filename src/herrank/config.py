@@ -110,7 +110,9 @@ class TrainConfig:
     matmul_precision: str = _f("ieee", "float32 matmuls of the gradient updates: 'ieee' (exact "
                                "float32, baselines) or 'bf16' (oneDNN computes them with bfloat16 "
                                "inputs and float32 accumulation, like TF32 on GPUs; weights, "
-                               "activations and Adam stay float32; needs AVX512-BF16 or AMX)")
+                               "activations and Adam stay float32; where oneDNN ignores the "
+                               "knob, as on CPUs without AVX512-BF16 or AMX, the run warns once "
+                               "and stays exact)")
     flush_denormal: bool = _f(True, "run the gradient and target updates with denormal floats "
                               "(below 1.2e-38) flushed to zero, as TensorFlow (and so baselines) "
                               "does; much faster Adam steps once moments decay that far. Per "

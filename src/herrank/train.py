@@ -183,6 +183,9 @@ class Trainer:
             f"ranker {cfg.ranker}, priority {cfg.priority}"
             + (f", filter keeps groups 0..{cfg.rank_threshold}" if self.scheme.filter else ""),
         ]
+        if cfg.matmul_precision == "bf16" and not self.agent.bf16_active:
+            self.messages.append("warning: --matmul-precision bf16 has no effect on this CPU "
+                                 "(oneDNN computes exact float32 here); this run is an ieee run")
 
     # ------------------------------------------------------------- the loop
     def _store(self, episodes: Episodes) -> None:

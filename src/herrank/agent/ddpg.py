@@ -30,10 +30,9 @@ from herrank.agent.networks import Actor, Critic, RowActor, init_
 from herrank.agent.noise import Exploration
 from herrank.agent.normalizer import Normalizer, actor_inputs
 from herrank.agent.parallel import ActorProcess
-from herrank.agent.precision import bf16_supported, flush_denormal, matmul_precision
+from herrank.agent.precision import bf16_effective, flush_denormal, matmul_precision
 from herrank.config import TrainConfig
 from herrank.envs.make import EnvInfo
-from herrank.errors import UsageError
 
 
 @dataclass(frozen=True)
@@ -53,9 +52,8 @@ class DDPG:
     def __init__(self, info: EnvInfo, cfg: TrainConfig, gamma: float) -> None:
         self.info, self.cfg, self.gamma = info, cfg, gamma
         self.max_u = info.max_u
-        if cfg.matmul_precision == "bf16" and not bf16_supported():
-            raise UsageError("--matmul-precision bf16 needs a CPU with AVX512-BF16 or AMX (oneDNN "
-                             "reports no bfloat16 support here); use ieee")
+        #: Whether the bf16 matmul knob really changes the GEMMs here (decided by trying it).
+        self.bf16_active = cfg.matmul_precision == "bf16" and bf16_effective()
         self.clip_return = 1.0 / (1.0 - gamma) if cfg.clip_return else float("inf")
         n_in = info.obs_dim + info.goal_dim
         self.o_norm = Normalizer(info.obs_dim, cfg.norm_eps, cfg.norm_clip)

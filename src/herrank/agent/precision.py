@@ -11,8 +11,28 @@ import torch
 
 
 def bf16_supported() -> bool:
-    """Whether oneDNN can run bfloat16 matmuls on this CPU (AVX512-BF16 or AMX)."""
+    """Whether oneDNN *reports* bfloat16 support on this CPU (AVX512-BF16 or AMX).
+
+    The report is not the behaviour: some CPUs report support while the float32 matmul knob
+    changes nothing. Decide with :func:`bf16_effective`.
+    """
     return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+
+
+def bf16_effective() -> bool:
+    """Whether ``--matmul-precision bf16`` changes float32 matmuls on this CPU, by trying it.
+
+    Multiplies two fixed random 64x64 float32 matrices with the knob on and off. bfloat16-rounded
+    inputs move the product by about 1e-3 relative; exact float32 moves it by nothing. A CPU on
+    which oneDNN ignores the knob (whatever it reports) gives identical products.
+    """
+    g = torch.Generator().manual_seed(0)
+    x = torch.randn(64, 64, generator=g)
+    w = torch.randn(64, 64, generator=g)
+    exact = x @ w
+    with matmul_precision("bf16"):
+        low = x @ w
+    return bool((low - exact).abs().max() > 1e-5 * exact.abs().max())
 
 
 @contextlib.contextmanager

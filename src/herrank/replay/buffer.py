@@ -9,17 +9,24 @@ import numpy as np
 from herrank.replay.episode import Episodes
 
 FIELDS = ("observation", "achieved_goal", "desired_goal", "action")
+#: The final-step info fields replay keeps per episode. Everything else an episode carries
+#: (sim states, handle-detector frames, timings) is for the rankers and detectors that see the
+#: episode before it is stored, and is not kept, nor written to buffer checkpoints.
+INFO_FIELDS = ("is_success",)
 
 
 class EpisodeBuffer:
     """Stores whole episodes in preallocated arrays ``(capacity, T(+1), dim)``.
 
     When full, the oldest episode is overwritten (FIFO). Beside the arrays it keeps per-episode
-    metadata: ``rank`` (int8, -1 while unranked), ``priority`` (float32) and the final-step info.
+    metadata: ``rank`` (int8, -1 while unranked), ``priority`` (float32) and the numeric
+    final-step info fields named in ``info_fields`` (default :data:`INFO_FIELDS`); other keys of
+    ``Episodes.final_info`` are dropped.
     """
 
     def __init__(
-        self, capacity_transitions: int, horizon: int, obs_dim: int, goal_dim: int, act_dim: int
+        self, capacity_transitions: int, horizon: int, obs_dim: int, goal_dim: int, act_dim: int,
+        info_fields: tuple[str, ...] = INFO_FIELDS,
     ) -> None:
         if capacity_transitions < horizon:
             raise ValueError(f"buffer of {capacity_transitions} transitions holds no episode of {horizon}")
@@ -35,6 +42,7 @@ class EpisodeBuffer:
         }
         self.rank = np.full(n, -1, np.int8)
         self.priority = np.ones(n, np.float32)
+        self.info_fields = info_fields
         self.final_info: dict[str, np.ndarray] = {}
         self.size = 0
         self.total_stored = 0
@@ -60,6 +68,8 @@ class EpisodeBuffer:
         for name in FIELDS:
             self.data[name][idx] = getattr(episodes, name)
         for key, value in episodes.final_info.items():
+            if key not in self.info_fields:
+                continue
             value = np.asarray(value)
             if key not in self.final_info:
                 if value.dtype.kind not in "biuf":
