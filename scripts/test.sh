@@ -1,8 +1,15 @@
 #!/usr/bin/env bash
-# The test command: set up, lint, then the fast test suite (long tests are marked slow).
+# The test command: set up, lint, type-check, then the whole test suite, slow tests included
+# (.ci/run calls this). `scripts/test.sh --fast` runs the daily subset (no slow tests).
+# Other arguments go to pytest.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
 .venv/bin/ruff check src tests experiments benchmarks
 .venv/bin/mypy
-OMP_NUM_THREADS=1 MUJOCO_GL=egl .venv/bin/python -m pytest -q "$@"
+marks=()
+if [ "${1:-}" = "--fast" ]; then
+  shift
+  marks=(-m "not slow")
+fi
+OMP_NUM_THREADS=1 MUJOCO_GL=egl .venv/bin/python -m pytest -q "${marks[@]}" "$@"

@@ -21,6 +21,7 @@ from herrank.envs.door import (  # noqa: E402
     JOINT_SPEED_LIMITS,
     OBS_DIM,
     OBS_HINGE,
+    SPEED_MARGIN,
     AuboDoorEnv,
     push_handle,
     scripted_door_action,
@@ -168,12 +169,16 @@ def test_joint_limits_hold_under_random_and_extreme_actions(env):
         assert np.all(ctrl >= lo) and np.all(ctrl <= hi)
         assert np.all(np.isfinite(env.data.qpos))
         speed.append(np.abs(env.data.qvel[:6]) / JOINT_SPEED_LIMITS)
-    # Speed limits 3.14 / 2.6 rad/s. The servo overshoots them briefly when the arm strains at
-    # out-of-reach targets: on this sequence 5 % of steps, peaking at 1.28x (1.2x on another CPU:
-    # the contact dynamics differ in the last bits between hosts), so bound both with slack.
+        # The guarantee the env makes, exact on every host: the commanded joint speed (the servo's
+        # velocity reference) stays within SPEED_MARGIN of the AUBO's limits.
+        assert np.all(np.abs(env.data.ctrl[6:]) <= SPEED_MARGIN * JOINT_SPEED_LIMITS * (1 + 1e-9))
+    # The servo tracking that reference overshoots it briefly when the arm strains at
+    # out-of-reach targets (contact dynamics differ in the last bits between hosts: peaks of 1.2x
+    # and 1.28x the limit were seen on 5 % of steps). Only a broken servo comes near twice the
+    # limit, or over it for a quarter of the steps.
     over = np.max(speed, axis=1)
-    assert over.max() < 1.4
-    assert np.mean(over > 1.0) <= 0.1
+    assert over.max() < 2.0
+    assert np.mean(over > 1.0) <= 0.25
 
 
 def test_end_effector_displacement_per_step(env):

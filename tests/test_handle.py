@@ -169,6 +169,7 @@ def door_policy(tmp_path_factory) -> Path:
     return run
 
 
+@pytest.mark.slow
 def test_gate_hands_over_only_on_a_positive(door_policy, tmp_path) -> None:
     from herrank.vision.gate import run_gated
 
@@ -188,6 +189,7 @@ def test_gate_hands_over_only_on_a_positive(door_policy, tmp_path) -> None:
     assert all(not r.success for r in res if r.false_handover)
 
 
+@pytest.mark.slow
 def test_train_with_online_detector_logs_accuracy(tmp_path) -> None:
     det = write_detector(tmp_path / "m.pt")
     run = tmp_path / "run"
@@ -232,6 +234,7 @@ def test_fit_handle_detector_with_augmentation_and_photo_folder(handle_data, tmp
     assert rep["eval:real"]["n"] == 6 and (tmp_path / "fit" / "confusion_real.png").is_file()
 
 
+@pytest.mark.slow
 def test_bad_handle_input(handle_data, tmp_path) -> None:
     one_error_line(herrank_cli("train", "--env", DOOR, "--handle-detector", str(tmp_path / "nope.pt"),
                                "--run-dir", str(tmp_path / "r0")), "does not exist")

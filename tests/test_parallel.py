@@ -129,6 +129,7 @@ def test_an_error_between_updates_stops_the_helper() -> None:
     agent.close()
 
 
+@pytest.mark.slow
 def test_helper_exits_when_the_learner_is_killed(tmp_path) -> None:
     code = (
         "import os, numpy as np\n"

@@ -21,22 +21,27 @@ def _train(*args: str) -> subprocess.Popen:
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
+@pytest.mark.slow
 def test_resume_after_sigkill_matches_uninterrupted(tmp_path) -> None:
     ref, run = tmp_path / "ref", tmp_path / "run"
     p = _train(*FLAGS, "--epochs", str(EPOCHS), "--run-dir", str(ref))
     assert p.wait(timeout=300) == 0, p.stderr.read()
 
-    p = _train(*FLAGS, "--epochs", str(EPOCHS), "--run-dir", str(run))
+    # The run to kill is asked for far more epochs than the reference, so the kill lands mid-run
+    # however fast the host is; it is frozen (SIGSTOP) the moment its second epoch is logged and
+    # then killed, and the resume shortens it to EPOCHS (a resume may change the length).
+    p = _train(*FLAGS, "--epochs", "1000", "--run-dir", str(run))
     deadline = time.time() + 300
-    while len(read_progress(run / "progress.csv")) < 2 and time.time() < deadline:
-        time.sleep(0.05)
-    time.sleep(0.3)  # now somewhere inside epoch 3
+    while not (run / "progress.csv").exists() or len(read_progress(run / "progress.csv")) < 2:
+        assert time.time() < deadline and p.poll() is None, "the run should log two epochs"
+        time.sleep(0.01)
+    os.kill(p.pid, signal.SIGSTOP)
     os.kill(p.pid, signal.SIGKILL)
     p.wait()
     done = len(read_progress(run / "progress.csv"))
     assert 2 <= done < EPOCHS, "the kill should land mid-run"
 
-    p = _train("--resume", str(run), "--no-progress")
+    p = _train("--resume", str(run), "--epochs", str(EPOCHS), "--no-progress")
     assert p.wait(timeout=300) == 0, p.stderr.read()
 
     rows, ref_rows = read_progress(run / "progress.csv"), read_progress(ref / "progress.csv")

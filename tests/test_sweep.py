@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import shutil
 
+import pytest
+
 from experiments import sweep
 from herrank.logger import read_progress
 
 
+@pytest.mark.slow
 def test_sweep_skips_and_protects_results(tmp_path, capsys) -> None:
     runs, results = tmp_path / "runs", tmp_path / "results"
     args = ["--env", "herrank/PointGoal-v0", "--epochs", "1", "--seeds", "0", "--runs", str(runs),

@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 
 import herrank
 from herrank.cli import main
@@ -18,6 +19,7 @@ def _run(tmp_path, name: str, **kw) -> list[dict[str, float]]:
     return read_progress(tmp_path / name / "progress.csv")
 
 
+@pytest.mark.slow
 def test_her_solves_point_env_and_plain_ddpg_does_not(tmp_path) -> None:
     her = _run(tmp_path, "her", epochs=30, n_test_rollouts=20, seed=1)
     plain = _run(tmp_path, "none", epochs=30, n_test_rollouts=20, seed=1, replay_strategy="none")

@@ -22,9 +22,10 @@ from herrank.vision.dataset import (
     group_from_name,
     load_split,
     parse_name,
+    read_image,
     stratified_splits,
 )
-from herrank.vision.fit import FitConfig, fit_cnn, load_cnn, lr_at, metrics, validate
+from herrank.vision.fit import FitConfig, fit_cnn, load_cnn, lr_at, metrics, predict, validate
 from herrank.vision.model import PaperCNN, feature_sizes, to_input
 from tests.cli_helpers import herrank_cli, one_error_line
 
@@ -213,7 +214,16 @@ def door_model(door_data) -> Path:
     return out / "model.pt"
 
 
-def test_cnn_ranker_agrees_with_the_oracle(door_run, door_model) -> None:
+@pytest.mark.slow
+def test_cnn_ranker_sees_the_data_set_pixels_and_learnt_them(door_run, door_data, door_model) -> None:
+    """The ranker's render -> crop -> resize path reproduces the data set's pixels exactly, so it
+    predicts what the fitted model predicts on the data set; and the fit learnt its training
+    images well above chance (balanced over groups).
+
+    Pixels and predictions are compared on one host, so this holds on every host; the scripted
+    door states (and with them the fit) differ in the last bits between CPUs, so the learning
+    check asks for much less than the fits reach (balanced training accuracy 0.9 to 1.0).
+    """
     from herrank.vision.ranker import CNNRanker
 
     with np.load(door_run / "episodes" / "epoch_00001.npz") as z:
@@ -223,15 +233,25 @@ def test_cnn_ranker_agrees_with_the_oracle(door_run, door_model) -> None:
                                                   "hinge_angle": z["opening"],
                                                   "ee_handle_distance": z["distance"]})
     ranker = CNNRanker(door_model, DOOR)
-    got = ranker.rank(episodes)
-    ranker.close()
-    oracle = DoorOracleRanker().rank(episodes)
-    # Fitted on 60 % of these very states: it must have learnt them, and the ranker's
-    # render -> resize -> predict path must reproduce the data set's pixels.
-    assert np.mean(got == oracle) >= 0.8, (got, oracle)
-    assert np.mean(got[oracle == 0] == 0) >= 0.8
+    try:
+        seen = ranker.images(episodes)
+        got = ranker.rank(episodes)
+    finally:
+        ranker.close()
+    rows = read_rows(door_data / "manifest.csv")
+    order = [int(r["episode"]) for r in rows]
+    stored = np.stack([read_image(door_data / "images" / r["file"], ranker.input_size, ranker.crop)
+                       for r in rows])
+    np.testing.assert_array_equal(seen[order], stored)
+    model, _ = load_cnn(door_model, task="rank")
+    np.testing.assert_array_equal(got[order], predict(model, stored))
+    train = [i for i, r in enumerate(rows) if r["split"] == "train"]
+    labels = np.array([int(rows[i]["group"]) for i in train])
+    m = metrics(labels, got[[order[i] for i in train]], 5)
+    assert m["balanced_accuracy"] >= 0.6, m
 
 
+@pytest.mark.slow
 def test_train_with_cnn_ranker_logs_agreement(door_model, tmp_path) -> None:
     run = tmp_path / "run"
     r = herrank_cli("train", "--env", DOOR, "--preset", "fast", "--epochs", "1", "--n-cycles", "2",
@@ -259,6 +279,7 @@ def test_fit_resume_continues(door_data, tmp_path) -> None:
 
 
 # ----------------------------------------------------------------- bad input
+@pytest.mark.slow
 def test_bad_data_dirs_and_models(door_data, door_model, tmp_path) -> None:
     empty = tmp_path / "empty"
     empty.mkdir()
@@ -323,6 +344,7 @@ def test_unreadable_and_mislabelled_files_are_skipped_and_reported(door_data, tm
     assert {s["file"] for s in ds.skipped} == {train[0]["file"], wrong["file"]}
 
 
+@pytest.mark.slow
 def test_log_episodes_resume_drops_logs_of_a_killed_epoch(tmp_path) -> None:
     run = tmp_path / "run"
     base = ["--preset", "fast", "--n-cycles", "2", "--no-progress", "--no-tensorboard"]

@@ -141,13 +141,22 @@ def confusion(labels: np.ndarray, pred: np.ndarray, n: int) -> np.ndarray:
 
 
 def metrics(labels: np.ndarray, pred: np.ndarray, n: int) -> dict[str, Any]:
-    """Accuracy, per-class accuracy (recall), precision and the confusion matrix."""
+    """Accuracy beside its floor and its balanced form, per-class accuracy (recall), precision
+    and the confusion matrix.
+
+    ``majority_class_accuracy`` is what always predicting this set's most common class scores;
+    ``balanced_accuracy`` is the mean per-class recall over the classes present (chance: 1/k).
+    """
     m = confusion(labels, pred, n)
     support = m.sum(1)
     predicted = m.sum(0)
+    recall = [float(m[k, k] / support[k]) if support[k] else None for k in range(n)]
+    present = [r for r in recall if r is not None]
     out = {
         "n": int(len(labels)), "accuracy": float(np.trace(m) / max(len(labels), 1)),
-        "per_class_accuracy": [float(m[k, k] / support[k]) if support[k] else None for k in range(n)],
+        "majority_class_accuracy": float(support.max() / max(len(labels), 1)),
+        "balanced_accuracy": float(np.mean(present)) if present else 0.0,
+        "per_class_accuracy": recall,
         "precision": [float(m[k, k] / predicted[k]) if predicted[k] else None for k in range(n)],
         "support": support.tolist(), "confusion": m.tolist(),
         "within_one_group": float(np.mean(np.abs(labels - pred) <= 1)) if len(labels) else 0.0,
