@@ -6,8 +6,13 @@ arrays, the size a transition-major buffer (SB3 style: obs, next_obs, goals, act
 per transition) would need, and the process RSS before and after. With ``--pid PID ...`` it
 also records the peak RSS (VmHWM) of running ``herrank train`` processes.
 
+With ``--door-detector`` it also trains the door env twice for a few epochs, one after the
+other in child processes, without and with ``--handle-detector`` (episodes then carry 10
+128x128x3 uint8 frames each), and records each run's peak RSS and the size of its buffer
+checkpoint: the frames reach the detector but not the replay buffer.
+
     herrank train --env FetchPush-v4 --epochs 2 --n-cycles 5 --run-dir runs/mem_probe --force
-    python benchmarks/memory.py [--pid PID ...] [--from-run runs/mem_probe]
+    python benchmarks/memory.py [--pid PID ...] [--from-run runs/mem_probe] [--door-detector]
 """
 
 from __future__ import annotations
@@ -15,6 +20,9 @@ from __future__ import annotations
 import argparse
 import json
 import resource
+import subprocess
+import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -42,12 +50,43 @@ def vm_hwm_mb(pid: int) -> float:
     return float("nan")
 
 
+def door_detector_runs(epochs: int, n_cycles: int) -> dict[str, dict[str, float]]:
+    """Peak RSS and buffer-checkpoint bytes of short door runs without and with a handle detector
+    (an untrained paper CNN: its accuracy does not matter for memory)."""
+    import torch
+
+    from herrank.vision.fit import FitConfig, model_payload
+    from herrank.vision.model import PaperCNN
+
+    out = {}
+    with tempfile.TemporaryDirectory() as d:
+        model = Path(d) / "detector.pt"
+        cfg = FitConfig(input_size=128, batch_norm=True)
+        torch.save(model_payload(PaperCNN(2, batch_norm=True), cfg, "handle",
+                                 {"env_id": "herrank/AuboDoor-v0", "image_size": 128}, 0.0, 0), model)
+        for name, extra in (("without", []), ("with --handle-detector", ["--handle-detector", str(model)])):
+            run = Path(d) / name.split()[0]
+            subprocess.run([sys.executable, "-m", "herrank.cli", "train", "--env", "herrank/AuboDoor-v0",
+                            "--epochs", str(epochs), "--n-cycles", str(n_cycles), "--run-dir", str(run),
+                            "--no-progress", "--no-tensorboard", *extra], check=True)
+            rows = read_progress(run / "progress.csv")
+            chunks = list((run / "checkpoints" / "buffer").glob("*.npz"))
+            out[name] = {"epochs": len(rows), "episodes": int(rows[-1]["episodes"]),
+                         "peak_rss_mb": float(rows[-1]["sys/peak_rss_mb"]),
+                         "buffer_checkpoint_mb": sum(c.stat().st_size for c in chunks) / 2**20}
+    return out
+
+
 def main() -> None:
     """Measure and write ``benchmarks/results/memory.json``."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--pid", type=int, nargs="*", default=[])
     p.add_argument("--from-run", type=Path, nargs="*", default=[],
                    help="herrank run dirs whose progress.csv logged sys/peak_rss_mb")
+    p.add_argument("--door-detector", action="store_true",
+                   help="also train the door env without and with --handle-detector")
+    p.add_argument("--door-epochs", type=int, default=2)
+    p.add_argument("--door-cycles", type=int, default=10)
     p.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "memory.json")
     args = p.parse_args()
     before = rss_mb()
@@ -65,7 +104,10 @@ def main() -> None:
     episode_raw = buf.capacity * ((T + 1) * (OBS + GOAL) + T * (GOAL + ACT)) * f4
     transition_raw = 1_000_000 * (2 * OBS + 2 * GOAL + GOAL + ACT + 1 + 1) * f4
     result = {
-        "command": "python benchmarks/memory.py",
+        "command": "python benchmarks/memory.py"
+                   + "".join(f" --from-run {r}" for r in args.from_run)
+                   + (f" --door-detector --door-epochs {args.door_epochs} --door-cycles {args.door_cycles}"
+                      if args.door_detector else ""),
         "buffer_transitions": 1_000_000, "episodes": buf.capacity,
         "buffer_nbytes_mb": buf.nbytes() / 2**20,
         "episode_arrays_raw_mb": episode_raw / 2**20,
@@ -84,6 +126,8 @@ def main() -> None:
         rows = read_progress(run / "progress.csv")
         result["training_processes"].append({"run": str(run), "epochs": len(rows),
                                              "peak_rss_mb": rows[-1]["sys/peak_rss_mb"]})
+    if args.door_detector:
+        result["door_handle_detector"] = door_detector_runs(args.door_epochs, args.door_cycles)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps(result, indent=2))

@@ -306,6 +306,40 @@ def throughput() -> str:
             + update_kernels())
 
 
+POOLED_INVOCATIONS = ("t1_par_episodes", "t1_par_episodes_rerun", "t1_par_episodes_third")
+
+
+def throughput_doc_table() -> str:
+    """docs/throughput.md's table: every invocation's median ratio and per-repetition ratios,
+    and the pooled repetitions of the three invocations of the fastest exact setting."""
+    rows = ["| herrank setting | ratio to SB3 (median) | per repetition | SB3 steps/s (min-max) | file |",
+            "|---|---|---|---|---|"]
+    for name, label in THROUGHPUT_SETTINGS.items():
+        d = result(f"throughput_{name}.json")
+        if d is None:
+            continue
+        sb3 = [r["steps_per_s"] for r in d["sb3"]["runs"]]
+        rows.append(f"| {label} | **{d['ratio_median']:.2f}x** | {', '.join(f'{x:.2f}' for x in d['ratio_per_rep'])} | "
+                    f"{min(sb3):.0f}-{max(sb3):.0f} | `throughput_{name}.json` |")
+    pooled = [x for n in POOLED_INVOCATIONS if (d := result(f"throughput_{n}.json")) for x in d["ratio_per_rep"]]
+    text = "\n".join(rows) + "\n"
+    if pooled:
+        est = stats.iqm_ci(np.array(pooled))
+        text += (f"\nOver the {len(POOLED_INVOCATIONS)} invocations of `--parallel-update --vector-mode episodes`, the "
+                 f"{len(pooled)} repetitions have a median ratio of {np.median(pooled):.2f}x, an IQM of "
+                 f"{est.text('{:.2f}')}x (95 % CI), and range from {min(pooled):.2f}x to {max(pooled):.2f}x; "
+                 f"{sum(x >= 3.0 for x in pooled)} of {len(pooled)} are at 3x or more.\n")
+    return text
+
+
+def splice(path: Path, tag: str, body: str) -> None:
+    """Replace the text between ``<!-- TAG:begin -->`` and ``<!-- TAG:end -->`` in ``path``."""
+    text = path.read_text()
+    new = re.sub(rf"<!-- {tag}:begin -->.*<!-- {tag}:end -->",
+                 lambda _: f"<!-- {tag}:begin -->\n{body}<!-- {tag}:end -->", text, flags=re.S)
+    path.write_text(new)
+
+
 def vs_commit() -> str:
     """herrank against an earlier commit of itself, from throughput_vs_*.json."""
     out = []
@@ -407,7 +441,23 @@ def memory() -> str:
             f"| raw size of its episode arrays | {d['episode_arrays_raw_mb']:.1f} |\n"
             f"| a transition-major buffer (obs, next obs, goals, action, reward, done) | {d['transition_major_raw_mb']:.1f} |\n"
             f"| RSS growth while filling it | {d['rss_growth_on_fill_mb']:.1f} |\n"
-            + (f"| peak RSS of FetchPush training processes | {procs} |\n" if procs else ""))
+            + (f"| peak RSS of FetchPush training processes | {procs} |\n" if procs else "")
+            + door_detector_memory(d))
+
+
+def door_detector_memory(d: dict[str, Any]) -> str:
+    """Peak RSS and buffer-checkpoint size of door runs without and with a handle detector."""
+    runs = d.get("door_handle_detector")
+    if not runs:
+        return ""
+    rows = [f"| {name} | {r['episodes']} | {r['peak_rss_mb']:.0f} | {r['buffer_checkpoint_mb']:.2f} |"
+            for name, r in runs.items()]
+    return ("\nDoor runs one after the other (`" + d["command"] + "`): the handle detector's frames "
+            "(10 of 128x128x3 uint8 an episode) reach the detector, not the replay buffer, so the "
+            "buffer checkpoint is the same size; the difference in peak RSS lies outside the buffer (the "
+            "detector, its frames and the end-effector renderer; not broken down further).\n\n"
+            "| door run | episodes | peak RSS (MiB) | buffer checkpoint (MiB) |\n|---|---|---|---|\n"
+            + "\n".join(rows) + "\n")
 
 
 RANK_VARIANTS = (("ddpg-her", "DDPG+HER"), ("ddpg-her-rank", "+ ranking (oracle, filter)"),
@@ -734,18 +784,75 @@ def door() -> str:
     return text
 
 
+def headline() -> str:
+    """The README's one table: each row a result with the page that holds its details."""
+    rows = ["| result | seeds | figure (IQM [95 % CI] over seeds) | details |", "|---|---|---|---|"]
+    push = RES / "fetchpush"
+    pooled = [d for v in ("ddpg-her", "ddpg-her-flush") for d in longest_seeds(push / v)[0]]
+    if pooled:
+        rs = [r.truncated(150) for r in runs_of(push, pooled)]
+        reach = stats.episodes_to_level(rs, 0.9)
+        x = np.array([r.episodes for r in reach], float)
+        mc = stats.median_reach(rs, 0.9)
+        rows.append(f"| FetchPush-v4 DDPG+HER (baselines, one worker): episodes to 0.9 | {len(rs)} | "
+                    f"{stats.iqm_ci(x).text()} ({sum(r.censored for r in reach)} seeds censored at {min(int(r.episodes[-1]) for r in rs):,}); "
+                    f"median curve {mc.text()} | [results](docs/results.md#fetchpush-v4-baselines-single-worker-schedule-50-cycles-x-2-episodes-40-updates-of-256) |")
+    for task, env_id, level, anchor in (("fetchpush", "FetchPush-v4", 0.9, "experience-ranking-on-fetchpush-v4"),
+                                        ("fetchpickandplace", "FetchPickAndPlace-v4", 0.5,
+                                         "experience-ranking-on-fetchpickandplace-v4")):
+        her, rank = longest_seeds(RES / task / "ddpg-her")[0], longest_seeds(RES / task / "ddpg-her-rank")[0]
+        if her and rank:
+            a, b = runs_of(RES / task, her), runs_of(RES / task, rank)
+            h = min(int(r.episodes[-1]) for r in a + b)
+            xa = np.array([r.episodes for r in stats.episodes_to_level(a, level, horizon=h)], float)
+            xb = np.array([r.episodes for r in stats.episodes_to_level(b, level, horizon=h)], float)
+            r = stats.ratio_ci(xa, xb)
+            verdict = "excludes 1.0x" if r.excludes(1.0) else "includes 1.0x: no measured effect"
+            rows.append(f"| {env_id} oracle ranking (paper's filter) vs DDPG+HER: episode ratio at {level} | "
+                        f"{len(b)} vs {len(a)} | {r.text('{:.2f}')}x, interval {verdict} | [results](docs/results.md#{anchor}) |")
+    d = result("throughput_t1_par_episodes_third.json")
+    pooled_r = [x for n in POOLED_INVOCATIONS if (dd := result(f"throughput_{n}.json")) for x in dd["ratio_per_rep"]]
+    if d is not None and pooled_r:
+        rows.append(f"| FetchPush-v4 env steps/s against SB3 DDPG+HER (earlier peer: tau 0.05 per step, no "
+                    f"normaliser), `--parallel-update --vector-mode episodes` | {len(pooled_r)} repetitions | "
+                    f"{stats.iqm_ci(np.array(pooled_r)).text('{:.2f}')}x | [throughput](docs/throughput.md) |")
+    fair = result("throughput_fair_t1.json")
+    if fair is not None:
+        rows.append(f"| FetchPush-v4 env steps/s against the fair SB3 peer, one core each | {len(fair['ratio_per_rep'])} "
+                    f"repetitions | {stats.iqm_ci(np.array(fair['ratio_per_rep'])).text('{:.2f}')}x | "
+                    "[throughput](docs/throughput.md) |")
+    for name, what in (("door", "door"), ("fetchpush", "FetchPush")):
+        ev = RES / "ercnn" / name / "fit-runsplit" / "eval_test.json"
+        if ev.exists():
+            t = json.loads(ev.read_text())["test"]
+            rows.append(f"| ER-CNN ({what}), test runs unseen in training: balanced accuracy | 1 fit | "
+                        f"{100 * t['balanced_accuracy']:.1f} % (plain {100 * t['accuracy']:.1f} %, majority "
+                        f"class {100 * t['majority_class_accuracy']:.1f} %; the paper's 80.2 % is plain accuracy on its "
+                        "own data) | [ercnn](docs/ercnn.md) |")
+    ev = RES / "handle" / "fit-episodesplit" / "eval_test.json"
+    if ev.exists():
+        t = json.loads(ev.read_text())["test"]
+        rows.append(f"| handle detector, test episodes unseen in training: accuracy | 1 fit | "
+                    f"{100 * t['accuracy']:.1f} % (balanced {100 * t['balanced_accuracy']:.1f} %, majority class "
+                    f"{100 * t['majority_class_accuracy']:.1f} %) | [handle](docs/handle.md) |")
+    return "\n".join(rows) + "\n"
+
+
 def main() -> None:
-    """Write the summary and splice it into README.md."""
+    """Write docs/results.md (every table), the README's headline table and docs/throughput.md's."""
     parts = [p for p in (fetchreach(), fetchpush(), ranking("fetchpush", "FetchPush-v4"),
-                         ranking("fetchpickandplace", "FetchPickAndPlace-v4"), pointpush(), ercnn(), handle(), throughput(), memory(), door()) if p]
+                         ranking("fetchpickandplace", "FetchPickAndPlace-v4"), pointpush(), ercnn(), handle(),
+                         throughput(), memory(), door()) if p]
     body = "\n".join(parts)
     (RES / "summary.md").write_text(body)
-    readme = ROOT / "README.md"
-    text = readme.read_text()
-    new = re.sub(r"<!-- results:begin -->.*<!-- results:end -->",
-                 lambda _: f"<!-- results:begin -->\n{body}\n<!-- results:end -->", text, flags=re.S)
-    readme.write_text(new)
-    print(body)
+    page = ("# Results\n\nGenerated by `python benchmarks/summarize.py` from the committed files under "
+            "`benchmarks/results/`; do not edit by hand. Definitions (smoothing, episodes to a level, "
+            "censoring, IQM, intervals, ratios) are in `herrank.stats` and in each table's header.\n\n"
+            + re.sub(r"\]\((benchmarks|docs)/", lambda m: f"](../{m.group(1)}/", body))
+    (ROOT / "docs" / "results.md").write_text(page)
+    splice(ROOT / "docs" / "throughput.md", "throughput-table", throughput_doc_table())
+    splice(ROOT / "README.md", "headline", headline())
+    print(headline())
 
 
 if __name__ == "__main__":

@@ -1,12 +1,17 @@
-"""Throughput on FetchPush-v4: herrank vs Stable-Baselines3 DDPG + HerReplayBuffer, side by side.
+"""Throughput on FetchPush-v4: herrank vs a Stable-Baselines3 peer, side by side in one process.
 
-Both use the baselines single-worker schedule: 3x256 actor and critic, batch 256, 2 episodes
-(100 env steps) then 40 gradient updates, HER future with k=4, buffer 1e6. Each repetition
-times herrank then SB3 in this one process, so both see the same machine state; we report the
-median steps/s over repetitions (env steps per second *including* training) and the ratio.
+The default peer is the fair SB3 DDPG + HerReplayBuffer (``sb3_peer.FAIR_PEER_TABLE``): the
+baselines single-worker schedule (3x256 networks, batch 256, 2 episodes then 40 updates, HER
+future k=4, buffer 1e6), baselines' polyak as a per-step tau, and ``VecNormalize`` on the
+observation keys. ``--peer tqc`` times rl-baselines3-zoo's tuned FetchPush TQC entry instead.
+Each repetition times herrank then the peer, so both see the same machine state; the result is
+the median steps/s over repetitions (env steps per second *including* training) and the ratio.
+Results go to ``benchmarks/results/throughput_{fair,tqc}_t<threads>...json``.
 
-    python benchmarks/throughput.py --reps 3 --cycles 20 --threads 1
-    python benchmarks/throughput.py --reps 3 --cycles 20 --threads 2   # on an otherwise idle machine
+    python benchmarks/throughput.py --reps 5 --cycles 10 --threads 1     # one core each
+    python benchmarks/throughput.py --reps 5 --cycles 10 --threads 1 --parallel-update \
+        --vector-mode episodes --sb3-threads 2                           # on two idle cores
+    python benchmarks/throughput.py --reps 3 --cycles 5 --threads 1 --peer tqc --tqc-steps 200
 
 herrank's breakdown (env step, actor inference, HER sampling, update) comes from its timers.
 """
@@ -55,35 +60,39 @@ def bench_herrank(cycles: int, threads: int, vector_mode: str, parallel_update: 
             "share_helper_wait": row.get("time/helper_wait_s", 0.0) / t}
 
 
-def bench_sb3(cycles: int, threads: int, precision: str = "ieee",
-              fast_env: bool = False) -> dict[str, float]:
-    """Steps/s of SB3 DDPG + HerReplayBuffer over ``cycles * 100`` steps (after a warm-up).
+def bench_sb3(cycles: int, threads: int, precision: str = "ieee", fast_env: bool = False,
+              peer: str = "ddpg", tqc_steps: int = 200) -> dict[str, float]:
+    """Steps/s of an SB3 peer (``sb3_peer``) over ``cycles * 100`` steps (after a warm-up).
 
-    ``precision`` ``bf16`` runs all of SB3's learning (updates and inference) under oneDNN's
-    bfloat16 float32-matmul mode, the same knob herrank's ``--matmul-precision bf16`` turns.
-    ``fast_env`` gives SB3's env herrank's exact, faster Fetch step (:mod:`herrank.envs.fast`;
-    herrank's own envs always have it), to show what that part is worth.
+    ``peer`` ``ddpg``: the fair DDPG + HerReplayBuffer peer (per-step tau matched to baselines'
+    polyak, ``VecNormalize`` on the observation keys; ``sb3_peer.FAIR_PEER_TABLE``). ``tqc``:
+    rl-baselines3-zoo's tuned FetchPush TQC entry, timed over ``tqc_steps`` steps (one update of
+    batch 2048 per step). ``precision`` ``bf16`` runs SB3's learning under oneDNN's bfloat16
+    float32-matmul mode, the knob herrank's ``--matmul-precision bf16`` turns. ``fast_env`` gives
+    SB3's env herrank's exact, faster Fetch step (:mod:`herrank.envs.fast`).
     """
-    import gymnasium as gym
-    import gymnasium_robotics
-    from sb3_peer import make_sb3_ddpg
+    from sb3_peer import make_sb3_ddpg, make_vec_env, make_zoo_tqc
 
-    gym.register_envs(gymnasium_robotics)
     torch.set_num_threads(threads)
-    env = gym.make(ENV)
+    venv = make_vec_env(ENV, seed=0, normalize=peer == "ddpg")
     if fast_env:
         from herrank.envs.fast import speed_up_fetch
 
-        assert speed_up_fetch(env)
-    model = make_sb3_ddpg(env, seed=0, learning_starts=500)
-    model.learn(total_timesteps=1000)  # warm-up, includes learning_starts
-    steps = cycles * 100
+        assert speed_up_fetch(venv.unwrapped.envs[0] if hasattr(venv, "venv") else venv.envs[0])
+    if peer == "ddpg":
+        model = make_sb3_ddpg(venv, seed=0, learning_starts=500)
+        model.learn(total_timesteps=1000)  # warm-up, includes learning_starts
+        steps = cycles * 100
+    else:
+        model = make_zoo_tqc(venv, seed=0, learning_starts=500)
+        model.learn(total_timesteps=600)  # warm-up, includes learning_starts and a few updates
+        steps = tqc_steps
     with matmul_precision(precision):
         tic = time.perf_counter()
         model.learn(total_timesteps=steps, reset_num_timesteps=False)
         dt = time.perf_counter() - tic
-    env.close()
-    return {"steps_per_s": steps / dt, "updates_per_s": steps * 0.4 / dt}
+    venv.close()
+    return {"steps_per_s": steps / dt, "updates_per_s": steps * (0.4 if peer == "ddpg" else 1.0) / dt}
 
 
 def main() -> None:
@@ -102,6 +111,9 @@ def main() -> None:
                    help="the same knob around SB3's learn() (default: --matmul-precision)")
     p.add_argument("--sb3-fast-env", action="store_true",
                    help="give SB3's env herrank's faster Fetch step too (exact)")
+    p.add_argument("--peer", choices=("ddpg", "tqc"), default="ddpg",
+                   help="ddpg: the fair SB3 DDPG+HER peer; tqc: RL-Zoo's tuned FetchPush TQC entry")
+    p.add_argument("--tqc-steps", type=int, default=200, help="timed steps of the TQC peer")
     p.add_argument("--out", type=Path, default=None)
     args = p.parse_args()
     sb3_precision = args.sb3_matmul_precision or args.matmul_precision
@@ -110,7 +122,7 @@ def main() -> None:
         ours.append(bench_herrank(args.cycles, args.threads, args.vector_mode, args.parallel_update,
                                   args.matmul_precision))
         sb3.append(bench_sb3(args.cycles, args.sb3_threads or args.threads, sb3_precision,
-                             args.sb3_fast_env))
+                             args.sb3_fast_env, args.peer, args.tqc_steps))
         print(f"rep {rep}: herrank {ours[-1]['steps_per_s']:.0f} steps/s, SB3 {sb3[-1]['steps_per_s']:.0f} steps/s",
               flush=True)
     med = {k: statistics.median(r[k] for r in ours) for k in ours[0]}
@@ -124,7 +136,10 @@ def main() -> None:
                    + (f" --matmul-precision {args.matmul_precision}" if args.matmul_precision != "ieee" else "")
                    + (f" --sb3-matmul-precision {args.sb3_matmul_precision}" if args.sb3_matmul_precision else "")
                    + (" --sb3-fast-env" if args.sb3_fast_env else "")
+                   + (f" --peer tqc --tqc-steps {args.tqc_steps}" if args.peer == "tqc" else "")
                    + (f" --out {args.out}" if args.out else ""),
+        "peer": args.peer, "peer_config": "sb3_peer.FAIR_PEER_TABLE" if args.peer == "ddpg" else "sb3_peer.make_zoo_tqc",
+        "cpus_allowed": len(__import__("os").sched_getaffinity(0)),
         "env": ENV, "threads": args.threads, "vector_mode": args.vector_mode,
         "parallel_update": args.parallel_update, "sb3_threads": args.sb3_threads or args.threads,
         "matmul_precision": args.matmul_precision, "sb3_matmul_precision": sb3_precision,
@@ -139,7 +154,7 @@ def main() -> None:
         "ratio_per_rep": ratios,
         "ratio_median": statistics.median(ratios),
     }
-    name = f"throughput_t{args.threads}" + ("_par" if args.parallel_update else "") + (
+    name = ("throughput_fair" if args.peer == "ddpg" else "throughput_tqc") + f"_t{args.threads}" + ("_par" if args.parallel_update else "") + (
         f"_{args.vector_mode}" if args.vector_mode != "sync" else "") + (
         f"_{args.matmul_precision}" if args.matmul_precision != "ieee" else "") + (
         f"_sb3{sb3_precision}" if sb3_precision != args.matmul_precision else "") + (

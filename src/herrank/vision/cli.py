@@ -62,6 +62,14 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                    help="render at most this many per group (default: no cap)")
     d.add_argument("--splits", type=_fractions, default=(0.7, 0.15, 0.15),
                    help="train,val,test fractions (default: 0.7,0.15,0.15)")
+    d.add_argument("--split-by", choices=("episode", "frame"), default="episode",
+                   help="handle: give each approach episode (with its own env seed) one split, so "
+                   "no test frame comes from a training episode (default), or split the frames "
+                   "(test frames then sit a few steps from training frames)")
+    d.add_argument("--test-run", type=Path, nargs="+", default=(), metavar="RUN_DIR",
+                   help="rank: runs (among --from-run) whose images are all test images; the "
+                   "others are split train/val, so the test set shares no run or episode with "
+                   "training (default: split every run's images)")
     d.add_argument("--seed", type=int, default=0)
     d.add_argument("--force", action="store_true", help="replace a data set already in OUT")
     d.add_argument("--no-progress", action="store_true")
@@ -149,7 +157,8 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
 
     meta = build_rank_dataset(args.from_run, args.out, size=args.size, max_images=args.max_images,
                               per_group=args.per_group, splits=args.splits, seed=args.seed,
-                              progress=not args.no_progress, force=args.force)
+                              progress=not args.no_progress, force=args.force,
+                              test_runs=args.test_run)
     print(f"{meta['n_images']} images of {meta['env_id']} in {args.out} "
           f"(edges {meta['edges']}; {len(meta['skipped'])} skipped)")
     print(format_histogram(meta))
@@ -165,7 +174,7 @@ def _cmd_handle_dataset(args: argparse.Namespace) -> int:
         meta = build_handle_dataset(args.out, args.env, tuple(args.per_class), args.randomize,
                                     args.policy, size=args.size, splits=args.splits, seed=args.seed,
                                     camera=args.camera, progress=not args.no_progress,
-                                    force=args.force)
+                                    force=args.force, split_by=args.split_by)
     print(f"{meta['n_images']} handle-detector images in {args.out}: "
           f"no_handle {meta['histogram'][0]}, handle {meta['histogram'][1]}"
           + (f"; {meta['ambiguous_dropped']} partly visible frames dropped" if "ambiguous_dropped" in meta else "")

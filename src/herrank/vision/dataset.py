@@ -138,8 +138,15 @@ def select_episodes(log: EpisodeLog, edges: Sequence[float], max_images: int | N
 
 def build_rank_dataset(runs: Sequence[Path], out: Path, size: int = 256, max_images: int | None = None,
                        per_group: int | None = None, splits: Sequence[float] = (0.7, 0.15, 0.15),
-                       seed: int = 0, progress: bool = True, force: bool = False) -> dict[str, Any]:
+                       seed: int = 0, progress: bool = True, force: bool = False,
+                       test_runs: Sequence[Path] = ()) -> dict[str, Any]:
     """Algorithm 2: render the logged final states, name them, group them by name, split them.
+
+    Without ``test_runs`` every image gets a split by ``splits``, stratified by group (images of
+    one run then share epochs across splits). With ``test_runs`` (some of ``runs``), every image of
+    those runs is a test image and the other runs' images are split into train and val in the
+    ratio of ``splits``' first two fractions: the test set is disjoint from training by episode
+    and by run (training seed).
 
     Returns the ``dataset.json`` content (histogram, split counts, skipped files, ...).
     """
@@ -150,6 +157,11 @@ def build_rank_dataset(runs: Sequence[Path], out: Path, size: int = 256, max_ima
     out = Path(out)
     if (out / MANIFEST).exists() and not force:
         raise UsageError(f"{out} already holds a data set; pass --force to replace it")
+    held_out = {str(r) for r in test_runs}
+    if held_out - {str(r) for r in runs}:
+        raise UsageError(f"--test-run {sorted(held_out - {str(r) for r in runs})} is not among --from-run")
+    if held_out and held_out == {str(r) for r in runs}:
+        raise UsageError("--test-run holds out every run: no training images would be left")
     log = read_episode_logs(runs)
     edges = oracle_edges(log.env_id)
     chosen = select_episodes(log, edges, max_images, per_group, seed)
@@ -184,7 +196,14 @@ def build_rank_dataset(runs: Sequence[Path], out: Path, size: int = 256, max_ima
             files.append(p.name)
         except ValueError as exc:
             skipped.append({"file": p.name, "why": str(exc)})
-    split = stratified_splits(np.asarray(groups), splits, seed)
+    if held_out:
+        source = np.array([rows.get(f, {}).get("source_run", "") for f in files], dtype=object)
+        test = np.isin(source, list(held_out))
+        split = np.full(len(files), "test", dtype=object)
+        a, b = float(splits[0]), float(splits[1])
+        split[~test] = stratified_splits(np.asarray(groups)[~test], (a / (a + b), b / (a + b), 0.0), seed)
+    else:
+        split = stratified_splits(np.asarray(groups), splits, seed)
     with open(out / MANIFEST, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=MANIFEST_FIELDS)
         w.writeheader()
@@ -201,6 +220,7 @@ def build_rank_dataset(runs: Sequence[Path], out: Path, size: int = 256, max_ima
         "splits": {s: [int(np.sum((garr == k) & (split == s))) for k in range(N_GROUPS)]
                    for s in SPLITS},
         "logged_episodes": len(log.episode), "seed": seed, "skipped": skipped,
+        "split_by": "run" if held_out else "image", "test_runs": sorted(held_out),
     }
     (out / META).write_text(json.dumps(meta, indent=2) + "\n")
     return meta

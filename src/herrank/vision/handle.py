@@ -306,15 +306,17 @@ class Frame:
 
 def approach_frames(env: Any, mode: str, episode: int, rng: np.random.Generator,
                     labeler: HandleLabeler, policy: Policy | None = None, steps: int = 30,
-                    every: int = 3, randomizer: DomainRandomizer | None = None) -> Iterator[Frame]:
+                    every: int = 3, randomizer: DomainRandomizer | None = None,
+                    env_seed: int | None = None) -> Iterator[Frame]:
     """Frames of one approach episode: the tool starts at a random point in front of the door
     and moves by ``mode`` (``random`` actions, the ``scripted`` door policy, or a trained
     ``policy``); every ``every`` steps the end-effector camera is rendered and labelled (in the
-    randomised scene when ``randomizer`` is given)."""
+    randomised scene when ``randomizer`` is given). The env is reset with ``env_seed`` (default:
+    a draw from ``rng``)."""
     from herrank.envs.door import scripted_door_action
 
     u = env.unwrapped
-    obs, _ = env.reset(seed=int(rng.integers(2**31)))
+    obs, _ = env.reset(seed=int(rng.integers(2**31)) if env_seed is None else env_seed)
     if rng.random() < 0.3:  # sometimes a door already ajar
         u.data.qpos[u._hinge_qadr] = rng.uniform(0.0, 0.4)
         mujoco.mj_forward(u.model, u.data)

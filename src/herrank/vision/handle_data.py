@@ -30,7 +30,10 @@ from herrank.vision.dataset import (
 )
 from herrank.vision.handle import CLASS_NAMES, EVIDENCE_FIELDS, LabelRule
 
-HANDLE_FIELDS = ("file", "group", "class", "split", "source", "episode", "step", *EVIDENCE_FIELDS[1:])
+HANDLE_FIELDS = ("file", "group", "class", "split", "source", "episode", "env_seed", "step",
+                 *EVIDENCE_FIELDS[1:])
+#: Episode ``k`` of a data set built with seed ``s`` resets the env with seed ``BASE * (s + 1) + k``.
+EPISODE_SEED_BASE = 1_000_000
 #: Folder names accepted for each class in a user's photo folder.
 FOLDER_ALIASES = {0: ("no_handle", "nohandle", "no-handle", "negative", "neg", "0"),
                   1: ("handle", "positive", "pos", "1")}
@@ -42,12 +45,18 @@ def build_handle_dataset(out: Path, env_id: str = "herrank/AuboDoor-v0", per_cla
                          steps: int = 30, every: int = 3, splits: Sequence[float] = (0.7, 0.15, 0.15),
                          seed: int = 0, camera: str = "ee_cam", rule: LabelRule | None = None,
                          progress: bool = True, force: bool = False,
-                         max_episodes: int = 20000) -> dict[str, Any]:
+                         max_episodes: int = 20000, split_by: str = "episode") -> dict[str, Any]:
     """Render labelled end-effector frames from approach episodes until each class has its quota.
 
     Episodes cycle through random actions, the scripted door policy and (with ``policy_run``) a
     trained policy, each from a random start in front of the door. Ambiguous frames (handle partly
     visible) are counted but not kept. Returns the ``dataset.json`` content.
+
+    ``split_by="episode"`` (the default) gives each approach episode one split, drawn with the
+    ``splits`` fractions, and resets episode ``k`` with env seed ``EPISODE_SEED_BASE * (seed + 1)
+    + k``: test frames then come from episodes, and env seeds, that gave no training frame.
+    ``split_by="frame"`` splits the frames, stratified by class, as earlier versions did: frames a
+    few steps apart in one episode land on both sides (a near-duplicate test set).
     """
     from PIL import Image
 
@@ -81,7 +90,12 @@ def build_handle_dataset(out: Path, env_id: str = "herrank/AuboDoor-v0", per_cla
         shutil.rmtree(image_dir)
     for name in CLASS_NAMES:
         (image_dir / name).mkdir(parents=True, exist_ok=True)
+    if split_by not in ("episode", "frame"):
+        env.close()
+        raise UsageError(f"split_by must be 'episode' or 'frame', got {split_by!r}")
     rng = np.random.default_rng(seed)
+    split_rng = np.random.default_rng([seed, 1])
+    edges = np.cumsum(np.asarray(splits, np.float64))
     labeler = HandleLabeler(u.model, size, camera, rule)
     randomizer = DomainRandomizer(seed=seed, size=size, camera=camera, rule=rule) if randomize else None
     counts = [0, 0]
@@ -94,7 +108,10 @@ def build_handle_dataset(out: Path, env_id: str = "herrank/AuboDoor-v0", per_cla
         episode = 0
         while (counts[0] < per_class[0] or counts[1] < per_class[1]) and episode < max_episodes:
             mode = modes[episode % len(modes)]
-            for fr in approach_frames(env, mode, episode, rng, labeler, policy, steps, every, randomizer):
+            ep_split = SPLITS[min(int(np.searchsorted(edges, split_rng.random(), side="right")), 2)]
+            env_seed = EPISODE_SEED_BASE * (seed + 1) + episode if split_by == "episode" else None
+            for fr in approach_frames(env, mode, episode, rng, labeler, policy, steps, every, randomizer,
+                                      env_seed=env_seed):
                 label = fr.evidence["label"]
                 if label < 0:
                     ambiguous += 1
@@ -104,7 +121,8 @@ def build_handle_dataset(out: Path, env_id: str = "herrank/AuboDoor-v0", per_cla
                 file = f"{CLASS_NAMES[label]}/{len(rows):05d}.png"
                 Image.fromarray(fr.image).save(image_dir / file)
                 rows.append({"file": file, "group": label, "class": CLASS_NAMES[label], "source": mode,
-                             "episode": episode, "step": fr.step,
+                             "episode": episode, "step": fr.step, "episode_split": ep_split,
+                             "env_seed": "" if env_seed is None else env_seed,
                              **{k: fr.evidence[k] for k in EVIDENCE_FIELDS[1:]}})
                 counts[label] += 1
                 by_mode[mode][label] += 1
@@ -119,7 +137,12 @@ def build_handle_dataset(out: Path, env_id: str = "herrank/AuboDoor-v0", per_cla
     if min(counts) == 0:
         raise UsageError(f"only one class was rendered ({counts}); check the label rule")
     labels = np.asarray([r["group"] for r in rows])
-    split = stratified_splits(labels, splits, seed)
+    if split_by == "episode":
+        split = np.array([r.pop("episode_split") for r in rows], dtype=object)
+    else:
+        for r in rows:
+            r.pop("episode_split")
+        split = stratified_splits(labels, splits, seed)
     with open(out / MANIFEST, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=HANDLE_FIELDS)
         w.writeheader()
@@ -131,7 +154,8 @@ def build_handle_dataset(out: Path, env_id: str = "herrank/AuboDoor-v0", per_cla
             "histogram": counts, "ambiguous_dropped": ambiguous, "episodes": episode,
             "by_source": by_mode, "label_rule": dataclasses.asdict(r_),
             "splits": {s: [int(np.sum((labels == k) & (split == s))) for k in range(2)] for s in SPLITS},
-            "policy_run": str(policy_run) if policy_run else None, "seed": seed, "skipped": []}
+            "policy_run": str(policy_run) if policy_run else None, "seed": seed, "skipped": [],
+            "split_by": split_by}
     (out / META).write_text(json.dumps(meta, indent=2) + "\n")
     return meta
 
