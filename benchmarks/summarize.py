@@ -332,6 +332,15 @@ def throughput_doc_table() -> str:
     return text
 
 
+def sb3_peer_table() -> str:
+    """What the fair SB3 peer gets, beside herrank's baselines preset (from sb3_peer.py)."""
+    from sb3_peer import FAIR_PEER_TABLE
+
+    rows = ["| setting | herrank `baselines` | SB3 DDPG + HerReplayBuffer (fair peer) |", "|---|---|---|"]
+    rows += [f"| {a} | {b} | {c} |" for a, b, c in FAIR_PEER_TABLE]
+    return "\n".join(rows) + "\n"
+
+
 def splice(path: Path, tag: str, body: str) -> None:
     """Replace the text between ``<!-- TAG:begin -->`` and ``<!-- TAG:end -->`` in ``path``."""
     text = path.read_text()
@@ -595,6 +604,38 @@ def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9), base
             f"![ranking]({plot_rel.relative_to(ROOT)})\n\n" + "\n".join(rows) + "\n")
 
 
+def accuracy_triple(t: dict[str, Any]) -> tuple[float, float, float]:
+    """(plain, majority-class, balanced) accuracy of an eval dict, from its confusion matrix."""
+    cm = np.asarray(t["confusion"], np.int64)
+    support = cm.sum(1)
+    recall = [cm[k, k] / support[k] for k in range(len(cm)) if support[k]]
+    return float(np.trace(cm) / cm.sum()), float(support.max() / cm.sum()), float(np.mean(recall))
+
+
+def ercnn_runsplit(task: str) -> str:
+    """The ER-CNN fitted and tested on disjoint runs: plain, majority-class and balanced accuracy."""
+    root = RES / "ercnn" / task
+    rows = []
+    for fit in sorted(root.glob("fit-runsplit*/eval_test.json")):
+        ev = json.loads(fit.read_text())
+        meta_f = root / "data-runsplit" / "dataset.json"
+        meta = json.loads(meta_f.read_text()) if meta_f.exists() else {}
+        t = ev["test"]
+        acc, maj, bal = accuracy_triple(t)
+        pc = ", ".join(f"{a:.2f}" if a is not None else "-" for a in t["per_class_accuracy"])
+        rows.append(f"| {fit.parent.name} ({ev['fit'].get('optimizer')}, {ev['fit']['input_size']}px, {ev['epochs']} epochs) | "
+                    f"{', '.join(Path(r).name for r in meta.get('test_runs', []))} | {t['n']} | **{100 * bal:.1f} %** | "
+                    f"{100 * acc:.1f} % | {100 * maj:.1f} % | {pc} |")
+    if not rows:
+        return ""
+    return ("\n\nTested on runs that gave no training image (`herrank dataset --test-run`; data set "
+            f"`benchmarks/results/ercnn/{task}/data-runsplit/`): balanced accuracy is the mean per-group recall; "
+            "the majority-class accuracy is what always answering this test set's most common group scores. "
+            "The paper's 80.2 % is plain accuracy on its own data.\n\n"
+            "| fit | test runs | test images | balanced accuracy | accuracy | majority class | recall per group 0-4 |\n"
+            "|---|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n")
+
+
 def ercnn() -> str:
     """ER-CNN data sets, held-out accuracy, ranking cost, and the door RL comparison."""
     root = RES / "ercnn"
@@ -614,8 +655,11 @@ def ercnn() -> str:
             pc = ", ".join(f"{a:.2f}" if a is not None else "-" for a in t["per_class_accuracy"])
             bal = np.mean([x for x in t["per_class_accuracy"] if x is not None])
             crop = f", crop {ev['fit']['crop']}" if ev["fit"].get("crop") else ""
-            text += (f" ER-CNN (`fit --task {task}`, preset cpu: {ev['fit']['input_size']}px{crop}, {ev['epochs']} epochs): "
-                     f"**test accuracy {100 * t['accuracy']:.1f} %**, mean per-group accuracy {100 * bal:.1f} %, "
+            _, maj, _ = accuracy_triple(t)
+            text += (f" ER-CNN (`fit --task {task}`, preset cpu: {ev['fit']['input_size']}px{crop}, {ev['epochs']} epochs), "
+                     f"on a split by image (test images share epochs with training images): test accuracy "
+                     f"{100 * t['accuracy']:.1f} % against a majority-class floor of {100 * maj:.1f} %, balanced "
+                     f"(mean per-group) accuracy {100 * bal:.1f} %, "
                      f"on {t['n']} held-out images (per group {pc}; "
                      f"within one group {100 * t['within_one_group']:.1f} %); confusion matrix "
                      f"![confusion](benchmarks/results/ercnn/{task}/fit-cpu/confusion_test.png)")
@@ -633,6 +677,7 @@ def ercnn() -> str:
                      f"per episode as the trainer calls it (render {ms['render']:.1f} ms, resize {ms['resize']:.1f} ms, "
                      f"inference {ms['inference_batch2']:.1f} ms in batches of 2, {ms['inference_batch100']:.1f} ms in "
                      f"batches of 100); {c['rank_s_per_epoch_100_episodes']:.1f} s per 100-episode epoch.")
+        text += ercnn_runsplit(task)
         parts.append(text)
     rl = ranking("door", "herrank/AuboDoor-v0", levels=(0.9,), base=root / "door" / "rl",
                  command="python -m experiments.ercnn rl --task door --seeds 0 1 2 3 4", doc="docs/ercnn.md")
@@ -655,9 +700,9 @@ def handle() -> str:
             parts.append(f"- {what} set (`python -m experiments.handle data`): {m['n_images']:,} frames "
                          f"({m['histogram'][1]:,} handle / {m['histogram'][0]:,} no handle) from {m['episodes']} "
                          f"approach episodes ({src}); {m['ambiguous_dropped']} partly visible frames dropped.")
-    rows = ["| detector trained on | test set | frames | accuracy | handle precision | handle recall |",
-            "|---|---|---|---|---|---|"]
-    for name in ("sim", "sim-e40", "sim-cos", "outside"):
+    rows = ["| detector trained on | split | test set | frames | accuracy | majority class | balanced accuracy | "
+            "handle precision | handle recall |", "|---|---|---|---|---|---|---|---|---|"]
+    for name in ("episodesplit", "sim", "sim-e40", "sim-cos", "outside"):
         f = root / f"fit-{name}" / "eval_test.json"
         if not f.exists():
             continue
@@ -665,14 +710,19 @@ def handle() -> str:
         for key, label in (("test", f"{name.split('-')[0]} (held out)"), *[(k, f"{k[5:]} (test split)") for k in ev if k.startswith("eval:")]):
             t = ev[key]
             sched = "" if ev["fit"].get("lr_schedule", "constant") == "constant" else ", cosine lr"
-            rows.append(f"| {name} (cpu preset, {ev['epochs']} epochs{sched}, augment {ev['augment']}) | {label} | {t['n']} | "
-                        f"**{100 * t['accuracy']:.1f} %** | {100 * t['handle_precision']:.1f} % | {100 * t['handle_recall']:.1f} % |")
+            acc, maj, bal = accuracy_triple(t)
+            split = ("**by episode** (test episodes and env seeds gave no training frame)" if name == "episodesplit"
+                     else "by frame (test frames sit a few steps from training frames)")
+            rows.append(f"| {name} (cpu preset, {ev['epochs']} epochs{sched}, augment {ev['augment']}) | {split} | {label} | {t['n']} | "
+                        f"**{100 * acc:.1f} %** | {100 * maj:.1f} % | {100 * bal:.1f} % | "
+                        f"{100 * t['handle_precision']:.1f} % | {100 * t['handle_recall']:.1f} % |")
     abl = root / "ablation-rule150" / "eval_test.json"
     if abl.exists():
         a = json.loads(abl.read_text())
-        rows.append(f"| ablation: first label rule (150 px, centre anywhere), sim, {a['epochs']} epochs | sim (held out) | "
-                    f"{a['test']['n']} | {100 * a['test']['accuracy']:.1f} % | {100 * a['test']['handle_precision']:.1f} % | "
-                    f"{100 * a['test']['handle_recall']:.1f} % |")
+        acc, maj, bal = accuracy_triple(a["test"])
+        rows.append(f"| ablation: first label rule (150 px, centre anywhere), sim, {a['epochs']} epochs | by frame | sim (held out) | "
+                    f"{a['test']['n']} | {100 * acc:.1f} % | {100 * maj:.1f} % | {100 * bal:.1f} % | "
+                    f"{100 * a['test']['handle_precision']:.1f} % | {100 * a['test']['handle_recall']:.1f} % |")
     if len(rows) > 2:
         parts.append("\nAccuracy (`python -m experiments.handle fit`; paper: 95.1 % simulated, 94.5 % real photos; "
                      "goal >= 97 % simulated):\n\n" + "\n".join(rows))
@@ -851,6 +901,7 @@ def main() -> None:
             + re.sub(r"\]\((benchmarks|docs)/", lambda m: f"](../{m.group(1)}/", body))
     (ROOT / "docs" / "results.md").write_text(page)
     splice(ROOT / "docs" / "throughput.md", "throughput-table", throughput_doc_table())
+    splice(ROOT / "docs" / "throughput.md", "sb3-peer", sb3_peer_table())
     splice(ROOT / "README.md", "headline", headline())
     print(headline())
 

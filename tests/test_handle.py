@@ -91,6 +91,22 @@ def handle_data(tmp_path_factory) -> Path:
     return out
 
 
+def test_splits_are_disjoint_by_episode_and_env_seed(handle_data) -> None:
+    """The default split gives each approach episode one split and its own env seed, so no test
+    frame shares an episode or an env seed with a training frame."""
+    with open(handle_data / "manifest.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    meta = json.loads((handle_data / "dataset.json").read_text())
+    assert meta["split_by"] == "episode"
+    split_of: dict[str, set[str]] = {}
+    for r in rows:
+        split_of.setdefault(r["episode"], set()).add(r["split"])
+    assert all(len(v) == 1 for v in split_of.values()), split_of
+    seeds = {s: {r["env_seed"] for r in rows if r["split"] == s} for s in ("train", "val", "test")}
+    assert not seeds["test"] & seeds["train"] and not seeds["val"] & seeds["train"]
+    assert len({r["env_seed"] for r in rows}) == len(split_of)  # one env seed an episode
+
+
 def test_dataset_is_balanced_with_evidence(handle_data) -> None:
     with open(handle_data / "manifest.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))

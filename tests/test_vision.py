@@ -3,6 +3,7 @@ CNN ranker agreeing with the oracle (on a model fitted here; nothing is download
 
 import csv
 import json
+import shutil
 from pathlib import Path
 
 import gymnasium as gym
@@ -195,6 +196,22 @@ def test_dataset_manifest_matches_the_oracle(door_run, door_data) -> None:
     assert {r["split"] for r in rows} == {"train", "val", "test"}
     ds = load_split(door_data, "train", 48, 5)
     assert ds.images.shape[1:] == (48, 48, 3) and not ds.skipped
+
+
+def test_dataset_can_hold_out_whole_runs(door_run, tmp_path) -> None:
+    """--test-run: every image of the held-out run is a test image and no other image is, so
+    test images share no run (and no episode) with training."""
+    other = tmp_path / "other"
+    shutil.copytree(door_run, other)
+    out = tmp_path / "ds"
+    meta = build_rank_dataset([door_run, other], out, size=32, splits=(0.6, 0.2, 0.2), progress=False,
+                              test_runs=[other])
+    rows = read_rows(out / "manifest.csv")
+    assert meta["split_by"] == "run" and meta["test_runs"] == [str(other)]
+    assert {r["split"] for r in rows if r["source_run"] == str(other)} == {"test"}
+    assert {r["split"] for r in rows if r["source_run"] == str(door_run)} == {"train", "val"}
+    with pytest.raises(UsageError, match="every run"):
+        build_rank_dataset([door_run], tmp_path / "x", size=32, progress=False, test_runs=[door_run])
 
 
 @pytest.fixture(scope="module")
