@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from sb3_peer import SB3_TAU
 
 from herrank import stats
 from herrank.logger import read_progress
@@ -184,8 +185,8 @@ def fetchpush() -> str:
     done, behind = longest_seeds(ours)  # a seed still running would cut every curve short
     if not done:
         return ""
-    dirs = (done + seeds(base / "ddpg-her-flush") + seeds(base / "sb3-ddpg-her") + seeds(base / "ddpg-her-xavier")
-            + seeds(base / "ddpg-her-bf16"))
+    dirs = (done + seeds(base / "ddpg-her-flush") + seeds(base / "sb3-ddpg-her") + seeds(base / "sb3-fair")
+            + seeds(base / "ddpg-her-xavier") + seeds(base / "ddpg-her-bf16"))
     plot_runs(dirs, base / "fetchpush.png", title="FetchPush-v4, baselines single-worker schedule",
               smooth=5)
     ep, episodes, ys = curves(ours, done)
@@ -236,11 +237,21 @@ def fetchpush() -> str:
         text, k = variant_cell(base / "ddpg-her-bf16")
         lines.append(f"| `--matmul-precision bf16`, {len(bf)} seed(s) to epoch {k + 1} | {text}, "
                      f"float32 there {med[min(k, len(med) - 1)]:.2f} |")
+    fair = seeds(base / "sb3-fair")
+    for d in fair:
+        r = stats.load_run(d)
+        sm = stats.smoothed(r)
+        k = min(len(r), len(med))
+        lines.append(f"| fair SB3 DDPG+HER peer ({d.name}; per-step tau {SB3_TAU:.5f}, VecNormalize; "
+                     f"[the table](throughput.md#the-sb3-peer-and-what-it-gets)) | {len(r)} epochs, "
+                     f"{int(r.env_steps[-1]):,} steps; smoothed success {float(sm[-1]):.2f} at the last epoch, best "
+                     f"{float(max(sm)):.2f}; herrank `ddpg-her` median at the same {int(r.env_steps[k - 1]):,} steps "
+                     f"{med[k - 1]:.2f} |")
     sb3 = seeds(base / "sb3-ddpg-her")
     if sb3:
         r = read_progress(sb3[0] / "progress.csv")
         best = max(x["test/success_rate"] for x in r)
-        lines.append(f"| SB3 DDPG+HerReplayBuffer, seed 0 | {len(r)} evaluations up to "
+        lines.append(f"| earlier SB3 peer (tau 0.05 per step, no normaliser), seed 0 | {len(r)} evaluations up to "
                      f"{int(r[-1]['env_steps']):,} steps; best test success {best:.2f}, last "
                      f"{r[-1]['test/success_rate']:.2f} |")
         k = min(len(r), len(med))
@@ -834,6 +845,19 @@ def door() -> str:
     return text
 
 
+def ranking_verdict() -> str:
+    """docs/ranking.md's verdict: each ranking task's variants against DDPG+HER, with intervals."""
+    out = []
+    for task, env_id in (("fetchpush", "FetchPush-v4"), ("fetchpickandplace", "FetchPickAndPlace-v4")):
+        base = RES / task
+        present = [(v, name) for v, name in RANK_VARIANTS if seeds(base / v)]
+        if len(present) < 2:
+            continue
+        runs = {v: longest_seeds(base / v)[0] for v, _ in present}
+        out.append(f"**{env_id}** (baselines schedule)\n\n" + stats_table(base, present, (0.5, 0.9), runs=runs) + "\n")
+    return "\n".join(out)
+
+
 def headline() -> str:
     """The README's one table: each row a result with the page that holds its details."""
     rows = ["| result | seeds | figure (IQM [95 % CI] over seeds) | details |", "|---|---|---|---|"]
@@ -903,6 +927,7 @@ def main() -> None:
     splice(ROOT / "docs" / "throughput.md", "throughput-table", throughput_doc_table())
     splice(ROOT / "docs" / "throughput.md", "sb3-peer", sb3_peer_table())
     splice(ROOT / "README.md", "headline", headline())
+    splice(ROOT / "docs" / "ranking.md", "ranking-verdict", ranking_verdict())
     print(headline())
 
 
