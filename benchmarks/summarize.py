@@ -333,7 +333,32 @@ def throughput_doc_table() -> str:
         rows.append(f"| {label} | **{d['ratio_median']:.2f}x** | {', '.join(f'{x:.2f}' for x in d['ratio_per_rep'])} | "
                     f"{min(sb3):.0f}-{max(sb3):.0f} | `throughput_{name}.json` |")
     pooled = [x for n in POOLED_INVOCATIONS if (d := result(f"throughput_{n}.json")) for x in d["ratio_per_rep"]]
-    text = "\n".join(rows) + "\n"
+    text = ("What each side gets: herrank runs its exact, faster Fetch step (`herrank/envs/fast.py`), "
+            "its updates with denormals flushed (`--flush-denormal`, the default) and, where the setting "
+            "says so, the actor's half of each update in a helper process and the second env in an "
+            "episode worker; the SB3 peer runs stock gymnasium-robotics (except where marked), IEEE "
+            "floats, and the torch threads given in its JSON (`sb3_threads`).\n\n")
+    fair_rows = []
+    for path in sorted(RES.glob("throughput_fair_*.json")) + sorted(RES.glob("throughput_tqc_*.json")):
+        d = json.loads(path.read_text())
+        m = d["herrank"]["median"]
+        peer = "fair SB3 DDPG+HER" if d.get("peer", "ddpg") == "ddpg" else "RL-Zoo TQC+HER"
+        est = stats.iqm_ci(np.array(d["ratio_per_rep"]))
+        fair_rows.append(f"| `{d['command'].removeprefix('python benchmarks/throughput.py ')}` | {peer} | "
+                         f"{d.get('sb3_threads', d['threads'])} | {m['steps_per_s']:.0f} | "
+                         f"{d['sb3']['median_steps_per_s']:.2f} | **{d['ratio_median']:.2f}x** (IQM {est.text('{:.2f}')}x) | "
+                         f"{len(d['ratio_per_rep'])} | `{path.name}` |")
+    if fair_rows:
+        text += ("With the peers of `sb3_peer.py` (the fair DDPG peer of the table above, and RL-Zoo's TQC), "
+                 "side by side in one process, medians of the repetitions:\n\n"
+                 "| arguments | peer | peer threads | herrank steps/s | peer steps/s | ratio | reps | file |\n"
+                 "|---|---|---|---|---|---|---|---|\n" + "\n".join(fair_rows) + "\n\n")
+        for path in sorted(RES.glob("throughput_tqc_*.json")):
+            d = json.loads(path.read_text())
+            sps = d["sb3"]["median_steps_per_s"]
+            text += (f"At {sps:.2f} steps/s here, RL-Zoo's 1e6-step FetchPush recipe would take "
+                     f"{1e6 / sps / 3600:.0f} hours ({1e6 / sps / 86400:.1f} days) of this host (`{path.name}`).\n\n")
+    text += "Earlier peer (tau 0.05 per step, no normaliser):\n\n" + "\n".join(rows) + "\n"
     if pooled:
         est = stats.iqm_ci(np.array(pooled))
         text += (f"\nOver the {len(POOLED_INVOCATIONS)} invocations of `--parallel-update --vector-mode episodes`, the "

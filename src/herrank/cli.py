@@ -51,9 +51,10 @@ def build_parser() -> argparse.ArgumentParser:
                        "curve to RUN_DIR/learning_curve.png.")
     t.add_argument("--run-dir", type=Path, help="output directory (required unless --resume)")
     t.add_argument("--resume", type=Path, metavar="RUN_DIR",
-                   help="continue the run in RUN_DIR from its last completed epoch "
-                   "(only --epochs and --torch-threads may change: a run moved to a machine "
-                   "with more idle cores can use them)")
+                   help="continue the run in RUN_DIR from its last completed epoch; only "
+                   + ", ".join("--" + f.replace("_", "-") for f in RESUME_MAY_CHANGE)
+                   + " may change (the length, and how the run uses the cores: none of them "
+                   "changes the numbers)")
     t.add_argument("--force", action="store_true", help="replace a run already in --run-dir")
     t.add_argument("--preset", choices=PRESETS, default="baselines",
                    help="named defaults, applied before explicit flags (default: baselines)")

@@ -1,0 +1,126 @@
+"""Accuracies on data the model has not seen: the ER-CNN on unseen runs, the handle detector on
+unseen episodes, and the gated push with that detector.
+
+Every step skips what is already done, so the command can be re-run until it is complete::
+
+    python -m experiments.heldout logs     # door DDPG+HER seeds 0-2 with --log-episodes (12 epochs)
+    python -m experiments.heldout rank     # ER-CNN data set (seed 2 held out for test) and fit
+    python -m experiments.heldout handle   # handle data set split by episode, and its fit
+    python -m experiments.heldout gate     # gated pushing: none, oracle, the episode-split detector
+
+Runs live under ``runs/heldout``; data set statistics, manifests, fit reports and gate results are
+copied to ``benchmarks/results/ercnn/door/`` (``data-runsplit``, ``fit-runsplit``) and
+``benchmarks/results/handle/`` (``data-episodesplit``, ``fit-episodesplit``, ``gate-episodesplit``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+from experiments import sweep
+
+RUNS = Path("runs/heldout")
+DOOR = "herrank/AuboDoor-v0"
+#: Logging runs: the last seed's images are the test set; the others train (and validate).
+LOG_SEEDS, TEST_SEED, LOG_EPOCHS = (0, 1, 2), 2, 12
+#: The ER-CNN fit: the cpu preset, 30 epochs, the door crop (as ``experiments.ercnn``).
+RANK_FIT = ["--preset", "cpu", "--epochs", "30", "--crop", "32,32,216"]
+#: The handle detector fit: the cpu preset, 20 epochs (as ``experiments.handle``).
+HANDLE_FIT = ["--preset", "cpu", "--epochs", "20"]
+ERCNN_RESULTS = Path("benchmarks/results/ercnn/door")
+HANDLE_RESULTS = Path("benchmarks/results/handle")
+
+
+def herrank(*args: str) -> None:
+    """Run a herrank subcommand; stop on failure."""
+    cmd = [sys.executable, "-m", "herrank.cli", *args]
+    print("[heldout] " + " ".join(cmd), flush=True)
+    subprocess.run(cmd, check=True)
+
+
+def copy(src: Path, dest: Path) -> None:
+    """Copy a file into the results tree (creating folders)."""
+    if src.exists():
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(src, dest)
+
+
+def log_run(seed: int) -> Path:
+    """The logging run of one seed."""
+    return RUNS / "door" / "ddpg-her" / f"seed{seed}"
+
+
+def step_logs() -> int:
+    """Door DDPG+HER runs whose episode logs become the ER-CNN data (and the handle policy)."""
+    return sweep.main(["--env", DOOR, "--epochs", str(LOG_EPOCHS), "--seeds", *map(str, LOG_SEEDS),
+                       "--runs", str(RUNS / "door"), "--results", str(ERCNN_RESULTS / "logs"),
+                       "--parallel", "1", "--variant", "ddpg-her=--log-episodes"])
+
+
+def step_rank() -> None:
+    """The ER-CNN data set with the test seed's run held out, and the fit."""
+    data, fit = RUNS / "rank-data", RUNS / "rank-fit"
+    if not (data / "manifest.csv").exists():
+        herrank("dataset", "--from-run", *(str(log_run(s)) for s in LOG_SEEDS), "--test-run",
+                str(log_run(TEST_SEED)), "--out", str(data), "--no-progress", "--force")
+    for f in ("manifest.csv", "dataset.json"):
+        copy(data / f, ERCNN_RESULTS / "data-runsplit" / f)
+    if not (fit / "eval_test.json").exists():
+        resume = ["--resume"] if (fit / "checkpoints" / "last.pt").exists() else RANK_FIT
+        herrank("fit-cnn", "--data", str(data), "--task", "rank", "--out", str(fit), "--no-progress", *resume)
+    for f in ("eval_test.json", "confusion_test.png", "progress.csv", "skipped.json"):
+        copy(fit / f, ERCNN_RESULTS / "fit-runsplit" / f)
+
+
+def step_handle() -> None:
+    """The handle data set split by episode (approaches include the seed-0 policy's), and the fit."""
+    data, fit = RUNS / "handle-data", RUNS / "handle-fit"
+    if not (data / "manifest.csv").exists():
+        herrank("dataset", "--task", "handle", "--split-by", "episode", "--out", str(data), "--policy",
+                str(log_run(0)), "--seed", "0", "--no-progress", "--force")
+    for f in ("manifest.csv", "dataset.json"):
+        copy(data / f, HANDLE_RESULTS / "data-episodesplit" / f)
+    if not (fit / "eval_test.json").exists():
+        resume = ["--resume"] if (fit / "checkpoints" / "last.pt").exists() else HANDLE_FIT
+        herrank("fit-cnn", "--task", "handle", "--data", str(data), "--out", str(fit), "--no-progress", *resume)
+    for f in ("eval_test.json", "confusion_test.png", "progress.csv", "skipped.json"):
+        copy(fit / f, HANDLE_RESULTS / "fit-episodesplit" / f)
+
+
+def step_gate(episodes: int) -> None:
+    """Ungated vs oracle gate vs the episode-split detector, the same seeded episodes each."""
+    out = RUNS / "gate"
+    gates = ["none", "oracle", str(RUNS / "handle-fit" / "model.pt")]
+    summary = out / "summary.json"
+    if not (summary.exists() and [r["gate"] for r in json.loads(summary.read_text())] == gates):
+        herrank("run", "--policy", str(log_run(0)), "--gate", *gates, "--episodes", str(episodes),
+                "--out", str(out), "--no-progress")
+    for p in out.glob("*"):
+        copy(p, HANDLE_RESULTS / "gate-episodesplit" / p.name)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point."""
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("step", choices=("logs", "rank", "handle", "gate", "all"))
+    ap.add_argument("--episodes", type=int, default=100, help="gate: seeded episodes per gate")
+    args = ap.parse_args(argv)
+    for s in (["logs", "rank", "handle", "gate"] if args.step == "all" else [args.step]):
+        if s == "logs" and step_logs():
+            return 1
+        if s == "rank":
+            step_rank()
+        elif s == "handle":
+            step_handle()
+        elif s == "gate":
+            step_gate(args.episodes)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
