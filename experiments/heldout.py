@@ -4,12 +4,14 @@ unseen episodes, and the gated push with that detector.
 Every step skips what is already done, so the command can be re-run until it is complete::
 
     python -m experiments.heldout logs     # door DDPG+HER seeds 0-2 with --log-episodes (12 epochs)
-    python -m experiments.heldout rank     # ER-CNN data set (seed 2 held out for test) and fit
+    python -m experiments.heldout rank     # ER-CNN data set (the last seed held out for test) and fit
     python -m experiments.heldout handle   # handle data set split by episode, and its fit
     python -m experiments.heldout gate     # gated pushing: none, oracle, the episode-split detector
+    python -m experiments.heldout logs --task fetchpush   # FetchPush seeds 0-1, 20 epochs
+    python -m experiments.heldout rank --task fetchpush   # seed 1 held out
 
 Runs live under ``runs/heldout``; data set statistics, manifests, fit reports and gate results are
-copied to ``benchmarks/results/ercnn/door/`` (``data-runsplit``, ``fit-runsplit``) and
+copied to ``benchmarks/results/ercnn/<task>/`` (``data-runsplit``, ``fit-runsplit``) and
 ``benchmarks/results/handle/`` (``data-episodesplit``, ``fit-episodesplit``, ``gate-episodesplit``).
 """
 
@@ -20,19 +22,32 @@ import json
 import shutil
 import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 from experiments import sweep
 
 RUNS = Path("runs/heldout")
 DOOR = "herrank/AuboDoor-v0"
-#: Logging runs: the last seed's images are the test set; the others train (and validate).
-LOG_SEEDS, TEST_SEED, LOG_EPOCHS = (0, 1, 2), 2, 12
-#: The ER-CNN fit: the cpu preset, 30 epochs, the door crop (as ``experiments.ercnn``).
-RANK_FIT = ["--preset", "cpu", "--epochs", "30", "--crop", "32,32,216"]
+
+
+@dataclass(frozen=True)
+class Task:
+    """An ER-CNN task: its env, logging seeds (the last one's images are the test set), logging
+    epochs, and fit flags (the cpu preset plus what ``experiments.ercnn`` uses)."""
+
+    env_id: str
+    seeds: tuple[int, ...]
+    epochs: int
+    fit: tuple[str, ...]
+
+
+TASKS = {
+    "door": Task(DOOR, (0, 1, 2), 12, ("--preset", "cpu", "--epochs", "30", "--crop", "32,32,216")),
+    "fetchpush": Task("FetchPush-v4", (0, 1), 20, ("--preset", "cpu", "--epochs", "30")),
+}
 #: The handle detector fit: the cpu preset, 20 epochs (as ``experiments.handle``).
 HANDLE_FIT = ["--preset", "cpu", "--epochs", "20"]
-ERCNN_RESULTS = Path("benchmarks/results/ercnn/door")
 HANDLE_RESULTS = Path("benchmarks/results/handle")
 
 
@@ -50,31 +65,38 @@ def copy(src: Path, dest: Path) -> None:
         shutil.copy2(src, dest)
 
 
-def log_run(seed: int) -> Path:
-    """The logging run of one seed."""
-    return RUNS / "door" / "ddpg-her" / f"seed{seed}"
+def log_run(task: str, seed: int) -> Path:
+    """The logging run of one seed of ``task``."""
+    return RUNS / task / "ddpg-her" / f"seed{seed}"
 
 
-def step_logs() -> int:
-    """Door DDPG+HER runs whose episode logs become the ER-CNN data (and the handle policy)."""
-    return sweep.main(["--env", DOOR, "--epochs", str(LOG_EPOCHS), "--seeds", *map(str, LOG_SEEDS),
-                       "--runs", str(RUNS / "door"), "--results", str(ERCNN_RESULTS / "logs"),
+def results(task: str) -> Path:
+    """Where ``task``'s ER-CNN results are committed."""
+    return Path("benchmarks/results/ercnn") / task
+
+
+def step_logs(task: str) -> int:
+    """DDPG+HER runs whose episode logs become the ER-CNN data (door seed 0: the handle policy)."""
+    t = TASKS[task]
+    return sweep.main(["--env", t.env_id, "--epochs", str(t.epochs), "--seeds", *map(str, t.seeds),
+                       "--runs", str(RUNS / task), "--results", str(results(task) / "logs"),
                        "--parallel", "1", "--variant", "ddpg-her=--log-episodes"])
 
 
-def step_rank() -> None:
-    """The ER-CNN data set with the test seed's run held out, and the fit."""
-    data, fit = RUNS / "rank-data", RUNS / "rank-fit"
+def step_rank(task: str) -> None:
+    """The ER-CNN data set with the last seed's run held out, and the fit."""
+    t = TASKS[task]
+    data, fit = RUNS / f"{task}-rank-data", RUNS / f"{task}-rank-fit"
     if not (data / "manifest.csv").exists():
-        herrank("dataset", "--from-run", *(str(log_run(s)) for s in LOG_SEEDS), "--test-run",
-                str(log_run(TEST_SEED)), "--out", str(data), "--no-progress", "--force")
+        herrank("dataset", "--from-run", *(str(log_run(task, s)) for s in t.seeds), "--test-run",
+                str(log_run(task, t.seeds[-1])), "--out", str(data), "--no-progress", "--force")
     for f in ("manifest.csv", "dataset.json"):
-        copy(data / f, ERCNN_RESULTS / "data-runsplit" / f)
+        copy(data / f, results(task) / "data-runsplit" / f)
     if not (fit / "eval_test.json").exists():
-        resume = ["--resume"] if (fit / "checkpoints" / "last.pt").exists() else RANK_FIT
+        resume = ["--resume"] if (fit / "checkpoints" / "last.pt").exists() else list(t.fit)
         herrank("fit-cnn", "--data", str(data), "--task", "rank", "--out", str(fit), "--no-progress", *resume)
     for f in ("eval_test.json", "confusion_test.png", "progress.csv", "skipped.json"):
-        copy(fit / f, ERCNN_RESULTS / "fit-runsplit" / f)
+        copy(fit / f, results(task) / "fit-runsplit" / f)
 
 
 def step_handle() -> None:
@@ -82,7 +104,7 @@ def step_handle() -> None:
     data, fit = RUNS / "handle-data", RUNS / "handle-fit"
     if not (data / "manifest.csv").exists():
         herrank("dataset", "--task", "handle", "--split-by", "episode", "--out", str(data), "--policy",
-                str(log_run(0)), "--seed", "0", "--no-progress", "--force")
+                str(log_run("door", 0)), "--seed", "0", "--no-progress", "--force")
     for f in ("manifest.csv", "dataset.json"):
         copy(data / f, HANDLE_RESULTS / "data-episodesplit" / f)
     if not (fit / "eval_test.json").exists():
@@ -98,7 +120,7 @@ def step_gate(episodes: int) -> None:
     gates = ["none", "oracle", str(RUNS / "handle-fit" / "model.pt")]
     summary = out / "summary.json"
     if not (summary.exists() and [r["gate"] for r in json.loads(summary.read_text())] == gates):
-        herrank("run", "--policy", str(log_run(0)), "--gate", *gates, "--episodes", str(episodes),
+        herrank("run", "--policy", str(log_run("door", 0)), "--gate", *gates, "--episodes", str(episodes),
                 "--out", str(out), "--no-progress")
     for p in out.glob("*"):
         copy(p, HANDLE_RESULTS / "gate-episodesplit" / p.name)
@@ -108,13 +130,14 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("step", choices=("logs", "rank", "handle", "gate", "all"))
+    ap.add_argument("--task", choices=sorted(TASKS), default="door", help="logs, rank: the ER-CNN task")
     ap.add_argument("--episodes", type=int, default=100, help="gate: seeded episodes per gate")
     args = ap.parse_args(argv)
     for s in (["logs", "rank", "handle", "gate"] if args.step == "all" else [args.step]):
-        if s == "logs" and step_logs():
+        if s == "logs" and step_logs(args.task):
             return 1
         if s == "rank":
-            step_rank()
+            step_rank(args.task)
         elif s == "handle":
             step_handle()
         elif s == "gate":
