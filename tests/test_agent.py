@@ -244,3 +244,33 @@ def test_load_state_dict_copies_another_agents_state() -> None:
     for opt in ("actor_opt", "critic_opt"):
         for x, y in zip(before[opt]["state"].values(), after[opt]["state"].values(), strict=True):
             assert all(torch.equal(x[k], y[k]) for k in ("step", "exp_avg", "exp_avg_sq"))
+
+
+@pytest.mark.parametrize("max_u", [1.0, 0.5])
+def test_reference_update_gives_the_fused_kernels_numbers(max_u: float) -> None:
+    """``--update-kernel reference`` (plain autograd, Optimizer.step) and the fused kernels
+    train the same networks: 100 updates from one state, the same batches, every loss and
+    weight equal to float32 rounding."""
+    info = EnvInfo(obs_dim=3, goal_dim=2, act_dim=2, max_u=max_u, horizon=10)
+    torch.manual_seed(0)
+    fused = DDPG(info, TrainConfig(hidden=32), gamma=0.9)
+    ref = DDPG(info, TrainConfig(hidden=32, update_kernel="reference"), gamma=0.9)
+    ref.load_state_dict(fused.state_dict())
+    rng = np.random.default_rng(0)
+    batches = [{"observation": rng.normal(size=(64, 3)), "next_observation": rng.normal(size=(64, 3)),
+                "desired_goal": rng.normal(size=(64, 2)), "action": rng.uniform(-max_u, max_u, (64, 2)),
+                "reward": -rng.integers(0, 2, 64).astype(float)} for _ in range(100)]
+    a = fused.update_batches(100, iter(batches).__next__)
+    b = ref.update_batches(100, iter(batches).__next__)
+    for key in a:
+        np.testing.assert_allclose(a[key], b[key], rtol=1e-4, atol=1e-6)
+    for name in ("actor", "critic"):
+        for (k, x), y in zip(fused.state_dict()[name].items(), ref.state_dict()[name].values(), strict=True):
+            torch.testing.assert_close(x, y, rtol=1e-4, atol=1e-5, msg=f"{name}.{k}")
+
+
+def test_reference_update_refuses_the_helper_process() -> None:
+    from herrank.errors import UsageError
+
+    with pytest.raises(UsageError, match="parallel-update"):
+        TrainConfig(update_kernel="reference", parallel_update=True).validate()

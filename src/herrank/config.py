@@ -16,6 +16,7 @@ from herrank.errors import UsageError
 
 STRATEGIES = ("future", "final", "episode", "none")
 MATMUL_PRECISIONS = ("ieee", "bf16")
+UPDATE_KERNELS = ("fused", "reference")
 VECTOR_MODES = ("sync", "async", "split", "episodes")
 PRIORITIES = ("uniform", "rank", "energy")
 
@@ -107,6 +108,11 @@ class TrainConfig:
     parallel_update: bool = _f(False, "compute the actor's gradient in a helper process while "
                                "the critic's runs here (same numbers; for a free second "
                                "core, with --torch-threads 1; docs/throughput.md)")
+    update_kernel: str = _f("fused", "how a gradient update is computed: 'fused' (hand-written "
+                            "TorchScript passes and a direct fused Adam call, autograd's numbers "
+                            "fast) or 'reference' (plain autograd through the modules and "
+                            "Optimizer.step: the readable definition, slower; not with "
+                            "--parallel-update)")
     matmul_precision: str = _f("ieee", "float32 matmuls of the gradient updates: 'ieee' (exact "
                                "float32, baselines) or 'bf16' (oneDNN computes them with bfloat16 "
                                "inputs and float32 accumulation, like TF32 on GPUs; weights, "
@@ -139,6 +145,11 @@ class TrainConfig:
         if self.matmul_precision not in MATMUL_PRECISIONS:
             raise UsageError(f"--matmul-precision must be one of {', '.join(MATMUL_PRECISIONS)}, "
                              f"got {self.matmul_precision!r}")
+        if self.update_kernel not in UPDATE_KERNELS:
+            raise UsageError(f"--update-kernel must be one of {', '.join(UPDATE_KERNELS)}, "
+                             f"got {self.update_kernel!r}")
+        if self.update_kernel == "reference" and self.parallel_update:
+            raise UsageError("--update-kernel reference runs in one process; drop --parallel-update")
         if self.vector_mode not in VECTOR_MODES:
             raise UsageError(f"--vector-mode must be one of {', '.join(VECTOR_MODES)}, got {self.vector_mode!r}")
         for name in ("polyak", "random_eps"):

@@ -177,6 +177,13 @@ class DDPG:
 
         with matmul_precision(self.cfg.matmul_precision), flush_denormal(self.cfg.flush_denormal):
             batch = fetch()
+            if self.cfg.update_kernel == "reference":
+                for i in range(n):
+                    for key, value in zip(out, self.reference_update(batch), strict=True):
+                        out[key].append(value)
+                    if i + 1 < n:
+                        batch = fetch()
+                return out
             if not self.cfg.parallel_update:
                 for i in range(n):
                     critic_loss, q = self._critic_grad(batch)
@@ -219,6 +226,27 @@ class DDPG:
                 self.close()
                 raise
         return out
+
+    def reference_update(self, b: PreparedBatch) -> tuple[float, float, float]:
+        """One DDPG step by plain autograd (``--update-kernel reference``, CleanRL-style).
+
+        The definition the fused kernels reproduce: both losses from the same parameters, then
+        both Adam steps, as baselines does. Returns ``critic_loss``, ``actor_loss``, ``q_mean``.
+        """
+        with torch.no_grad():  # the TD target from the target networks, clipped like baselines'
+            q2 = self.critic_target(b.x2, self.actor_target(b.x2))
+            y = (b.r.unsqueeze(-1) + self.gamma * q2).clamp(-self.clip_return, 0.0)
+        q = self.critic(b.x, b.u)
+        critic_loss = (y - q).pow(2).mean()
+        pi = self.actor(b.x)
+        actor_loss = -self.critic(b.x, pi).mean() + self.cfg.action_l2 * (pi / self.max_u).pow(2).mean()
+        self.critic_opt.zero_grad(set_to_none=True)
+        self.actor_opt.zero_grad(set_to_none=True)
+        critic_loss.backward(inputs=self._critic_params)
+        actor_loss.backward(inputs=self._actor_params)  # the critic's gradient is left as it was
+        self.critic_opt.step()
+        self.actor_opt.step()
+        return critic_loss.item(), actor_loss.item(), q.mean().item()
 
     def _critic_grad(self, batch: PreparedBatch) -> tuple[torch.Tensor, torch.Tensor]:
         """Critic loss ``mean((clip(r + gamma Q'(o2, pi'(o2))) - Q(o, u))^2)`` and its gradient
