@@ -21,6 +21,9 @@ def _run(tmp_path, name: str, **kw) -> list[dict[str, float]]:
 
 @pytest.mark.slow
 def test_her_solves_point_env_and_plain_ddpg_does_not(tmp_path) -> None:
+    """One seed suffices by the measured spread (``benchmarks/pointgoal_spread.py``: the rule's
+    false-failure rate over fresh seeds is recorded in ``benchmarks/results/pointgoal_spread.json``
+    and checked below to be under 1e-3)."""
     her = _run(tmp_path, "her", epochs=30, n_test_rollouts=20, seed=1)
     plain = _run(tmp_path, "none", epochs=30, n_test_rollouts=20, seed=1, replay_strategy="none")
     her_final = np.mean([r["test/success_rate"] for r in her[-5:]])
@@ -64,3 +67,14 @@ def test_fetchreach_smoke_eval_plot_and_policy(tmp_path, capsys) -> None:
     env.close()
     assert main(["plot", str(run), str(run), "--out", str(tmp_path / "c.png")]) == 0
     assert (tmp_path / "c.png").stat().st_size > 1000
+
+
+def test_the_her_rule_is_the_one_the_spread_was_measured_for() -> None:
+    from pathlib import Path
+
+    d = json.loads((Path(__file__).resolve().parent.parent / "benchmarks" / "results"
+                    / "pointgoal_spread.json").read_text())
+    assert d["test_rule"] == "over 1 seeds: mean HER success >= 0.4 and mean lead over plain >= 0.25"
+    assert d["settings"]["epochs"] == 30 and d["settings"]["n_test_rollouts"] == 20
+    assert len(d["seeds"]) >= 20
+    assert d["false_failure_normal_approx"] < 1e-3 and d["false_failure_over_all_subsets"] < 1e-3
