@@ -33,7 +33,7 @@ VARIANTS = {
     "ddpg-her-rank": {"ranker": "oracle"},
     "ddpg-her-rank0": {"ranker": "oracle", "rank_threshold": 0},
     "ddpg-her-ebp": {"priority": "energy"},
-    "ddpg-her-soft": {"ranker": "oracle", "priority": "rank"},
+    "ddpg-her-soft": {"ranker": "oracle", "rank_mode": "soft"},
 }
 OUT = Path(__file__).parent / "results" / "pointpush"
 

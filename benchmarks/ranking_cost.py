@@ -22,7 +22,8 @@ from herrank.logger import read_progress
 from herrank.ranking import make_ranker
 from herrank.replay.episode import Episodes
 from herrank.replay.her import sample_her_transitions
-from herrank.replay.priority import SamplingScheme, trajectory_energy
+from herrank.replay.priority import trajectory_energy
+from herrank.replay.sampler import SamplingScheme
 
 RES = Path(__file__).parent / "results"
 T, REPS = 50, 5
@@ -44,7 +45,7 @@ def main() -> None:
     rng = np.random.default_rng(0)
     ranker = make_ranker("oracle", "FetchPush-v4")
     assert ranker is not None
-    scheme = SamplingScheme(filter=True, threshold=3, replay_k=4)
+    scheme = SamplingScheme(mode="filter", threshold=3, replay_k=4)
     pair = Episodes(rng.random((2, T + 1, 25)).astype(np.float32), rng.random((2, T + 1, 3)).astype(np.float32),
                     np.zeros((2, T, 3), np.float32), np.zeros((2, T, 4), np.float32))
     reward = lambda a, g, i: -(np.linalg.norm(a - g, axis=-1) > 0.05).astype(np.float32)  # noqa: E731

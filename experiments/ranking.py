@@ -28,7 +28,7 @@ VARIANTS = {
     "ddpg-her": "",
     "ddpg-her-rank": "--ranker oracle",
     "ddpg-her-ebp": "--priority energy",
-    "ddpg-her-soft": "--ranker oracle --priority rank",
+    "ddpg-her-soft": "--ranker oracle --rank-mode soft",
     "ddpg-her-rank-ebp": "--ranker oracle --priority energy",
 }
 DEFAULT_VARIANTS = ("ddpg-her", "ddpg-her-rank", "ddpg-her-ebp")

@@ -95,7 +95,8 @@ def test_bad_flag_value_is_one_line(tmp_path) -> None:
     (["--ranker", "oracle", "--rank-threshold", "5"], "--rank-threshold"),
     (["--ranker", "oracle", "--rank-threshold", "-1"], "--rank-threshold"),
     (["--ranker", "cnn:/no/such/ercnn.pt"], "does not exist"),
-    (["--priority", "rank"], "needs a ranker"),
+    (["--rank-mode", "soft"], "needs a ranker"),
+    (["--priority", "rank"], "now --rank-mode soft"),
     (["--priority", "loud"], "unknown --priority"),
     (["--ranker", "oracle", "--rank-edges", "0.3,0.1"], "--rank-edges"),
 ])

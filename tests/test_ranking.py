@@ -9,7 +9,8 @@ from herrank.errors import UsageError
 from herrank.ranking import DoorOracleRanker, FetchOracleRanker, make_ranker
 from herrank.replay.episode import Episodes
 from herrank.replay.her import sample_her_transitions
-from herrank.replay.priority import SamplingScheme, trajectory_energy
+from herrank.replay.priority import trajectory_energy
+from herrank.replay.sampler import SamplingScheme, rank_filter
 
 T = 4
 
@@ -69,7 +70,7 @@ def test_filter_matches_explicit_hindsight_copies() -> None:
     """
     k, n_ep = 4, 6
     rank = np.array([0, 1, 2, 3, 4, 4])
-    scheme = SamplingScheme(filter=True, threshold=2, replay_k=k)
+    scheme = SamplingScheme(mode="filter", threshold=2, replay_k=k)
     passes = scheme.passes(rank)
     assert passes.tolist() == [True, True, True, False, False, False]
     # explicit store: (episode, is_copy) for every stored transition
@@ -96,14 +97,14 @@ def test_filter_matches_explicit_hindsight_copies() -> None:
 
 def test_soft_rank_and_energy_weights() -> None:
     rank = np.array([0, 1, 4, -1])
-    soft = SamplingScheme(priority="rank", rank_weights=(5, 4, 3, 2, 1))
+    soft = SamplingScheme(mode="soft", rank_weights=(5, 4, 3, 2, 1))
     assert soft.weights(rank, np.zeros(4)).tolist() == [5, 4, 1, 1]  # unranked: as the worst
     assert soft.passes(rank).all()  # soft priority relabels every episode
     ebp = SamplingScheme(priority="energy", temperature=0.5)
     np.testing.assert_allclose(ebp.probabilities(rank, np.array([1.0, 2.0, 0.0, 1.0])), [1 / 6, 4 / 6, 0, 1 / 6])
     # all-zero energy (nothing moved yet): fall back to uniform
     np.testing.assert_allclose(ebp.probabilities(rank, np.zeros(4)), 0.25)
-    both = SamplingScheme(priority="energy", filter=True, threshold=3, replay_k=4)
+    both = SamplingScheme(priority="energy", mode="filter", threshold=3, replay_k=4)
     np.testing.assert_allclose(both.weights(rank, np.array([1.0, 1.0, 1.0, 1.0])), [5, 5, 1, 1])
 
 
@@ -150,3 +151,23 @@ def test_train_help_documents_ranking() -> None:
                  "--energy-clip"):
         assert flag in text
     assert "cnn:PATH" in text and "EBP" in text
+
+
+def test_rank_filter_weights_and_mask() -> None:
+    w, mask = rank_filter(np.array([0, 3, 4, -1]), threshold=3, k=4)
+    assert w.tolist() == [5.0, 5.0, 1.0, 1.0] and mask.tolist() == [True, True, False, False]
+
+
+def test_configs_from_before_rank_mode_read_as_they_sampled(tmp_path) -> None:
+    """A config.json written before ``rank_mode`` existed: ``priority 'rank'`` was soft rank
+    priority, anything else with a ranker was the filter."""
+    import json
+
+    from herrank.config import TrainConfig
+
+    base = {k: v for k, v in json.loads(json.dumps(TrainConfig().__dict__)).items() if k != "rank_mode"}
+    for priority, mode, now in (("rank", "soft", "uniform"), ("uniform", "filter", "uniform"),
+                                ("energy", "filter", "energy")):
+        (tmp_path / "config.json").write_text(json.dumps({**base, "ranker": "oracle", "priority": priority}))
+        cfg = TrainConfig.from_json(tmp_path / "config.json")
+        assert (cfg.rank_mode, cfg.priority) == (mode, now)

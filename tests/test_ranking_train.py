@@ -44,8 +44,8 @@ def test_trainer_samples_by_scheme(tmp_path) -> None:
         rank = tr.buffer.rank[:size]
         assert (rank >= 0).all()
         expected = np.where(rank <= 3, 5.0, 1.0)
-        np.testing.assert_allclose(tr._episode_p, expected / expected.sum())
-        np.testing.assert_array_equal(tr._relabel_mask, rank <= 3)
+        np.testing.assert_allclose(tr.sampler.episode_p, expected / expected.sum())
+        np.testing.assert_array_equal(tr.sampler.relabel_mask, rank <= 3)
     finally:
         tr.close()
 

@@ -18,7 +18,9 @@ STRATEGIES = ("future", "final", "episode", "none")
 MATMUL_PRECISIONS = ("ieee", "bf16")
 UPDATE_KERNELS = ("fused", "reference")
 VECTOR_MODES = ("sync", "async", "split", "episodes")
-PRIORITIES = ("uniform", "rank", "energy")
+PRIORITIES = ("uniform", "energy")
+#: What a ranker's groups do (herrank.replay.sampler.RANK_MODES).
+RANK_MODES = ("filter", "soft", "none")
 
 
 def _floats(text: str, what: str, n: int) -> tuple[float, ...]:
@@ -69,12 +71,17 @@ class TrainConfig:
     ranker: str = _f("none", "episode ranker: 'none', 'oracle' (true final state; FetchPush, "
                      "FetchPickAndPlace, FetchSlide, herrank/AuboDoor-v0, herrank/PointPush-v0) or 'cnn:PATH' "
                      "(the ER-CNN)")
-    rank_threshold: int = _f(3, "worst group (0 best .. 4 worst) whose episodes get hindsight "
-                             "transitions; with a ranker, priority 'uniform' or 'energy' applies the "
-                             "paper's filter: passing episodes sampled 1+k times as often and "
-                             "relabelled, failing ones never relabelled (3 drops group 4; 4 drops none)")
-    priority: str = _f("uniform", "episode sampling: 'uniform', 'rank' (soft priority: weights per "
-                       "group, see --rank-weights; needs a ranker) or 'energy' (EBP, Zhao & Tresp 2018)")
+    rank_mode: str = _f("filter", "what the ranker's groups do: 'filter' (the paper's Algorithm 1: "
+                        "episodes in groups above --rank-threshold give no hindsight transitions), "
+                        "'soft' (a sampling weight per group, --rank-weights; every episode "
+                        "relabelled) or 'none' (groups only logged under rank/). No effect "
+                        "without --ranker")
+    rank_threshold: int = _f(3, "--rank-mode filter: worst group (0 best .. 4 worst) whose "
+                             "episodes get hindsight transitions; passing episodes are sampled 1+k "
+                             "times as often and relabelled, failing ones never relabelled (3 drops "
+                             "group 4; 4 drops none)")
+    priority: str = _f("uniform", "episode sampling apart from ranks: 'uniform' or 'energy' (EBP, "
+                       "Zhao & Tresp 2018; with --rank-mode filter or soft the rank weights multiply it)")
     rank_edges: str = _f("", "three comma-separated distance bin edges (m) of groups 1-4 for the "
                          "oracle ranker; empty: the task's measured default (docs/ranking.md)")
     rank_weights: str = _f("5,4,3,2,1", "soft rank priority: sampling weight of groups 0,1,2,3,4")
@@ -164,10 +171,14 @@ class TrainConfig:
             raise UsageError(f"unknown --ranker {self.ranker!r}; choose none, oracle or cnn:PATH")
         if not 0 <= self.rank_threshold <= 4:
             raise UsageError(f"--rank-threshold must be a group in 0..4, got {self.rank_threshold}")
+        if self.priority == "rank":
+            raise UsageError("--priority rank is now --rank-mode soft (with --priority uniform)")
         if self.priority not in PRIORITIES:
             raise UsageError(f"unknown --priority {self.priority!r}; choose from {', '.join(PRIORITIES)}")
-        if self.priority == "rank" and self.ranker == "none":
-            raise UsageError("--priority rank needs a ranker (--ranker oracle or cnn:PATH)")
+        if self.rank_mode not in RANK_MODES:
+            raise UsageError(f"unknown --rank-mode {self.rank_mode!r}; choose from {', '.join(RANK_MODES)}")
+        if self.rank_mode == "soft" and self.ranker == "none":
+            raise UsageError("--rank-mode soft needs a ranker (--ranker oracle or cnn:PATH)")
         weights = _floats(self.rank_weights, "--rank-weights", 5)
         if any(w < 0 for w in weights) or not any(w > 0 for w in weights):
             raise UsageError("--rank-weights must be >= 0 with at least one > 0")
@@ -214,10 +225,15 @@ class TrainConfig:
     def from_json(cls, path: Path) -> TrainConfig:
         """Read a config written by :meth:`to_json` (unknown keys are an error). A config written
         before ``flush_denormal`` existed reads as ``False``: that run's updates were IEEE, so its
-        resume stays so."""
+        resume stays so. One written before ``rank_mode`` reads ``priority 'rank'`` as
+        ``rank_mode 'soft'`` and anything else as ``'filter'``, as those runs sampled."""
         data = json.loads(path.read_text())
         if isinstance(data, dict):
             data.setdefault("flush_denormal", False)
+            if "rank_mode" not in data:  # written before rank_mode: soft priority was a priority
+                data["rank_mode"] = "soft" if data.get("priority") == "rank" else "filter"
+                if data.get("priority") == "rank":
+                    data["priority"] = "uniform"
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = set(data) - names
         if unknown:

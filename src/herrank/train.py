@@ -30,8 +30,9 @@ from herrank.logger import RunLogger, timed
 from herrank.ranking import N_GROUPS, Ranker, make_ranker
 from herrank.replay.buffer import EpisodeBuffer
 from herrank.replay.episode import Episodes
-from herrank.replay.her import GoalStrategy, sample_her_transitions
-from herrank.replay.priority import SamplingScheme, trajectory_energy
+from herrank.replay.her import GoalStrategy
+from herrank.replay.priority import trajectory_energy
+from herrank.replay.sampler import HERSampler, SamplingScheme
 from herrank.rollout import EpisodeRollouts, Rollouts, RolloutWorker
 
 CKPT_FORMAT = 1
@@ -59,12 +60,6 @@ def prepare_run_dir(run_dir: Path, resume: bool, force: bool) -> None:
     run_dir.mkdir(parents=True, exist_ok=True)
 
 
-def episodes_as_arrays(ep: Episodes) -> dict[str, np.ndarray]:
-    """The field arrays the HER sampler reads."""
-    return {"observation": ep.observation, "achieved_goal": ep.achieved_goal,
-            "desired_goal": ep.desired_goal, "action": ep.action}
-
-
 class Trainer:
     """Wires env, learner, buffer and logs; :meth:`run` trains to ``cfg.epochs``."""
 
@@ -90,9 +85,11 @@ class Trainer:
             resume_state = safe_load(state_path) if state_path.exists() else None
         # Rankers are built before any file is touched, so a bad name loses no data.
         self.ranker = ranker if ranker is not None else make_ranker(cfg.ranker, cfg.env_id, cfg.edges)
-        self.scheme = SamplingScheme(priority=cfg.priority, filter=self.ranker is not None and cfg.priority != "rank",
-                                     threshold=cfg.rank_threshold, replay_k=cfg.replay_k,
-                                     rank_weights=cfg.weights, temperature=cfg.energy_temperature)
+        # Without a ranker there are no groups for rank_mode to act on.
+        self.scheme = SamplingScheme(mode=cfg.rank_mode if self.ranker is not None else "none",
+                                     priority=cfg.priority, threshold=cfg.rank_threshold,
+                                     replay_k=cfg.replay_k, rank_weights=cfg.weights,
+                                     temperature=cfg.energy_temperature)
         # Without a ranker, the oracle (where the env has one) still ranks episodes for the
         # rank/ logs, so every run shows what a filter would have seen; it changes no sampling.
         # With a learned ranker, the oracle's groups give rank/<name>_oracle_agreement.
@@ -126,9 +123,6 @@ class Trainer:
             prepare_run_dir(self.run_dir, resume=False, force=force)
         self.cfg = cfg
         self.dt = float(getattr(reward_env.unwrapped, "dt", 1.0))
-        self._episode_p: np.ndarray | None = None
-        self._episode_cdf: np.ndarray | None = None
-        self._relabel_mask: np.ndarray | None = None
         self._rank_stats: defaultdict[str, float] = defaultdict(float)
         self._episode_log: list[dict[str, np.ndarray]] = []
         self.info = env_info(reward_env)
@@ -144,6 +138,7 @@ class Trainer:
         self.agent = DDPG(self.info, cfg, self.gamma)
         self.buffer = EpisodeBuffer(cfg.buffer_size, T, self.info.obs_dim, self.info.goal_dim,
                                     self.info.act_dim)
+        self.sampler = HERSampler(self.buffer, self.reward_fn, self.strategy, cfg.replay_k, self.scheme)
         self.epoch = 0
         self.counters = {"episodes": 0, "env_steps": 0, "updates": 0}
         self.best_success = -1.0
@@ -181,7 +176,8 @@ class Trainer:
             f"gamma = {self.gamma:.4f}" + (" (1 - 1/T)" if cfg.gamma == 0 else ""),
             f"HER {self.strategy.value}, replay_k {cfg.replay_k}",
             f"ranker {cfg.ranker}, priority {cfg.priority}"
-            + (f", filter keeps groups 0..{cfg.rank_threshold}" if self.scheme.filter else ""),
+            + (f", filter keeps groups 0..{cfg.rank_threshold}" if self.scheme.mode == "filter" else "")
+            + (", soft rank weights " + cfg.rank_weights if self.scheme.mode == "soft" else ""),
         ]
         if cfg.matmul_precision == "bf16" and not self.agent.bf16_active:
             self.messages.append("warning: --matmul-precision bf16 has no effect on this CPU "
@@ -211,14 +207,10 @@ class Trainer:
             st["filtered"] += int(np.sum(~self.scheme.passes(rank))) if self.ranker is not None else 0
         # baselines: update the normalisers with HER-sampled transitions of the new episodes
         # (with the filter, only passing episodes have hindsight copies to sample).
-        n = episodes.n * episodes.horizon
-        mask = self.scheme.passes(rank) if (self.scheme.filter and rank is not None) else None
-        tr = sample_her_transitions(episodes_as_arrays(episodes), episodes.n, n, self.rng,
-                                    self.reward_fn, self.strategy, self.cfg.replay_k,
-                                    relabel_mask=mask)
+        tr = self.sampler.normalizer_batch(episodes, rank, self.rng)
         self.agent.update_normalizers(tr["observation"], tr["desired_goal"])
         with timed(self.timers, "rank"):
-            self._refresh_sampling()
+            self.sampler.refresh()
 
     def _log_episodes(self, episodes: Episodes, rank: np.ndarray | None,
                       oracle_rank: np.ndarray | None) -> None:
@@ -235,24 +227,6 @@ class Trainer:
             "success": np.asarray(episodes.final_info.get("is_success", np.zeros(n)), np.float64),
         })
 
-    def _refresh_sampling(self) -> None:
-        """Recompute episode probabilities and the relabel mask after the buffer changed."""
-        if not self.scheme.active:
-            return
-        size = self.buffer.size
-        rank, energy = self.buffer.rank[:size], self.buffer.priority[:size]
-        self._episode_p = self.scheme.probabilities(rank, energy)
-        self._episode_cdf = np.cumsum(self._episode_p)
-        self._relabel_mask = self.scheme.passes(rank) if self.scheme.filter else None
-
-    def _sample(self) -> dict[str, np.ndarray]:
-        batch = sample_her_transitions(self.buffer.data, self.buffer.size, self.cfg.batch_size,
-                                       self.rng, self.reward_fn, self.strategy, self.cfg.replay_k,
-                                       episode_cdf=self._episode_cdf, relabel_mask=self._relabel_mask)
-        self._rank_stats["sampled"] += batch["relabelled"].size
-        self._rank_stats["relabelled"] += int(batch["relabelled"].sum())
-        return batch
-
     def _rank_row(self) -> dict[str, float]:
         """The epoch's ``rank/`` figures (group histogram of the stored episodes and so on)."""
         st, row = self._rank_stats, {}
@@ -264,7 +238,8 @@ class Trainer:
                 row["rank/filtered_frac"] = st["filtered"] / n
         if self.compare:
             row[f"rank/{getattr(self.ranker, 'name', 'ranker')}_oracle_agreement"] = st["agree"] / n
-        row["rank/relabelled_frac"] = st["relabelled"] / max(st["sampled"], 1.0)
+        sampled, relabelled = self.sampler.take_counts()
+        row["rank/relabelled_frac"] = relabelled / max(sampled, 1.0)
         row["rank/energy_mean"] = st["energy"] / n
         st.clear()
         return row
@@ -293,7 +268,7 @@ class Trainer:
             # time counts as sampling, not as update.
             def fetch() -> PreparedBatch:
                 with timed(timers, "sample"):
-                    return self.agent.prepare(self._sample())
+                    return self.agent.prepare(self.sampler.sample(cfg.batch_size, self.rng))
 
             sampled = timers["sample"]
             tic_u = time.perf_counter()
@@ -433,7 +408,7 @@ class Trainer:
                     raise UsageError(f"cannot read replay chunk {path}: {exc}") from None
             if self.buffer.total_stored != int(state["total_stored"]):
                 raise UsageError("replay chunks do not add up to the checkpointed buffer")
-            self._refresh_sampling()
+            self.sampler.refresh()
 
     def _drop_stale_chunks(self) -> None:
         """Chunks (and episode logs) newer than the checkpointed epoch come from a killed epoch."""

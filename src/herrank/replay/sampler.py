@@ -1,0 +1,161 @@
+"""The sampling side of replay: episode weights, the relabel mask, and the batches.
+
+:class:`HERSampler` owns everything between the episode buffer and the learner: the episode
+sampling probabilities and the per-episode relabel mask (recomputed by :meth:`HERSampler.refresh`
+when the buffer changes), training batches (:meth:`HERSampler.sample`), and the transitions
+of newly stored episodes that update the normalisers (:meth:`HERSampler.normalizer_batch`).
+The paper's Algorithm 1 is :func:`rank_filter`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from herrank.replay.buffer import EpisodeBuffer
+from herrank.replay.episode import Episodes
+from herrank.replay.her import GoalStrategy, sample_her_transitions
+
+RewardFn = Callable[..., np.ndarray]
+#: What a ranker's groups do to sampling: nothing, the paper's filter, or soft per-group weights.
+RANK_MODES = ("none", "filter", "soft")
+#: Default soft-priority weights of groups 0..4 (group 0 sampled 5x as often as group 4).
+DEFAULT_RANK_WEIGHTS: tuple[float, ...] = (5.0, 4.0, 3.0, 2.0, 1.0)
+
+
+def rank_filter(rank: np.ndarray, threshold: int, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The paper's Algorithm 1 as sampling weights and a relabel mask.
+
+    Algorithm 1 stores every real transition and, for an episode whose group is at most
+    ``threshold`` (0 best), also ``k`` hindsight copies of each; other episodes give none.
+    Drawing uniformly from that store is the same as drawing a passing episode ``1 + k`` times
+    as often as a failing one, relabelling a passing episode's transition with probability
+    ``k / (1 + k)`` (HER's own rate) and never relabelling a failing one's. So this returns
+    per-episode weights ``1 + k`` (passing) or ``1`` (failing, and unranked ``-1``) and the mask
+    of passing episodes. ``tests/test_ranking.py`` checks the equivalence against explicit copies.
+    """
+    rank = np.asarray(rank)
+    passes = (rank >= 0) & (rank <= threshold)
+    return np.where(passes, 1.0 + k, 1.0), passes
+
+
+@dataclass(frozen=True)
+class SamplingScheme:
+    """How episodes are weighted and which may be relabelled.
+
+    Attributes:
+        mode: what the episodes' rank groups do: ``none``, ``filter`` (:func:`rank_filter`,
+            the paper's Algorithm 1) or ``soft`` (weights per group, every episode relabelled).
+        priority: episode weights apart from ranks: ``uniform`` or ``energy`` (EBP), multiplied
+            by the filter's weights.
+        threshold: the filter's worst passing group.
+        replay_k: HER ratio ``k``; a passing episode weighs ``1 + k`` against a failing one.
+        rank_weights: weight per group (``soft``).
+        temperature: EBP's ``p ~ E^(1/temperature)``.
+    """
+
+    mode: str = "none"
+    priority: str = "uniform"
+    threshold: int = 3
+    replay_k: int = 4
+    rank_weights: Sequence[float] = DEFAULT_RANK_WEIGHTS
+    temperature: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.mode not in RANK_MODES:
+            raise ValueError(f"unknown rank mode {self.mode!r}; choose from {', '.join(RANK_MODES)}")
+
+    @property
+    def active(self) -> bool:
+        """False for plain HER (uniform episodes, all relabelled): the sampler's fast path."""
+        return self.mode != "none" or self.priority != "uniform"
+
+    def passes(self, rank: np.ndarray) -> np.ndarray:
+        """Episodes whose group gets hindsight transitions (all of them without the filter)."""
+        if self.mode != "filter":
+            return np.ones(np.shape(rank), dtype=bool)
+        return rank_filter(rank, self.threshold, self.replay_k)[1]
+
+    def weights(self, rank: np.ndarray, energy: np.ndarray) -> np.ndarray:
+        """Unnormalised sampling weight per episode (float64)."""
+        rank = np.asarray(rank)
+        if self.mode == "soft":
+            last = len(self.rank_weights) - 1  # an unranked episode (-1) counts as the worst group
+            w = np.asarray(self.rank_weights, dtype=np.float64)[np.where(rank < 0, last, np.minimum(rank, last))]
+        else:
+            w = np.ones(rank.shape, dtype=np.float64)
+        if self.priority == "energy":
+            e = np.asarray(energy, dtype=np.float64)
+            ew = np.power(e, 1.0 / self.temperature) if e.any() else np.ones(e.shape)
+            w = ew if self.mode != "soft" else w * ew
+        if self.mode == "filter":
+            w = w * rank_filter(rank, self.threshold, self.replay_k)[0]
+        return w
+
+    def probabilities(self, rank: np.ndarray, energy: np.ndarray) -> np.ndarray:
+        """Episode sampling probabilities (uniform if every weight is zero)."""
+        w = self.weights(rank, energy)
+        s = w.sum()
+        return w / s if s > 0 else np.full(w.shape, 1.0 / max(len(w), 1))
+
+
+class HERSampler:
+    """HER batches from an :class:`EpisodeBuffer` under a :class:`SamplingScheme`.
+
+    Args:
+        buffer: the episode buffer (read, never written).
+        reward_fn: the env's vectorised ``compute_reward``.
+        strategy: the HER goal strategy.
+        replay_k: HER's ratio ``k``.
+        scheme: how episodes are weighted and which are relabelled.
+    """
+
+    def __init__(self, buffer: EpisodeBuffer, reward_fn: RewardFn, strategy: GoalStrategy,
+                 replay_k: int, scheme: SamplingScheme) -> None:
+        self.buffer, self.reward_fn, self.strategy = buffer, reward_fn, strategy
+        self.replay_k, self.scheme = replay_k, scheme
+        #: Episode sampling probabilities over the stored episodes (None: uniform).
+        self.episode_p: np.ndarray | None = None
+        #: Per stored episode, whether it may be relabelled (None: all of them).
+        self.relabel_mask: np.ndarray | None = None
+        self._cdf: np.ndarray | None = None
+        #: Transitions sampled and relabelled since the last :meth:`take_counts`.
+        self.sampled = 0
+        self.relabelled = 0
+
+    def refresh(self) -> None:
+        """Recompute the probabilities and the relabel mask after the buffer changed."""
+        if not self.scheme.active:
+            return
+        size = self.buffer.size
+        rank, energy = self.buffer.rank[:size], self.buffer.priority[:size]
+        self.episode_p = self.scheme.probabilities(rank, energy)
+        self._cdf = np.cumsum(self.episode_p)
+        self.relabel_mask = self.scheme.passes(rank) if self.scheme.mode == "filter" else None
+
+    def sample(self, batch_size: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        """A training batch of ``batch_size`` transitions (with HER relabelling)."""
+        batch = sample_her_transitions(self.buffer.data, self.buffer.size, batch_size, rng,
+                                       self.reward_fn, self.strategy, self.replay_k,
+                                       episode_cdf=self._cdf, relabel_mask=self.relabel_mask)
+        self.sampled += batch["relabelled"].size
+        self.relabelled += int(batch["relabelled"].sum())
+        return batch
+
+    def normalizer_batch(self, episodes: Episodes, rank: np.ndarray | None,
+                         rng: np.random.Generator) -> dict[str, np.ndarray]:
+        """HER-sampled transitions of newly stored ``episodes`` (as many as they hold), for the
+        normalisers as baselines does; under the filter only passing episodes are relabelled."""
+        mask = self.scheme.passes(rank) if (self.scheme.mode == "filter" and rank is not None) else None
+        arrays = {"observation": episodes.observation, "achieved_goal": episodes.achieved_goal,
+                  "desired_goal": episodes.desired_goal, "action": episodes.action}
+        return sample_her_transitions(arrays, episodes.n, episodes.n * episodes.horizon, rng,
+                                      self.reward_fn, self.strategy, self.replay_k, relabel_mask=mask)
+
+    def take_counts(self) -> tuple[int, int]:
+        """(sampled, relabelled) transitions since the last call; resets them."""
+        out = (self.sampled, self.relabelled)
+        self.sampled = self.relabelled = 0
+        return out
