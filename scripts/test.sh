@@ -7,6 +7,7 @@ cd "$(dirname "$0")/.."
 scripts/setup.sh
 .venv/bin/ruff check src tests experiments benchmarks
 .venv/bin/mypy
+.venv/bin/lint-imports
 marks=()
 if [ "${1:-}" = "--fast" ]; then
   shift

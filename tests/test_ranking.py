@@ -11,6 +11,7 @@ from herrank.replay.episode import Episodes
 from herrank.replay.her import sample_her_transitions
 from herrank.replay.priority import trajectory_energy
 from herrank.replay.sampler import SamplingScheme, rank_filter
+from herrank.train import build_ranker
 
 T = 4
 
@@ -50,6 +51,8 @@ def test_make_ranker_errors() -> None:
     with pytest.raises(UsageError, match="no oracle ranker"):
         make_ranker("oracle", "FetchReach-v4")
     with pytest.raises(UsageError, match="does not exist"):
+        build_ranker("cnn:/no/such/model.pt", "FetchPush-v4")
+    with pytest.raises(UsageError, match="unknown ranker"):  # the ranking layer alone knows no cnn:
         make_ranker("cnn:/no/such/model.pt", "FetchPush-v4")
     with pytest.raises(UsageError, match="unknown ranker"):
         make_ranker("bogus", "FetchPush-v4")

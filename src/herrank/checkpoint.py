@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
@@ -11,32 +10,14 @@ import torch
 
 from herrank.agent.networks import Actor, RowActor
 from herrank.agent.normalizer import Normalizer, actor_inputs
+from herrank.core.io import atomic_savez, atomic_torch_save
 from herrank.errors import UsageError
+
+__all__ = ["BEST", "LAST_POLICY", "STATE", "atomic_savez", "atomic_torch_save", "safe_load"]
 
 STATE = "state.pt"
 BEST = "best.pt"
 LAST_POLICY = "policy.pt"
-
-
-def atomic_torch_save(obj: Any, path: Path) -> None:
-    """``torch.save`` to a temporary file, fsync, then rename over ``path``."""
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
-        torch.save(obj, fh)
-        fh.flush()
-        os.fsync(fh.fileno())
-    tmp.replace(path)
-
-
-def atomic_savez(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    """``np.savez`` to a temporary file, then rename over ``path`` (creating its folder)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
-        np.savez(fh, **arrays)  # type: ignore[arg-type]
-        fh.flush()
-        os.fsync(fh.fileno())
-    tmp.replace(path)
 
 
 def safe_load(path: Path) -> dict[str, Any]:

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from herrank.agent.noise import Exploration, Noise
-from herrank.replay.episode import Episodes
+from herrank.core.episode import Episodes
 from herrank.spin import spin
 
 #: Seconds a wait on a rollout worker blocks before it checks that the other side is alive.

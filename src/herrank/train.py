@@ -6,6 +6,7 @@ epoch -> n_cycles x (rollout_batch_size episodes, store, n_batches updates, targ
 
 from __future__ import annotations
 
+import functools
 import random
 import resource
 import shutil
@@ -23,13 +24,13 @@ from tqdm import tqdm
 from herrank.agent.ddpg import DDPG, PreparedBatch
 from herrank.checkpoint import BEST, LAST_POLICY, STATE, atomic_savez, atomic_torch_save, safe_load
 from herrank.config import RESUME_MAY_CHANGE, TrainConfig
-from herrank.envs.make import env_info, make_env_fns, make_goal_env, make_vector_env
+from herrank.core.episode import Episodes
+from herrank.envs.make import Wrapper, env_info, make_env_fns, make_goal_env, make_vector_env
 from herrank.envs.state import SIM_STATE_KEY, supports_sim_state
 from herrank.errors import UsageError
 from herrank.logger import RunLogger, timed
 from herrank.ranking import N_GROUPS, Ranker, make_ranker
 from herrank.replay.buffer import EpisodeBuffer
-from herrank.replay.episode import Episodes
 from herrank.replay.her import GoalStrategy
 from herrank.replay.priority import trajectory_energy
 from herrank.replay.sampler import HERSampler, SamplingScheme
@@ -60,6 +61,20 @@ def prepare_run_dir(run_dir: Path, resume: bool, force: bool) -> None:
     run_dir.mkdir(parents=True, exist_ok=True)
 
 
+def _cnn_ranker(path: str, env_id: str) -> Ranker:
+    """The ER-CNN ranker of ``cnn:PATH`` (``herrank fit-cnn`` output)."""
+    if not Path(path).is_file():
+        raise UsageError(f"CNN ranker model {path!r} does not exist")
+    from herrank.vision.ranker import CNNRanker
+
+    return CNNRanker(path, env_id)
+
+
+def build_ranker(spec: str, env_id: str, edges: tuple[float, ...] | None = None) -> Ranker | None:
+    """The ranker ``--ranker`` names: ``none``, ``oracle`` or ``cnn:PATH`` (the ER-CNN)."""
+    return make_ranker(spec, env_id, edges, factories={"cnn:": _cnn_ranker})
+
+
 class Trainer:
     """Wires env, learner, buffer and logs; :meth:`run` trains to ``cfg.epochs``."""
 
@@ -84,7 +99,7 @@ class Trainer:
             state_path = self.run_dir / "checkpoints" / STATE
             resume_state = safe_load(state_path) if state_path.exists() else None
         # Rankers are built before any file is touched, so a bad name loses no data.
-        self.ranker = ranker if ranker is not None else make_ranker(cfg.ranker, cfg.env_id, cfg.edges)
+        self.ranker = ranker if ranker is not None else build_ranker(cfg.ranker, cfg.env_id, cfg.edges)
         # Without a ranker there are no groups for rank_mode to act on.
         self.scheme = SamplingScheme(mode=cfg.rank_mode if self.ranker is not None else "none",
                                      priority=cfg.priority, threshold=cfg.rank_threshold,
@@ -157,11 +172,13 @@ class Trainer:
         self._new_chunk = (0, 0)
         if self.detector is not None and resume:
             self.detector.restore(self.run_dir)
-        env_kw: dict[str, Any] = {
-            "sim_state": self.sim_state,
-            "handle_every": cfg.detector_every if self.detector else 0,
-            "handle_size": self.detector.input_size if self.detector else 128,
-        }
+        wrappers: list[Wrapper] = []
+        if self.detector is not None:
+            from herrank.vision.online import HandleFrames
+
+            wrappers.append(functools.partial(HandleFrames, every=cfg.detector_every,
+                                              input_size=self.detector.input_size))
+        env_kw: dict[str, Any] = {"sim_state": self.sim_state, "wrappers": wrappers}
         n_envs = cfg.rollout_batch_size
         self.worker: Rollouts
         if cfg.vector_mode == "episodes":

@@ -32,7 +32,7 @@ from herrank.agent.normalizer import Normalizer, actor_inputs
 from herrank.agent.parallel import ActorProcess
 from herrank.agent.precision import bf16_effective, flush_denormal, matmul_precision
 from herrank.config import TrainConfig
-from herrank.envs.make import EnvInfo
+from herrank.core.envinfo import EnvInfo
 
 
 @dataclass(frozen=True)

@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 import difflib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
+from herrank.core.envinfo import EnvInfo
 from herrank.envs.fast import speed_up_fetch
 from herrank.errors import UsageError
+
+#: A picklable ``env -> env`` wrapper applied to each env of a vector env.
+Wrapper = Callable[[gym.Env], gym.Env]
 
 GOAL_KEYS = ("observation", "achieved_goal", "desired_goal")
 
@@ -36,17 +40,6 @@ def check_env_id(env_id: str) -> None:
     close = difflib.get_close_matches(env_id, list(gym.registry), n=3, cutoff=0.6)
     hint = f"; did you mean {', '.join(close)}?" if close else ""
     raise UsageError(f"unknown env id {env_id!r}{hint}")
-
-
-@dataclass(frozen=True)
-class EnvInfo:
-    """What the learner needs to know about a goal env."""
-
-    obs_dim: int
-    goal_dim: int
-    act_dim: int
-    max_u: float
-    horizon: int
 
 
 def make_goal_env(env_id: str, **kwargs: Any) -> gym.Env:
@@ -88,18 +81,18 @@ def env_info(env: gym.Env) -> EnvInfo:
 
 
 def make_vector_env(env_id: str, n: int, mode: str = "async", sim_state: bool = False,
-                    handle_every: int = 0, handle_size: int = 128) -> gym.vector.VectorEnv:
+                    wrappers: Sequence[Wrapper] = ()) -> gym.vector.VectorEnv:
     """``n`` copies of ``env_id``: in-process (``sync``), in worker processes (``async``,
     gymnasium's ``AsyncVectorEnv``), or the first in-process and the rest in workers, stepped
     concurrently (``split``, :class:`~herrank.envs.split.SplitVectorEnv`).
 
     Autoreset is disabled: the caller resets all envs at the start of every batch of episodes.
     With ``sim_state``, each env is wrapped in :class:`~herrank.envs.state.SimStateInfo`, so the
-    last step's info carries the state needed to re-render the episode's end. With
-    ``handle_every > 0``, each env is wrapped in :class:`~herrank.vision.online.HandleFrames`
-    (labelled end-effector frames at ``handle_size`` pixels, every ``handle_every`` steps).
+    last step's info carries the state needed to re-render the episode's end. ``wrappers`` are
+    then applied in order (picklable callables ``env -> env``, built by the caller, e.g. the
+    handle detector's frame wrapper).
     """
-    fns = make_env_fns(env_id, n, sim_state, handle_every, handle_size)
+    fns = make_env_fns(env_id, n, sim_state, wrappers)
     mode_disabled = gym.vector.AutoresetMode.DISABLED
     if mode == "async" and n > 1:
         return gym.vector.AsyncVectorEnv(fns, context="fork", autoreset_mode=mode_disabled)
@@ -110,10 +103,10 @@ def make_vector_env(env_id: str, n: int, mode: str = "async", sim_state: bool = 
     return gym.vector.SyncVectorEnv(fns, autoreset_mode=mode_disabled)
 
 
-def make_env_fns(env_id: str, n: int, sim_state: bool = False, handle_every: int = 0,
-                 handle_size: int = 128) -> list[Callable[[], gym.Env]]:
+def make_env_fns(env_id: str, n: int, sim_state: bool = False,
+                 wrappers: Sequence[Wrapper] = ()) -> list[Callable[[], gym.Env]]:
     """``n`` picklable constructors of the (wrapped) env that :func:`make_vector_env` batches."""
-    return [_EnvFn(env_id, sim_state, handle_every, handle_size) for _ in range(n)]
+    return [_EnvFn(env_id, sim_state, tuple(wrappers)) for _ in range(n)]
 
 
 @dataclass(frozen=True)
@@ -122,11 +115,12 @@ class _EnvFn:
 
     env_id: str
     sim_state: bool = False
-    handle_every: int = 0
-    handle_size: int = 128
+    wrappers: tuple[Wrapper, ...] = ()
 
     def __call__(self) -> gym.Env:
-        import herrank  # noqa: F401  (registers herrank envs in spawned workers)
+        from herrank.envs import register_envs
+
+        register_envs()  # in spawned workers too
 
         _ensure_registered(self.env_id)
         env = gym.make(self.env_id)
@@ -135,8 +129,6 @@ class _EnvFn:
             from herrank.envs.state import SimStateInfo
 
             env = SimStateInfo(env)
-        if self.handle_every > 0:
-            from herrank.vision.online import HandleFrames
-
-            env = HandleFrames(env, self.handle_every, self.handle_size)
+        for wrap in self.wrappers:
+            env = wrap(env)
         return env

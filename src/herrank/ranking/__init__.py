@@ -1,13 +1,13 @@
 """Experience ranking: map finished episodes to groups 0..4 (0 best).
 
-:func:`make_ranker` builds a ranker from its CLI name (``none``, ``oracle`` or ``cnn:PATH``) for
-an env id, with one-line :class:`~herrank.errors.UsageError` messages for bad names.
+:func:`make_ranker` builds a ranker from its CLI name (``none``, ``oracle``, or a name a factory
+passed in from above handles, such as ``cnn:PATH``) for an env id, with one-line
+:class:`~herrank.errors.UsageError` messages for bad names.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from pathlib import Path
+from collections.abc import Callable, Mapping, Sequence
 
 from herrank.errors import UsageError
 from herrank.ranking.base import N_GROUPS, Ranker, group_by_distance
@@ -16,7 +16,10 @@ from herrank.ranking.fetch import DEFAULT_EDGES, FetchOracleRanker, fetch_task
 from herrank.ranking.point import PointPushOracleRanker
 
 __all__ = ["N_GROUPS", "DoorOracleRanker", "FetchOracleRanker", "PointPushOracleRanker", "Ranker", "group_by_distance",
-           "make_ranker", "oracle_envs"]
+           "RankerFactory", "make_ranker", "oracle_envs"]
+
+#: Builds a ranker from the rest of its spec (``PATH`` of ``cnn:PATH``) and the env id.
+RankerFactory = Callable[[str, str], Ranker]
 
 DOOR_ENVS = ("herrank/AuboDoor-v0",)
 POINT_PUSH = "herrank/PointPush-v0"
@@ -27,12 +30,14 @@ def oracle_envs() -> list[str]:
     return [*DEFAULT_EDGES, *DOOR_ENVS, POINT_PUSH]
 
 
-def make_ranker(spec: str, env_id: str, edges: Sequence[float] | None = None) -> Ranker | None:
+def make_ranker(spec: str, env_id: str, edges: Sequence[float] | None = None,
+                factories: Mapping[str, RankerFactory] | None = None) -> Ranker | None:
     """The ranker named ``spec`` for ``env_id``; None for ``none``.
 
     * ``oracle``: :class:`FetchOracleRanker` for FetchPush / FetchPickAndPlace / FetchSlide,
-      :class:`DoorOracleRanker` for ``herrank/AuboDoor-v0``.
-    * ``cnn:PATH``: the ER-CNN fitted by ``herrank fit-cnn`` (needs ``herrank.vision``).
+      :class:`DoorOracleRanker` for ``herrank/AuboDoor-v0``, :class:`PointPushOracleRanker`.
+    * a spec that starts with a key of ``factories`` (``cnn:`` for the ER-CNN, which the trainer
+      passes in from :mod:`herrank.vision`): ``factories[key](rest_of_spec, env_id)``.
     """
     if spec == "none":
         return None
@@ -48,14 +53,7 @@ def make_ranker(spec: str, env_id: str, edges: Sequence[float] | None = None) ->
         except ValueError as exc:
             raise UsageError(f"--rank-edges: {exc}") from None
         raise UsageError(f"no oracle ranker for env {env_id!r}; it knows {', '.join(oracle_envs())}")
-    if spec.startswith("cnn:"):
-        path = Path(spec[4:])
-        if not path.is_file():
-            raise UsageError(f"CNN ranker model {str(path)!r} does not exist")
-        try:
-            from herrank.vision.ranker import CNNRanker  # type: ignore[import-not-found]
-        except ImportError:
-            raise UsageError("the CNN ranker needs herrank.vision (the ER-CNN), "
-                             "which this install does not have") from None
-        return CNNRanker(path, env_id)  # type: ignore[no-any-return]
+    for prefix, factory in (factories or {}).items():
+        if spec.startswith(prefix):
+            return factory(spec[len(prefix):], env_id)
     raise UsageError(f"unknown ranker {spec!r}; choose none, oracle or cnn:PATH")

@@ -8,7 +8,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from herrank.replay.episode import Episodes
+from herrank.core.episode import Episodes
 
 #: Number of rank groups; group 0 is the best, group ``N_GROUPS - 1`` the worst.
 N_GROUPS = 5

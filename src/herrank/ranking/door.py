@@ -6,8 +6,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from herrank.core.episode import Episodes
 from herrank.ranking.base import FinalMeasures, group_by_distance
-from herrank.replay.episode import Episodes
 
 #: Hinge angle (rad) above which an episode counts as "door opened" (group 0), as in the paper.
 OPEN_ANGLE = 0.05

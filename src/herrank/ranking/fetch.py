@@ -12,8 +12,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from herrank.core.episode import Episodes
 from herrank.ranking.base import FinalMeasures, group_by_distance
-from herrank.replay.episode import Episodes
 
 #: Object displacement (m) from the first to the last step above which an episode counts as
 #: "moved the object" (group 0). A cube that is not touched moves < 1 mm after reset (it settles),

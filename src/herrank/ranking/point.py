@@ -6,8 +6,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from herrank.core.episode import Episodes
 from herrank.ranking.base import group_by_distance
-from herrank.replay.episode import Episodes
 
 #: Puck displacement that counts as "moved" (an untouched puck does not move at all).
 MOVE_THRESHOLD = 0.015

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from herrank.replay.episode import Episodes
+from herrank.core.episode import Episodes
 
 FIELDS = ("observation", "achieved_goal", "desired_goal", "action")
 #: The final-step info fields replay keeps per episode. Everything else an episode carries
@@ -101,7 +101,7 @@ class EpisodeBuffer:
         The file is written beside ``path``, synced and renamed, so a crash never leaves half a
         chunk (:func:`herrank.checkpoint.atomic_savez`).
         """
-        from herrank.checkpoint import atomic_savez
+        from herrank.core.io import atomic_savez
 
         idx = self.stored_range(start, stop)
         arrays = {name: self.data[name][idx] for name in FIELDS}

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from herrank.core.episode import Episodes
 from herrank.replay.buffer import EpisodeBuffer
-from herrank.replay.episode import Episodes
 from herrank.replay.her import GoalStrategy, sample_her_transitions
 
 RewardFn = Callable[..., np.ndarray]

@@ -8,10 +8,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 import torch
 
+from herrank.core.episode import Episodes
 from herrank.envs.state import SIM_STATE_KEY
 from herrank.errors import UsageError
 from herrank.ranking.fetch import fetch_task
-from herrank.replay.episode import Episodes
 from herrank.vision.dataset import parse_crop, resize
 from herrank.vision.fit import load_cnn, predict
 
