@@ -4,7 +4,7 @@
 epoch all runs have reached. This prints the same table for one results tree, with any seed's run
 replaced by another directory (for instance an earlier attempt of the same seed):
 
-    python benchmarks/interim.py --results benchmarks/results/fetchpickandplace \\
+    python benchmarks/archive/interim.py --results benchmarks/results/fetchpickandplace \\
         --use ddpg-her-rank/seed2=benchmarks/results/fetchpickandplace/first-attempt/ddpg-her-rank/seed2
 """
 
@@ -14,7 +14,8 @@ import argparse
 import sys
 from pathlib import Path
 
-import summarize as s
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # benchmarks/: summarize
+import summarize as s  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -6,7 +6,7 @@ and alternates, in fresh processes, ``benchmarks/throughput.py``'s herrank measu
 baselines' single-worker schedule, 10 timed cycles) between that commit and the working tree.
 It reports each one's steps/s and the per-pair ratio (median over pairs).
 
-    python benchmarks/throughput_vs_commit.py --commit a82e336 --reps 5 --parallel-update --vector-mode episodes
+    python benchmarks/archive/throughput_vs_commit.py --commit a82e336 --reps 5 --parallel-update --vector-mode episodes
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from pathlib import Path
 
 from gitutil import head_label, worktree
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 CHILD = """
 import json, sys
@@ -62,7 +62,7 @@ def main() -> None:
                   f"{label} {new[-1]['steps_per_s']:.0f} steps/s", flush=True)
     ratios = [n["steps_per_s"] / o["steps_per_s"] for o, n in zip(old, new, strict=True)]
     result = {
-        "command": shlex.join(["python", "benchmarks/throughput_vs_commit.py", *sys.argv[1:]]),
+        "command": shlex.join(["python", "benchmarks/archive/throughput_vs_commit.py", *sys.argv[1:]]),
         "old_commit": args.commit, "new_commit": label,
         "vector_mode": args.vector_mode, "parallel_update": args.parallel_update, "cycles": args.cycles,
         "old": {"median_steps_per_s": statistics.median(r["steps_per_s"] for r in old), "runs": old},

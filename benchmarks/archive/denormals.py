@@ -15,7 +15,7 @@ Then, from that trained state, it times (interleaved, ``--reps`` times):
 * runs of 40 updates (``DDPG.update_batches``, one training cycle's worth, on batches sampled
   from the run's buffer) by two copies of the learner, one flushing and one not.
 
-    python benchmarks/denormals.py --epochs 3 --reps 5
+    python benchmarks/archive/denormals.py --epochs 3 --reps 5
 
 Results: ``benchmarks/results/denormals.json``.
 """
@@ -80,7 +80,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--epochs", type=int, default=3, help="training epochs without flushing")
     p.add_argument("--reps", type=int, default=5)
-    p.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "denormals.json")
+    p.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "results" / "denormals.json")
     p.add_argument("--note", default="", help="conditions to record in the JSON (e.g. what else ran)")
     args = p.parse_args()
     torch.set_num_threads(1)
@@ -118,7 +118,7 @@ def main() -> None:
             tr.close()
     med = {k: statistics.median(v) for k, v in res.items()}
     out = {
-        "command": shlex.join(["python", "benchmarks/denormals.py", *sys.argv[1:]]),
+        "command": shlex.join(["python", "benchmarks/archive/denormals.py", *sys.argv[1:]]),
         "env": cfg.env_id, "threads": 1, "reps": args.reps, "training_without_flush": counts,
         "median": med, "all": res,
         "speedup": {"critic_adam": med["critic_adam_ieee_ms"] / med["critic_adam_flush_ms"],

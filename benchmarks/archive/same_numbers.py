@@ -5,7 +5,7 @@ but timings and memory).
 Each variant names its flags at the earlier commit and now (a flag may have been renamed, as
 ``--priority rank`` became ``--rank-mode soft``). Runs go one after another, one torch thread.
 
-    python benchmarks/same_numbers.py --commit 1a2b3c4 --epochs 2 --n-cycles 10 \\
+    python benchmarks/archive/same_numbers.py --commit 1a2b3c4 --epochs 2 --n-cycles 10 \\
         --out benchmarks/results/same_numbers.json
 """
 
@@ -23,7 +23,7 @@ from pathlib import Path
 from compare_runs import first_difference
 from gitutil import cli_child, head_label, worktree
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 #: name -> (flags at the earlier commit, flags now)
 VARIANTS = {
     "ddpg-her": ([], []),
@@ -61,7 +61,7 @@ def main() -> None:
             results[v] = {"flags_old": VARIANTS[v][0], "flags_new": VARIANTS[v][1],
                           **first_difference(tmp / v / "old", tmp / v / "new")}
             print(v, results[v], flush=True)
-    out = {"command": shlex.join(["python", "benchmarks/same_numbers.py", *sys.argv[1:]]),
+    out = {"command": shlex.join(["python", "benchmarks/archive/same_numbers.py", *sys.argv[1:]]),
            "old_commit": args.commit, "new_commit": head_label(), "env": args.env,
            "epochs": args.epochs, "n_cycles": args.n_cycles, "variants": results,
            "all_identical": all(r["first_different_epoch"] is None for r in results.values())}

@@ -6,7 +6,7 @@ decorator replaced by the identity, so both sides run the same source on the sam
 (batch 256, 3x256 networks, one torch thread). The script first checks that both give the same
 bits, then times them interleaved, ``--reps`` times.
 
-    python benchmarks/torchscript_halves.py --reps 7
+    python benchmarks/archive/torchscript_halves.py --reps 7
 
 Results: ``benchmarks/results/torchscript_halves.json``.
 """
@@ -59,7 +59,7 @@ def main() -> None:
     """Check equality, time both, write the JSON."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--reps", type=int, default=7)
-    p.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "torchscript_halves.json")
+    p.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "results" / "torchscript_halves.json")
     p.add_argument("--note", default="", help="conditions to record in the JSON (e.g. what else ran)")
     args = p.parse_args()
     torch.set_num_threads(1)
@@ -98,7 +98,7 @@ def main() -> None:
     ratios = {half: [e / s for s, e in zip(res[f"{half}_script_ms"], res[f"{half}_eager_ms"], strict=True)]
               for half in ("critic", "actor")}
     out = {
-        "command": shlex.join(["python", "benchmarks/torchscript_halves.py", *sys.argv[1:]]),
+        "command": shlex.join(["python", "benchmarks/archive/torchscript_halves.py", *sys.argv[1:]]),
         "threads": 1, "reps": args.reps, "same_bits": same,
         "median": {k: statistics.median(v) for k, v in res.items()}, "all": res,
         "eager_over_script_per_rep": ratios,

@@ -1,6 +1,6 @@
 """Whether the present code, acting as an earlier commit did, trains exactly as that commit.
 
-``benchmarks/numbers_by_commit.py`` shows which commits changed a run's numbers. Since 1f433af
+``benchmarks/archive/numbers_by_commit.py`` shows which commits changed a run's numbers. Since 1f433af
 (the code of the committed ``ddpg-her`` FetchPush seeds) only two did, and both only change how
 the actor is evaluated while acting: on a batch of rows with torch before ``ce7d529``, row by row
 since (torch, then numpy at ``90be15a``), which rounds differently (``numbers_by_commit.json``:
@@ -11,7 +11,7 @@ and reports the first epoch at which their logs differ (``None``: identical). Id
 over whole epochs (rollouts, HER sampling, normalisers, updates, target updates, test episodes,
 checkpoints) mean the rest of the algorithm is the same, bit for bit.
 
-    python benchmarks/same_as_commit.py --commit 1f433af --env FetchPush-v4 --epochs 10 --seed 0 \\
+    python benchmarks/archive/same_as_commit.py --commit 1f433af --env FetchPush-v4 --epochs 10 --seed 0 \\
         --out benchmarks/results/same_as_1f433af.json
 
 ``--unpatched`` is the control: the working tree as it is, which must differ at the first epoch
@@ -29,8 +29,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "benchmarks"))
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "benchmarks" / "archive"))
 
 from compare_runs import first_difference  # noqa: E402
 from gitutil import cli_child, head_label, worktree  # noqa: E402
@@ -91,7 +91,7 @@ def main() -> None:
                 raise SystemExit(f"the {name} run failed:\n{out}")
         diff = first_difference(tmp / "old", tmp / "new")
     result = {
-        "command": shlex.join(["python", "benchmarks/same_as_commit.py", *sys.argv[1:]]),
+        "command": shlex.join(["python", "benchmarks/archive/same_as_commit.py", *sys.argv[1:]]),
         "old_commit": args.commit,
         "new_commit": label,
         "new_acting": ("unpatched (control)" if args.unpatched else

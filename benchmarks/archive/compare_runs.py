@@ -4,7 +4,7 @@ memory differs between two ``progress.csv`` files (over the epochs both have).
 Used to show that a setting changes no number (or from when on it does), e.g. a run with
 ``--no-flush-denormal`` against the same seed with the default:
 
-    python benchmarks/compare_runs.py benchmarks/results/fetchpush/ddpg-her-flush/seed1 \
+    python benchmarks/archive/compare_runs.py benchmarks/results/fetchpush/ddpg-her-flush/seed1 \
         benchmarks/results/fetchpush/ieee-check/seed1 --out benchmarks/results/fetchpush/ieee-check/seed1/compare.json
 """
 
@@ -43,7 +43,7 @@ def main() -> None:
     p.add_argument("b", type=Path, help="run directory (with progress.csv)")
     p.add_argument("--out", type=Path, default=None)
     args = p.parse_args()
-    out = {"command": shlex.join(["python", "benchmarks/compare_runs.py", *sys.argv[1:]]),
+    out = {"command": shlex.join(["python", "benchmarks/archive/compare_runs.py", *sys.argv[1:]]),
            "a": str(args.a), "b": str(args.b), **first_difference(args.a, args.b)}
     print(json.dumps(out, indent=2))
     if args.out:

@@ -11,7 +11,7 @@ It also measures how far apart the two ways of running the actor when acting are
 batch of rows (the code before ``ce7d529``) and :class:`herrank.agent.networks.RowActor` (numpy,
 one row at a time, since ``90be15a``), on the same weights and inputs.
 
-    python benchmarks/numbers_by_commit.py --since 1f433af --env FetchPush-v4 --epochs 1 --n-cycles 10 \\
+    python benchmarks/archive/numbers_by_commit.py --since 1f433af --env FetchPush-v4 --epochs 1 --n-cycles 10 \\
         --out benchmarks/results/numbers_by_commit.json
 """
 
@@ -32,7 +32,7 @@ import numpy as np
 from compare_runs import SKIP
 from gitutil import cli_child, worktree
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 def src_commits(since: str) -> list[str]:
     """``since`` and every later commit (oldest first) that touched ``src/``."""
     out = subprocess.run(["git", "log", "--reverse", "--format=%h", f"{since}..HEAD", "--", "src"],
@@ -112,7 +112,7 @@ def main() -> None:
                                      capture_output=True, text=True, check=True).stdout.strip()
             changes.append({"commit": commits[i], "subject": subject[:200], "changed_columns": cols})
     result = {
-        "command": shlex.join(["python", "benchmarks/numbers_by_commit.py", *sys.argv[1:]]),
+        "command": shlex.join(["python", "benchmarks/archive/numbers_by_commit.py", *sys.argv[1:]]),
         "train_args": train_args,
         "commits": commits,
         "numbers": dict(zip(commits, rows, strict=True)),
