@@ -1,4 +1,4 @@
-"""The ER-CNN pipeline of issue 5: logs -> data set -> fitted CNN -> RL with the CNN as ranker.
+"""The ER-CNN pipeline: logs -> data set -> fitted CNN -> RL with the CNN as ranker.
 
 Every step skips what is already done, so the command can be re-run until it is complete::
 
@@ -8,7 +8,7 @@ Every step skips what is already done, so the command can be re-run until it is 
     python -m experiments.ercnn rl --task door --seeds 0 1 2 3 4   # HER vs oracle vs ER-CNN
 
 ``--task fetchpush`` does the same for FetchPush-v4 (a 20-epoch logging run, data and fit; the RL
-comparison on FetchPush is issue 4's). Runs live under ``runs/<task>-er`` and ``runs/ercnn/<task>``; the manifest, data set
+comparison on FetchPush is experiments.ranking's). Runs live under ``runs/<task>-er`` and ``runs/ercnn/<task>``; the manifest, data set
 statistics, fit logs, confusion matrices and RL CSVs are copied to ``benchmarks/results/ercnn/``.
 """
 

@@ -1,4 +1,4 @@
-"""The handle-detector pipeline of issue 6: data -> fit -> online fine-tuning in RL -> gated pushing.
+"""The handle-detector pipeline: data -> fit -> online fine-tuning in RL -> gated pushing.
 
 Every step skips what is already done, so the command can be re-run until it is complete::
 
@@ -22,10 +22,10 @@ from pathlib import Path
 
 RUNS = Path("runs/handle")
 RESULTS = Path("benchmarks/results/handle")
-#: The trained door policy whose approaches are one of the data sources: issue 5's DDPG+HER
+#: The trained door policy whose approaches are one of the data sources: the ER-CNN pipeline's DDPG+HER
 #: logging run (seed 0, 30 epochs).
 DATA_POLICY = Path("runs/door-er/ddpg-her/seed0")
-#: The policy that pushes behind the gate: issue 5's oracle-ranked door run, seed 0.
+#: The policy that pushes behind the gate: the ER-CNN pipeline's oracle-ranked door run, seed 0.
 POLICY = Path("runs/door-er/ddpg-her-rank/seed0")
 DATA = {"sim": ["--seed", "0"], "outside": ["--randomize", "--seed", "1"]}
 #: Online fine-tuning runs: name -> detector it starts from (a DDPG+HER door run, 6 epochs: with

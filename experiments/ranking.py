@@ -1,4 +1,4 @@
-"""The experience-ranking comparison of issue 4: DDPG+HER vs + ranking (oracle) vs + EBP.
+"""The experience-ranking comparison: DDPG+HER vs + ranking (oracle) vs + EBP.
 
 Every variant uses the same trainer, seeds and the baselines single-worker schedule; only the
 sampling switches differ. Runs go to ``runs/<task>/<variant>/seed<S>`` and finished (and, about

@@ -4,7 +4,7 @@ Each run is its own process with one torch thread, ``--parallel`` at a time (one
 When a run finishes, its ``progress.csv`` and ``config.json`` are copied to
 ``RESULTS/<variant>/seed<S>/`` so they can be committed while the rest of the sweep goes on.
 
-Example (the FetchPush benchmark of issue 2)::
+Example (the FetchPush benchmark)::
 
     python -m experiments.sweep --env FetchPush-v4 --epochs 150 --seeds 0 1 2 \
         --variant her= --runs runs/fetchpush --results benchmarks/results/fetchpush

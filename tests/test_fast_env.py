@@ -73,3 +73,25 @@ def test_training_envs_get_it_and_others_do_not() -> None:
     point = make_vector_env("herrank/PointPush-v0", 1, "sync")
     assert not speed_up_fetch(point.envs[0])
     point.close()
+
+
+def test_no_fast_env_switch_trains_the_same_numbers(tmp_path) -> None:
+    """``--no-fast-env`` (the stock gymnasium-robotics step) against the default: every logged
+    value but timings is the same."""
+    from herrank.config import TrainConfig
+    from herrank.logger import read_progress
+    from herrank.train import Trainer
+
+    rows = {}
+    for fast in (True, False):
+        cfg = TrainConfig(env_id="FetchPush-v4", epochs=1, n_cycles=2, n_batches=5, batch_size=64,
+                          hidden=32, n_test_rollouts=2, fast_env=fast)
+        tr = Trainer(cfg, tmp_path / str(fast), progress=False, tensorboard=False)
+        try:
+            assert tr.worker is not None
+            tr.run()
+        finally:
+            tr.close()
+        rows[fast] = [{k: v for k, v in r.items() if not k.startswith(("time/", "sys/"))}
+                      for r in read_progress(tmp_path / str(fast) / "progress.csv")]
+    assert rows[True] == rows[False]

@@ -1,4 +1,4 @@
-"""Handle detector (issue 6): ground-truth labels on handmade camera poses, the data set and its
+"""Handle detector: ground-truth labels on handmade camera poses, the data set and its
 manifest, augmentation, online fine-tuning, the gate, and bad input. Nothing is downloaded: the
 detectors here are built or fitted in the tests."""
 

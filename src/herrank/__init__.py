@@ -1,12 +1,12 @@
 """herrank: DDPG + HER with experience ranking for goal-conditioned robot manipulation."""
 
-import os
-
 # Headless rendering: mujoco picks its GL backend when first imported, so set it before any
 # herrank module (or gymnasium_robotics) imports mujoco. A user's own MUJOCO_GL wins.
-os.environ.setdefault("MUJOCO_GL", "egl")
+from herrank.core.runtime import headless_gl
 
-from herrank.envs import register_envs
+headless_gl()
+
+from herrank.envs import register_envs  # noqa: E402
 
 register_envs()
 

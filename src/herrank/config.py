@@ -126,6 +126,9 @@ class TrainConfig:
                                "activations and Adam stay float32; where oneDNN ignores the "
                                "knob, as on CPUs without AVX512-BF16 or AMX, the run warns once "
                                "and stays exact)")
+    fast_env: bool = _f(True, "give gymnasium-robotics Fetch envs herrank's faster MuJoCo step "
+                        "(herrank/envs/fast.py: the same numbers bit for bit; --no-fast-env runs "
+                        "the stock step)")
     flush_denormal: bool = _f(True, "run the gradient and target updates with denormal floats "
                               "(below 1.2e-38) flushed to zero, as TensorFlow (and so baselines) "
                               "does; much faster Adam steps once moments decay that far. Per "
@@ -258,4 +261,4 @@ def preset(name: str, env_id: str) -> dict[str, Any]:
 PRESETS = ("baselines", "fast")
 #: The fields ``--resume`` may change: the schedule's length and pure resource settings (which
 #: give the same numbers: threads, the helper process, how the envs are stepped).
-RESUME_MAY_CHANGE = ("epochs", "torch_threads", "parallel_update", "vector_mode")
+RESUME_MAY_CHANGE = ("epochs", "torch_threads", "parallel_update", "vector_mode", "fast_env")

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import os
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
+from herrank.core.runtime import headless_gl
 from herrank.errors import UsageError
 
 #: Policies ``--policy`` accepts by name.
@@ -60,7 +60,7 @@ def _make_policy(name: str) -> Policy:
 
 def run_record(args: argparse.Namespace) -> int:
     """Handler of ``herrank record``: writes ``args.out`` and returns the exit code 0."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
+    headless_gl()
     import gymnasium as gym
     import imageio.v2 as imageio
 

@@ -16,10 +16,10 @@ from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
-import torch
 
 from herrank.agent.noise import Exploration, Noise
 from herrank.core.episode import Episodes
+from herrank.core.runtime import set_torch_threads
 from herrank.spin import spin
 
 #: Seconds a wait on a rollout worker blocks before it checks that the other side is alive.
@@ -247,7 +247,7 @@ class _InfoMerger(gym.vector.VectorEnv):
 def _episode_worker(conn: Connection, env_fn: Callable[[], gym.Env], agent: SharedActor,
                     horizon: int, parent: int) -> None:
     """A forked worker: builds its env, then runs whole episodes on request."""
-    torch.set_num_threads(1)
+    set_torch_threads(1)
     try:
         env = env_fn()
         conn.send(("ok", None))

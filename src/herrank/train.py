@@ -25,6 +25,7 @@ from herrank.agent.ddpg import DDPG, PreparedBatch
 from herrank.checkpoint import BEST, LAST_POLICY, STATE, atomic_savez, atomic_torch_save, safe_load
 from herrank.config import RESUME_MAY_CHANGE, TrainConfig
 from herrank.core.episode import Episodes
+from herrank.core.runtime import set_torch_threads, torch_threads
 from herrank.envs.make import Wrapper, env_info, make_env_fns, make_goal_env, make_vector_env
 from herrank.envs.state import SIM_STATE_KEY, supports_sim_state
 from herrank.errors import UsageError
@@ -146,7 +147,7 @@ class Trainer:
         T = self.info.horizon
         self.gamma = cfg.gamma if cfg.gamma > 0 else 1.0 - 1.0 / T
         self.strategy = GoalStrategy.parse(cfg.replay_strategy)
-        torch.set_num_threads(cfg.torch_threads)
+        set_torch_threads(cfg.torch_threads)
         torch.manual_seed(cfg.seed)
         random.seed(cfg.seed)
         self.rng = np.random.default_rng(cfg.seed)
@@ -178,7 +179,7 @@ class Trainer:
 
             wrappers.append(functools.partial(HandleFrames, every=cfg.detector_every,
                                               input_size=self.detector.input_size))
-        env_kw: dict[str, Any] = {"sim_state": self.sim_state, "wrappers": wrappers}
+        env_kw: dict[str, Any] = {"sim_state": self.sim_state, "wrappers": wrappers, "fast": cfg.fast_env}
         n_envs = cfg.rollout_batch_size
         self.worker: Rollouts
         if cfg.vector_mode == "episodes":
@@ -271,9 +272,8 @@ class Trainer:
         losses: defaultdict[str, list[float]] = defaultdict(list)
         tic = time.perf_counter()
         for _ in range(cfg.n_cycles):
-            torch.set_num_threads(1)  # batch-of-2 inference: extra threads only add wake-ups
-            episodes, stats = self.worker.generate(self.agent, True, self.rng)
-            torch.set_num_threads(cfg.torch_threads)
+            with torch_threads(1):  # batch-of-2 inference: extra threads only add wake-ups
+                episodes, stats = self.worker.generate(self.agent, True, self.rng)
             train_success.append(stats.success)
             train_return.append(stats.returns)
             with timed(timers, "store"):
@@ -298,8 +298,7 @@ class Trainer:
             if self.bar is not None:
                 self.bar.update(1)
         train_s = time.perf_counter() - tic
-        torch.set_num_threads(1)
-        with timed(timers, "test"):
+        with torch_threads(1), timed(timers, "test"):
             test = self.worker.evaluate(self.agent, cfg.n_test_rollouts, self.rng)
         self.epoch += 1
         n_ep = cfg.n_cycles * cfg.rollout_batch_size

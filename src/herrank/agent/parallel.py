@@ -31,6 +31,7 @@ from herrank.agent.adam import adam_step
 from herrank.agent.grads import actor_grad_from_pi, actor_grad_to_pi, mlp_layers, set_grads
 from herrank.agent.networks import Actor, Critic
 from herrank.agent.precision import flush_denormal, matmul_precision
+from herrank.core.runtime import set_torch_threads
 from herrank.spin import spin
 
 #: Seconds the helper waits for work before it checks that the learner is still alive.
@@ -54,7 +55,7 @@ def _helper_main(actor: Actor, critic: Critic, opt: torch.optim.Adam, action_l2:
                  precision: str, flush: bool, x_buf: torch.Tensor, meta: torch.Tensor, go: Any,
                  read: Any, done: Any, parent: int) -> None:
     """The helper's loop (runs in the forked process)."""
-    torch.set_num_threads(1)
+    set_torch_threads(1)
     with matmul_precision(precision), flush_denormal(flush):
         _serve(actor, critic, opt, action_l2, x_buf, meta, go, read, done, parent)
 

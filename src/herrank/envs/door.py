@@ -26,10 +26,11 @@ See docs/door_env.md for the calibration and measured numbers.
 
 from __future__ import annotations
 
-import os
+from herrank.core.runtime import headless_gl
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+headless_gl()  # before anything imports mujoco
 
+import os  # noqa: E402
 from collections.abc import Mapping  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
@@ -244,7 +245,7 @@ class AuboDoorEnv(GoalEnv):
         key = (int(width), int(height))
         renderer = self._renderers.get(key)
         if renderer is None:
-            os.environ.setdefault("MUJOCO_GL", "egl")
+            headless_gl()
             try:
                 renderer = mujoco.Renderer(self.model, height=key[1], width=key[0])
             except mujoco.FatalError as exc:

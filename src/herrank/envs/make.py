@@ -81,7 +81,7 @@ def env_info(env: gym.Env) -> EnvInfo:
 
 
 def make_vector_env(env_id: str, n: int, mode: str = "async", sim_state: bool = False,
-                    wrappers: Sequence[Wrapper] = ()) -> gym.vector.VectorEnv:
+                    wrappers: Sequence[Wrapper] = (), fast: bool = True) -> gym.vector.VectorEnv:
     """``n`` copies of ``env_id``: in-process (``sync``), in worker processes (``async``,
     gymnasium's ``AsyncVectorEnv``), or the first in-process and the rest in workers, stepped
     concurrently (``split``, :class:`~herrank.envs.split.SplitVectorEnv`).
@@ -90,9 +90,10 @@ def make_vector_env(env_id: str, n: int, mode: str = "async", sim_state: bool = 
     With ``sim_state``, each env is wrapped in :class:`~herrank.envs.state.SimStateInfo`, so the
     last step's info carries the state needed to re-render the episode's end. ``wrappers`` are
     then applied in order (picklable callables ``env -> env``, built by the caller, e.g. the
-    handle detector's frame wrapper).
+    handle detector's frame wrapper). ``fast`` gives Fetch envs herrank's exact, faster step
+    (:func:`~herrank.envs.fast.speed_up_fetch`).
     """
-    fns = make_env_fns(env_id, n, sim_state, wrappers)
+    fns = make_env_fns(env_id, n, sim_state, wrappers, fast)
     mode_disabled = gym.vector.AutoresetMode.DISABLED
     if mode == "async" and n > 1:
         return gym.vector.AsyncVectorEnv(fns, context="fork", autoreset_mode=mode_disabled)
@@ -103,10 +104,10 @@ def make_vector_env(env_id: str, n: int, mode: str = "async", sim_state: bool = 
     return gym.vector.SyncVectorEnv(fns, autoreset_mode=mode_disabled)
 
 
-def make_env_fns(env_id: str, n: int, sim_state: bool = False,
-                 wrappers: Sequence[Wrapper] = ()) -> list[Callable[[], gym.Env]]:
+def make_env_fns(env_id: str, n: int, sim_state: bool = False, wrappers: Sequence[Wrapper] = (),
+                 fast: bool = True) -> list[Callable[[], gym.Env]]:
     """``n`` picklable constructors of the (wrapped) env that :func:`make_vector_env` batches."""
-    return [_EnvFn(env_id, sim_state, tuple(wrappers)) for _ in range(n)]
+    return [_EnvFn(env_id, sim_state, tuple(wrappers), fast) for _ in range(n)]
 
 
 @dataclass(frozen=True)
@@ -116,6 +117,7 @@ class _EnvFn:
     env_id: str
     sim_state: bool = False
     wrappers: tuple[Wrapper, ...] = ()
+    fast: bool = True
 
     def __call__(self) -> gym.Env:
         from herrank.envs import register_envs
@@ -124,7 +126,8 @@ class _EnvFn:
 
         _ensure_registered(self.env_id)
         env = gym.make(self.env_id)
-        speed_up_fetch(env)  # exact; see herrank.envs.fast
+        if self.fast:
+            speed_up_fetch(env)  # exact; see herrank.envs.fast
         if self.sim_state:
             from herrank.envs.state import SimStateInfo
 

@@ -23,6 +23,7 @@ from torch import nn
 from tqdm import tqdm
 
 from herrank.checkpoint import atomic_torch_save, safe_load
+from herrank.core.runtime import set_torch_threads
 from herrank.errors import UsageError
 from herrank.logger import RunLogger
 from herrank.vision.augment import augment_batch, make_augmenter, parse_augment, sample_grid
@@ -256,7 +257,7 @@ def fit_cnn(data_dir: Path, task: str, out: Path, cfg: FitConfig, resume: bool =
         cfg = dataclasses.replace(saved, epochs=cfg.epochs)
     elif ((out / MODEL_FILE).exists() or last_path.exists()) and not force:
         raise UsageError(f"{out} already holds a fitted model; pass --resume or --force")
-    torch.set_num_threads(cfg.threads)
+    set_torch_threads(cfg.threads)
     crop = parse_crop(cfg.crop)
     size = int(meta.get("image_size", 0))
     if crop is not None and size and (crop[0] + crop[2] > size or crop[1] + crop[2] > size):

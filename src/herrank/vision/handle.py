@@ -1,5 +1,5 @@
 """Door-handle detection data: ground-truth labels from the simulator, frame generation, and the
-domain-randomised "outside" scene (issue 6).
+domain-randomised "outside" scene.
 
 Labels come from segmentation rendering of the end-effector camera (``ee_cam``): the handle's
 three geoms (group 1 in ``aubo_door.xml``) are counted twice, once in the full scene (what is
@@ -14,9 +14,10 @@ evidence in the manifest.
 
 from __future__ import annotations
 
-import os
+from herrank.core.runtime import headless_gl
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+headless_gl()  # before anything imports mujoco
+
 
 import copy  # noqa: E402
 from collections.abc import Callable, Iterator  # noqa: E402

@@ -7,10 +7,11 @@ fixed free camera over the table, with a translucent marker where the object sta
 
 from __future__ import annotations
 
-import os
+from herrank.core.runtime import headless_gl
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+headless_gl()  # before anything imports mujoco
 
+import os  # noqa: E402
 from collections.abc import Sequence  # noqa: E402
 
 import mujoco  # noqa: E402
@@ -35,7 +36,7 @@ class SceneRenderer:
     """
 
     def __init__(self, env_id: str, size: int = 256) -> None:
-        os.environ.setdefault("MUJOCO_GL", "egl")
+        headless_gl()
         self.env_id = env_id
         self.size = int(size)
         self.env = make_goal_env(env_id)
