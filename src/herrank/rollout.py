@@ -118,31 +118,76 @@ class RolloutWorker(Rollouts):
         tic = time.perf_counter()
         obs, _ = self.venv.reset(seed=seeds)  # type: ignore[arg-type]  # vector envs take a list
         self.timers["env"] += time.perf_counter() - tic
-        o = np.empty((n, T + 1, obs["observation"].shape[-1]), np.float32)
-        ag = np.empty((n, T + 1, obs["achieved_goal"].shape[-1]), np.float32)
-        g = np.empty((n, T, obs["desired_goal"].shape[-1]), np.float32)
-        u = np.empty((n, T, _act_dim(self.venv.single_action_space)), np.float32)
-        returns = np.zeros(n)
-        o[:, 0], ag[:, 0] = obs["observation"], obs["achieved_goal"]
-        info: dict = {}
-        for t in range(T):
-            g[:, t] = obs["desired_goal"]
-            tic = time.perf_counter()
-            action = agent.act(obs["observation"], obs["desired_goal"], False)
-            if explorer is not None:
-                action = explorer[0].apply(action, explorer[1], t)
-            toc = time.perf_counter()
-            obs, reward, _, _, info = self.venv.step(action)
-            self.timers["inference"] += toc - tic
-            self.timers["env"] += time.perf_counter() - toc
-            u[:, t] = action
-            o[:, t + 1], ag[:, t + 1] = obs["observation"], obs["achieved_goal"]
-            returns += reward
+
+        def step(action: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, dict]:
+            nxt, reward, _, _, info = self.venv.step(action)
+            return nxt, reward, info
+
+        o, ag, g, u, returns, info = _step_loop(step, obs, agent, explorer, T,
+                                                _act_dim(self.venv.single_action_space), self.timers)
         return _batch(o, ag, g, u, returns, info, n)
 
     def close(self) -> None:
         """Close the envs."""
         self.venv.close()
+
+
+#: ``o, ag, g, u, returns, last_info`` of :func:`_step_loop`.
+StepLoopOut = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]
+
+
+def _step_loop(step: Callable[[np.ndarray], tuple[dict[str, np.ndarray], np.ndarray, dict]],
+               obs: dict[str, np.ndarray], agent: Actor, explorer: Explorer | None, horizon: int,
+               act_dim: int, timers: defaultdict[str, float]) -> StepLoopOut:
+    """The one step loop: ``horizon`` steps of ``n`` envs in lockstep from the batched reset
+    observations ``obs`` (arrays ``(n, dim)``), acting with ``agent`` (plus ``explorer``'s noise)
+    and stepping with ``step(actions) -> (obs, rewards, info)``.
+
+    Returns ``o, ag (n, T+1, .)``, ``g, u (n, T, .)`` (float32), the returns ``(n,)`` and the
+    last step's info. Seconds in ``step`` count as ``env`` and in acting as ``inference``.
+    """
+    n = obs["observation"].shape[0]
+    o = np.empty((n, horizon + 1, obs["observation"].shape[-1]), np.float32)
+    ag = np.empty((n, horizon + 1, obs["achieved_goal"].shape[-1]), np.float32)
+    g = np.empty((n, horizon, obs["desired_goal"].shape[-1]), np.float32)
+    u = np.empty((n, horizon, act_dim), np.float32)
+    returns = np.zeros(n)
+    o[:, 0], ag[:, 0] = obs["observation"], obs["achieved_goal"]
+    info: dict = {}
+    for t in range(horizon):
+        g[:, t] = obs["desired_goal"]
+        tic = time.perf_counter()
+        action = agent.act(obs["observation"], obs["desired_goal"], False)
+        if explorer is not None:
+            action = explorer[0].apply(action, explorer[1], t)
+        toc = time.perf_counter()
+        obs, reward, info = step(action)
+        timers["inference"] += toc - tic
+        timers["env"] += time.perf_counter() - toc
+        u[:, t] = action
+        o[:, t + 1], ag[:, t + 1] = obs["observation"], obs["achieved_goal"]
+        returns += reward
+    return o, ag, g, u, returns, info
+
+
+def merge_infos(infos: Sequence[dict[str, Any]]) -> dict[str, np.ndarray]:
+    """Per-env last-step infos stacked into arrays, as a gymnasium vector env batches them: a
+    number becomes an array of its type, an array one more axis, anything else an object array.
+    Keys an env lacks stay zero (None) in its row; nested dicts are not merged."""
+    n, out = len(infos), {}
+    for i, env_info in enumerate(infos):
+        for key, value in env_info.items():
+            if isinstance(value, dict):
+                continue
+            if key not in out:
+                if type(value) in (int, float, bool) or isinstance(value, np.number):
+                    out[key] = np.zeros(n, dtype=type(value))
+                elif isinstance(value, np.ndarray):
+                    out[key] = np.zeros((n, *value.shape), dtype=value.dtype)
+                else:
+                    out[key] = np.full(n, None, dtype=object)
+            out[key][i] = value
+    return out
 
 
 def _act_dim(space: gym.Space) -> int:
@@ -213,35 +258,14 @@ def run_episode(env: gym.Env, agent: Actor, seed: int, explorer: Explorer | None
     tic = time.perf_counter()
     obs = batch1(env.reset(seed=seed)[0])
     timers["env"] += time.perf_counter() - tic
-    o = np.empty((horizon + 1, obs["observation"].shape[-1]), np.float32)
-    ag = np.empty((horizon + 1, obs["achieved_goal"].shape[-1]), np.float32)
-    g = np.empty((horizon, obs["desired_goal"].shape[-1]), np.float32)
-    u = np.empty((horizon, _act_dim(env.action_space)), np.float32)
-    ret = np.zeros(1)
-    o[0], ag[0] = obs["observation"][0], obs["achieved_goal"][0]
-    info: dict = {}
-    for t in range(horizon):
-        g[t] = obs["desired_goal"][0]
-        tic = time.perf_counter()
-        action = agent.act(obs["observation"], obs["desired_goal"], False)
-        if explorer is not None:
-            action = explorer[0].apply(action, explorer[1], t)
-        toc = time.perf_counter()
+
+    def step(action: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, dict]:
         raw, reward, _, _, info = env.step(action[0])
-        obs = batch1(raw)
-        timers["inference"] += toc - tic
-        timers["env"] += time.perf_counter() - toc
-        u[t] = action[0]
-        o[t + 1], ag[t + 1] = obs["observation"][0], obs["achieved_goal"][0]
-        ret += np.asarray([reward], dtype=np.float64)
-    return EpisodeRun(o, ag, g, u, ret[0], info)
+        return batch1(raw), np.asarray([reward], dtype=np.float64), info
 
-
-class _InfoMerger(gym.vector.VectorEnv):
-    """Only for gymnasium's ``VectorEnv._add_info``: merges per-env infos as a vector env does."""
-
-    def __init__(self, num_envs: int) -> None:
-        self.num_envs = num_envs
+    o, ag, g, u, ret, info = _step_loop(step, obs, agent, explorer, horizon, _act_dim(env.action_space),
+                                        timers)
+    return EpisodeRun(o[0], ag[0], g[0], u[0], ret[0], info)
 
 
 def _episode_worker(conn: Connection, env_fn: Callable[[], gym.Env], agent: SharedActor,
@@ -351,9 +375,7 @@ class EpisodeRollouts(Rollouts):
         tic = time.perf_counter()
         runs += [self._recv(i) for i in range(len(self.conns))]
         self.timers["env"] += time.perf_counter() - tic
-        merger, info = _InfoMerger(n), dict[str, Any]()
-        for i, run in enumerate(runs):
-            info = merger._add_info(info, run.info, i)
+        info = merge_infos([run.info for run in runs])
         return _batch(np.stack([r.o for r in runs]), np.stack([r.ag for r in runs]),
                       np.stack([r.g for r in runs]), np.stack([r.u for r in runs]),
                       np.array([r.ret for r in runs]), info, n)
