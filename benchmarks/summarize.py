@@ -307,7 +307,7 @@ def throughput() -> str:
             "host's speed drifts between invocations (see the SB3 column), so compare ratios. "
             "The first two rows were measured at 1898051 (with `--flush-denormal`, the default, and the "
             "update compiled by TorchScript). Rows marked † were measured at earlier commits: the first two of "
-            "them at b55a0c0, before the written-out update (`herrank/agent/grads.py`) and the actor's Adam "
+            "them at b55a0c0, before the written-out update (`herrank/agent/fast/grads.py`) and the actor's Adam "
             "step in the helper; the others also before the numpy actor for acting, the faster Fetch step "
             "(`herrank/envs/fast.py`) and, for most, `--vector-mode episodes`. "
             "The two-core settings are explained in [docs/throughput.md](docs/throughput.md).\n\n"

@@ -90,7 +90,7 @@ def test_xavier_init_matches_baselines() -> None:
 
 @pytest.mark.parametrize("weight_decay", [0.0, 0.01])
 def test_direct_fused_adam_step_is_optimizer_step(weight_decay: float) -> None:
-    from herrank.agent.adam import adam_step, zero_grad
+    from herrank.agent.fast.adam import adam_step, zero_grad
 
     torch.manual_seed(0)
     nets = [torch.nn.Sequential(torch.nn.Linear(5, 16), torch.nn.ReLU(), torch.nn.Linear(16, 2))
@@ -142,9 +142,9 @@ def test_mlp_forward_and_gradients_are_sequentials_bit_for_bit() -> None:
 
 
 def test_written_out_update_is_compiled() -> None:
-    """Each function of herrank.agent.grads compiles with TorchScript (on the pinned torch): a
-    construct TorchScript rejects would silently run the update eagerly, 3-5 % slower a half."""
-    from herrank.agent import grads
+    """Each function of herrank.agent.fast.grads compiles with TorchScript (on the pinned torch): a
+    construct TorchScript rejects would silently run the update eagerly, slower."""
+    from herrank.agent.fast import grads
 
     for name in ("mlp_forward", "mlp_param_grads", "mlp_input_grad", "critic_grads",
                  "actor_grad_to_pi", "actor_grad_from_pi"):
@@ -154,7 +154,7 @@ def test_written_out_update_is_compiled() -> None:
 @pytest.mark.parametrize(("max_u", "action_l2", "rows"), [(1.0, 1.0, 256), (2.5, 0.3, 37)])
 def test_written_out_gradients_are_autograds_bit_for_bit(max_u: float, action_l2: float,
                                                          rows: int) -> None:
-    """herrank.agent.grads against autograd through the modules: losses, Q and every gradient."""
+    """herrank.agent.fast.grads against autograd through the modules: losses, Q and every gradient."""
     from herrank.agent.networks import Actor, Critic
 
     torch.manual_seed(0)
@@ -167,9 +167,9 @@ def test_written_out_gradients_are_autograds_bit_for_bit(max_u: float, action_l2
     u, r = max_u * (2 * torch.rand(rows, 4) - 1), -(torch.rand(rows) < 0.7).float()
     from herrank.agent.ddpg import PreparedBatch
 
-    loss, q = agent._critic_grad(PreparedBatch(x, x2, u, r))
+    loss, q = agent.fused.critic_grad(PreparedBatch(x, x2, u, r))
     ours = [p.grad for p in agent.critic.parameters()]
-    actor_loss = agent._actor_grad(x)
+    actor_loss = agent.fused.actor_grad(x)
     ours_actor = [p.grad for p in agent.actor.parameters()]
 
     def reference_critic(actor_t: Actor, critic_t: Critic, critic: Critic):

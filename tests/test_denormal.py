@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from herrank.agent.ddpg import DDPG
-from herrank.agent.precision import flush_denormal, flushing_denormals
+from herrank.agent.fast.precision import flush_denormal, flushing_denormals
 from herrank.config import TrainConfig
 from herrank.envs.make import EnvInfo
 

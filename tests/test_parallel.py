@@ -14,7 +14,7 @@ import pytest
 import torch
 
 from herrank.agent.ddpg import DDPG
-from herrank.agent.precision import bf16_effective, matmul_precision
+from herrank.agent.fast.precision import bf16_effective, matmul_precision
 from herrank.config import TrainConfig, preset
 from herrank.envs.make import EnvInfo, make_env_fns, make_vector_env
 from herrank.logger import read_progress
@@ -58,7 +58,7 @@ def test_helper_process_update_is_the_same_update(precision: str) -> None:
     batch = _batch(rng)
     assert seq.update(batch) == pytest.approx(par.update(batch), rel=1e-6)
     par.close()
-    assert par._helper is None
+    assert par.fused.helper is None
 
 
 @pytest.mark.parametrize("precision", ["ieee", pytest.param("bf16", marks=bf16)])
@@ -119,13 +119,13 @@ def test_an_error_between_updates_stops_the_helper() -> None:
 
     with pytest.raises(ValueError, match="no batch"):
         agent.update_batches(5, flaky_and_kept)
-    assert agent._helper is None
+    assert agent.fused.helper is None
     seq.update_batches(2, iter(batches).__next__)  # the two steps that ran before the error
     for key in ("actor", "critic"):
         for name, value in seq.state_dict()[key].items():
             assert torch.equal(value, agent.state_dict()[key][name]), (key, name)
     out = agent.update_batches(2, lambda: _batch(rng, 8))
-    assert len(out["actor_loss"]) == 2 and agent._helper is not None and agent._helper.proc.is_alive()
+    assert len(out["actor_loss"]) == 2 and agent.fused.helper is not None and agent.fused.helper.proc.is_alive()
     agent.close()
 
 
@@ -138,7 +138,7 @@ def test_helper_exits_when_the_learner_is_killed(tmp_path) -> None:
         "a = DDPG(EnvInfo(3, 2, 2, 1.0, 10), TrainConfig(hidden=16, parallel_update=True), 0.9)\n"
         "b = {k: np.zeros((8, d)) for k, d in [('observation', 3), ('next_observation', 3), "
         "('desired_goal', 2), ('action', 2)]}\nb['reward'] = np.zeros(8)\na.update(b)\n"
-        "print(a._helper.proc.pid, flush=True)\nos.kill(os.getpid(), 9)\n")
+        "print(a.fused.helper.proc.pid, flush=True)\nos.kill(os.getpid(), 9)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == -signal.SIGKILL, out.stderr
     helper = int(out.stdout.split()[0])

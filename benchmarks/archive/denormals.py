@@ -34,9 +34,9 @@ from pathlib import Path
 
 import torch
 
-from herrank.agent.adam import adam_step
 from herrank.agent.ddpg import DDPG
-from herrank.agent.precision import flush_denormal
+from herrank.agent.fast.adam import adam_step
+from herrank.agent.fast.precision import flush_denormal
 from herrank.config import TrainConfig
 from herrank.train import Trainer
 

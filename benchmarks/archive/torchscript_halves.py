@@ -1,7 +1,7 @@
 """What TorchScript buys the written-out update: each half of a DDPG update (the critic's
 gradient, and the actor's through ``pi``) compiled, against the same functions run eagerly.
 
-The eager functions are ``herrank/agent/grads.py`` loaded a second time with its ``_script``
+The eager functions are ``herrank/agent/fast/grads.py`` loaded a second time with its ``_script``
 decorator replaced by the identity, so both sides run the same source on the same tensors
 (batch 256, 3x256 networks, one torch thread). The script first checks that both give the same
 bits, then times them interleaved, ``--reps`` times.
@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-import herrank.agent.grads as compiled
+import herrank.agent.fast.grads as compiled
 from herrank.agent.ddpg import DDPG
 from herrank.config import TrainConfig
 from herrank.envs.make import EnvInfo
@@ -35,7 +35,7 @@ B, OBS, GOAL, ACT = 256, 25, 3, 4
 
 
 def eager_module() -> types.ModuleType:
-    """``herrank.agent.grads`` with ``_script`` as the identity: every function runs eagerly."""
+    """``herrank.agent.fast.grads`` with ``_script`` as the identity: every function runs eagerly."""
     src = Path(compiled.__file__).read_text()
     head = "def _script(fn: Callable[..., Any]) -> Any:\n"
     assert head in src
@@ -74,7 +74,7 @@ def main() -> None:
              "action": rng.uniform(-1, 1, (B, ACT)).astype(np.float32), "reward": -np.ones(B, np.float32)}
     torch.manual_seed(0)
     agent = DDPG(EnvInfo(OBS, GOAL, ACT, 1.0, 50), TrainConfig(), 0.98)
-    pb, layers = agent.prepare(batch), agent._layers
+    pb, layers = agent.prepare(batch), agent.fused.layers
 
     def critic(mod: types.ModuleType) -> list[torch.Tensor]:
         with torch.no_grad():

@@ -8,42 +8,21 @@ exploration is Gaussian noise plus a ``random_eps`` chance of a uniform random a
 
 from __future__ import annotations
 
-import contextlib
 import copy
-import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import torch
 
-from herrank.agent.adam import adam_step
-from herrank.agent.grads import (
-    actor_grad_from_pi,
-    actor_grad_to_pi,
-    critic_grads,
-    mlp_layers,
-    set_grads,
-)
+from herrank.agent.batch import PreparedBatch
+from herrank.agent.fast import FusedUpdate
+from herrank.agent.fast.precision import bf16_effective, flush_denormal, matmul_precision
 from herrank.agent.networks import Actor, Critic, RowActor, init_
 from herrank.agent.noise import Exploration
 from herrank.agent.normalizer import Normalizer, actor_inputs
-from herrank.agent.parallel import ActorProcess
-from herrank.agent.precision import bf16_effective, flush_denormal, matmul_precision
 from herrank.config import TrainConfig
 from herrank.core.envinfo import EnvInfo
-
-
-@dataclass(frozen=True)
-class PreparedBatch:
-    """A transition batch ready for :meth:`DDPG.update` (see :meth:`DDPG.prepare`): the
-    normalised inputs ``x = [o, g]`` and ``x2 = [o2, g]``, actions ``u`` and rewards ``r``."""
-
-    x: torch.Tensor
-    x2: torch.Tensor
-    u: torch.Tensor
-    r: torch.Tensor
 
 
 class DDPG:
@@ -72,15 +51,10 @@ class DDPG:
         self._main = self._actor_params + self._critic_params
         self._target: list[torch.Tensor] = [*self.actor_target.parameters(),
                                             *self.critic_target.parameters()]
-        # The networks' layers for herrank.agent.grads (the parameter objects stay the same
-        # through optimiser steps, load_state_dict and share_memory_).
-        self._layers = {name: mlp_layers(getattr(self, name).net)
-                        for name in ("actor", "critic", "actor_target", "critic_target")}
-        # parallel_update: the actor's half of each update (gradient, Adam step) runs in a helper (started
-        # at the first update, after any load_state_dict) while the critic's runs here. Same math.
-        self._helper: ActorProcess | None = None
-        #: Seconds this process has waited for the helper so far (``parallel_update``).
-        self.helper_wait_s = 0.0
+        #: The fast update (``--update-kernel fused``): written-out passes, the direct fused Adam
+        #: call and, with ``parallel_update``, the actor's half in a helper process.
+        self.fused = FusedUpdate(self.actor, self.critic, self.actor_target, self.critic_target,
+                                 self.actor_opt, self.critic_opt, gamma, self.clip_return, cfg)
 
     # ----------------------------------------------------------------- inputs
     def _prep_np(self, o: np.ndarray, g: np.ndarray) -> np.ndarray:
@@ -164,7 +138,7 @@ class DDPG:
         in order, and never inside a step's math, so it may sample with the trainer's rng).
 
         With ``parallel_update``, the actor's half of each step runs in the helper and batch
-        ``i + 1`` is fetched while it finishes step ``i`` (:mod:`herrank.agent.parallel`). Returns each step's ``critic_loss``, ``actor_loss`` and
+        ``i + 1`` is fetched while it finishes step ``i`` (:mod:`herrank.agent.fast.parallel`). Returns each step's ``critic_loss``, ``actor_loss`` and
         ``q_mean``.
         """
         out: dict[str, list[float]] = {"critic_loss": [], "actor_loss": [], "q_mean": []}
@@ -184,47 +158,7 @@ class DDPG:
                     if i + 1 < n:
                         batch = fetch()
                 return out
-            if not self.cfg.parallel_update:
-                for i in range(n):
-                    critic_loss, q = self._critic_grad(batch)
-                    actor_loss = self._actor_grad(batch.x)
-                    adam_step(self.critic_opt)
-                    adam_step(self.actor_opt)
-                    out["critic_loss"].append(critic_loss.item())
-                    out["actor_loss"].append(actor_loss.item())
-                    out["q_mean"].append(q.mean().item())
-                    if i + 1 < n:
-                        batch = fetch()
-                return out
-            helper = self._start_helper(max(batch.x.shape[0], self.cfg.batch_size))
-            in_flight = False
-            try:
-                for i in range(n):
-                    if batch.x.shape[0] > helper.rows:  # a bigger batch than the helper's buffer
-                        helper = self._start_helper(batch.x.shape[0])
-                    helper.start(batch.x)
-                    in_flight = True
-                    critic_loss, q = self._critic_grad(batch)
-                    tic = time.perf_counter()
-                    helper.wait_read()  # the helper is done with the critic's (pre-step) weights
-                    self.helper_wait_s += time.perf_counter() - tic
-                    adam_step(self.critic_opt)
-                    out["critic_loss"].append(critic_loss.item())
-                    out["q_mean"].append(q.mean().item())
-                    if i + 1 < n:
-                        batch = fetch()
-                    tic = time.perf_counter()
-                    out["actor_loss"].append(helper.wait_done())
-                    in_flight = False
-                    self.helper_wait_s += time.perf_counter() - tic
-            except BaseException:
-                # Let the helper finish the step it is on (it needs nothing more from here), so
-                # the networks hold whole steps, then stop it; the next update starts a new one.
-                if in_flight:
-                    with contextlib.suppress(Exception):
-                        helper.wait_done()
-                self.close()
-                raise
+            self.fused.run(n, batch, fetch, out)
         return out
 
     def reference_update(self, b: PreparedBatch) -> tuple[float, float, float]:
@@ -248,42 +182,14 @@ class DDPG:
         self.actor_opt.step()
         return critic_loss.item(), actor_loss.item(), q.mean().item()
 
-    def _critic_grad(self, batch: PreparedBatch) -> tuple[torch.Tensor, torch.Tensor]:
-        """Critic loss ``mean((clip(r + gamma Q'(o2, pi'(o2))) - Q(o, u))^2)`` and its gradient
-        (in the critic's ``.grad``); returns the loss and ``Q(o, u)``."""
-        with torch.no_grad():
-            layers = self._layers
-            loss, q, grads = critic_grads(layers["actor_target"], layers["critic_target"], layers["critic"],
-                                          batch.x, batch.x2, batch.u, batch.r, self.gamma,
-                                          self.clip_return, self.max_u)
-        set_grads(self._critic_params, grads)
-        return loss, q
-
-    def _actor_grad(self, x: torch.Tensor) -> torch.Tensor:
-        """Actor loss ``-mean(Q(o, pi(o))) + action_l2 mean((pi/max_u)^2)`` and its gradient
-        (in the actor's ``.grad``); returns the loss."""
-        with torch.no_grad():
-            actor = self._layers["actor"]
-            loss, acts, dt = actor_grad_to_pi(actor, self._layers["critic"], x, self.cfg.action_l2,
-                                              self.max_u)
-            set_grads(self._actor_params, actor_grad_from_pi(actor[0], acts, dt))
-        return loss
-
-    def _start_helper(self, rows: int) -> ActorProcess:
-        """The ``parallel_update`` helper process, started on first use (or for bigger batches)."""
-        if self._helper is not None and self._helper.rows < rows:
-            self.close()
-        if self._helper is None:
-            self._helper = ActorProcess(self.actor, self.critic, self.actor_opt, self.cfg.action_l2,
-                                        self.cfg.matmul_precision, self.cfg.flush_denormal, rows,
-                                        self.info.obs_dim + self.info.goal_dim)
-        return self._helper
-
     def close(self) -> None:
         """Stop the helper process of ``parallel_update``."""
-        if self._helper is not None:
-            self._helper.close()
-            self._helper = None
+        self.fused.close()
+
+    @property
+    def helper_wait_s(self) -> float:
+        """Seconds this process has waited for the ``parallel_update`` helper so far."""
+        return self.fused.wait_s
 
     @torch.no_grad()
     def update_target(self) -> None:

@@ -10,7 +10,7 @@ a helper process that shares memory with the learner:
   learner's ``state_dict``, ``act`` and target updates see every step the helper made;
 * each update, the learner writes the normalised inputs ``x`` to a shared buffer and posts
   ``go``. The helper computes ``-Q(x, pi(x)) + l2`` and its gradient with respect to ``pi``
-  (:mod:`herrank.agent.grads`), posts ``read`` (it no longer needs the critic's weights),
+  (:mod:`herrank.agent.fast.grads`), posts ``read`` (it no longer needs the critic's weights),
   back-propagates through the actor, steps the actor's Adam, writes the loss and posts ``done``;
 * meanwhile the learner computes the critic's gradient from the same (pre-step) critic, waits
   for ``read``, steps the critic's Adam, fetches the next batch and waits for ``done``.
@@ -27,10 +27,10 @@ from typing import Any
 import torch
 import torch.multiprocessing as mp
 
-from herrank.agent.adam import adam_step
-from herrank.agent.grads import actor_grad_from_pi, actor_grad_to_pi, mlp_layers, set_grads
+from herrank.agent.fast.adam import adam_step
+from herrank.agent.fast.grads import actor_grad_from_pi, actor_grad_to_pi, mlp_layers, set_grads
+from herrank.agent.fast.precision import flush_denormal, matmul_precision
 from herrank.agent.networks import Actor, Critic
-from herrank.agent.precision import flush_denormal, matmul_precision
 from herrank.core.runtime import set_torch_threads
 from herrank.spin import spin
 
