@@ -728,7 +728,8 @@ def handle() -> str:
     if not root.exists():
         return ""
     parts = []
-    for name, what in (("sim", "simulated"), ("outside", "domain-randomised 'outside'")):
+    for name, what in (("episodesplit", "simulated, split by approach episode (`python -m experiments.heldout handle`)"),
+                       ("sim", "simulated, split by frame"), ("outside", "domain-randomised 'outside', split by frame")):
         f = root / f"data-{name}" / "dataset.json"
         if f.exists():
             m = json.loads(f.read_text())
@@ -807,7 +808,17 @@ def handle() -> str:
         parts.append("\nBefore and after fine-tuning, per class (`python benchmarks/handle_online_eval.py --runs "
                      "runs/handle/online/* --sim-data runs/handle/data-sim --out benchmarks/results/handle/online_eval.json`):"
                      "\n\n" + "\n".join(rows))
-    g = root / "gate" / "summary.json"
+    for gate_dir, label in (("gate-episodesplit", "with the episode-split detector (`python -m experiments.heldout gate`)"),
+                            ("gate", "with the frame-split detectors")):
+        parts.append(gate_table(root / gate_dir / "summary.json", label))
+    if not parts:
+        return ""
+    return "### Handle detector (see docs/handle.md)\n\n" + "\n".join(p for p in parts if p) + "\n"
+
+
+def gate_table(g: Path, label: str) -> str:
+    """The detection-gated pushing table of one ``herrank run --gate`` summary."""
+    parts = []
     if g.exists():
         rows = ["| gate | success | hand-over rate | false hand-overs | door at goal | median steps to hand-over |",
                 "|---|---|---|---|---|---|"]
@@ -816,13 +827,11 @@ def handle() -> str:
             rows.append(f"| {gate} | **{s_['success_rate']:.2f}** | {s_['handover_rate']:.2f} | {s_['false_handover_rate']:.2f} | "
                         f"{s_['door_at_goal_rate']:.2f} | {s_['median_handover_step']} |")
         first = json.loads(g.read_text())[0]
-        parts.append(f"\nDetection-gated pushing (`python -m experiments.handle gate`), {first['episodes']} seeded episodes "
+        parts.append(f"\nDetection-gated pushing {label}, {first['episodes']} seeded episodes "
                      f"per gate, the same for every gate; the handle is in view at the start in "
                      f"{100 * first['start_sees_handle_rate']:.0f} % of them; scan at most {first['scan_steps']} steps, "
                      f"then {first['push_steps']} policy steps:\n\n" + "\n".join(rows))
-    if not parts:
-        return ""
-    return "### Handle detector (see docs/handle.md)\n\n" + "\n".join(parts) + "\n"
+    return "\n".join(parts)
 
 
 def pointpush() -> str:
