@@ -1,7 +1,9 @@
-"""Atomic checkpoints, safe loading, and the deterministic :class:`Policy` of a finished run."""
+"""A run directory's files (:class:`RunStore`), safe loading, and the deterministic :class:`Policy`
+of a finished run."""
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -13,7 +15,7 @@ from herrank.agent.normalizer import Normalizer, actor_inputs
 from herrank.core.io import atomic_savez, atomic_torch_save
 from herrank.errors import UsageError
 
-__all__ = ["BEST", "LAST_POLICY", "STATE", "atomic_savez", "atomic_torch_save", "safe_load"]
+__all__ = ["BEST", "LAST_POLICY", "STATE", "RunStore", "atomic_savez", "atomic_torch_save", "safe_load"]
 
 STATE = "state.pt"
 BEST = "best.pt"
@@ -90,3 +92,82 @@ def load_policy(run_dir: str | Path, which: str = "best") -> Policy:
         raise UsageError(f"which must be 'best' or 'last', got {which!r}")
     path = Path(run_dir) / "checkpoints" / names[which]
     return Policy(safe_load(path))
+
+
+class RunStore:
+    """The files of one run directory, and the rules that keep them consistent.
+
+    ``config.json``, ``progress.csv`` (written by the logger), ``checkpoints/state.pt`` (the
+    learner, RNGs and counters, written last in an epoch), ``checkpoints/best.pt`` and
+    ``policy.pt`` (policies), ``checkpoints/buffer/epoch_N.npz`` (each epoch's new episodes) and,
+    with ``--log-episodes``, ``episodes/epoch_N.npz``. Every file is written atomically. A run
+    killed mid-epoch resumes from ``state.pt``: files of later epochs are dropped on resume.
+    """
+
+    #: What marks a directory as holding a run (``tb/`` goes with them on ``--force``).
+    MARKERS = ("config.json", "progress.csv", "checkpoints", "episodes")
+
+    def __init__(self, root: str | Path) -> None:
+        self.root = Path(root)
+        self.checkpoints = self.root / "checkpoints"
+        self.chunks = self.checkpoints / "buffer"
+        self.episode_logs = self.root / "episodes"
+
+    @property
+    def config_path(self) -> Path:
+        """``config.json``."""
+        return self.root / "config.json"
+
+    def prepare(self, resume: bool, force: bool) -> None:
+        """Refuse to overwrite another run unless ``force``; ``resume`` needs an existing run."""
+        holds_run = self.root.exists() and any((self.root / m).exists() for m in self.MARKERS)
+        if resume:
+            if not self.config_path.is_file():
+                raise UsageError(f"cannot resume: {self.root} holds no herrank run (no config.json)")
+            return
+        if holds_run and not force:
+            raise UsageError(f"{self.root} already holds a run; pass --resume to continue it or "
+                             "--force to replace it")
+        if holds_run:
+            for m in (*self.MARKERS, "tb"):
+                path = self.root / m
+                if path.is_dir():
+                    shutil.rmtree(path)
+                elif path.exists():
+                    path.unlink()
+        self.root.mkdir(parents=True, exist_ok=True)
+
+    def load_state(self) -> dict[str, Any] | None:
+        """``state.pt``, or None before the first epoch ended."""
+        path = self.checkpoints / STATE
+        return safe_load(path) if path.exists() else None
+
+    def save_state(self, state: dict[str, Any]) -> None:
+        """``state.pt``: the epoch is complete once this is written."""
+        atomic_torch_save(state, self.checkpoints / STATE)
+
+    def save_policy(self, payload: dict[str, Any], best: bool) -> None:
+        """``policy.pt`` (the last policy) and, if ``best``, ``best.pt``."""
+        atomic_torch_save(payload, self.checkpoints / LAST_POLICY)
+        if best:
+            atomic_torch_save(payload, self.checkpoints / BEST)
+
+    def chunk_path(self, epoch: int) -> Path:
+        """The buffer chunk of ``epoch``."""
+        return self.chunks / f"epoch_{epoch:05d}.npz"
+
+    def save_episode_log(self, epoch: int, arrays: dict[str, np.ndarray]) -> None:
+        """``episodes/epoch_N.npz`` (what ``herrank dataset`` replays)."""
+        atomic_savez(self.episode_logs / f"epoch_{epoch:05d}.npz", arrays)
+
+    def start(self, epoch: int) -> None:
+        """Ready the folders, and drop buffer chunks and episode logs of epochs after ``epoch``
+        (and half-written files): they come from an epoch that was killed."""
+        self.chunks.mkdir(parents=True, exist_ok=True)
+        for path in [*self.chunks.glob("epoch_*.npz*"), *self.episode_logs.glob("epoch_*.npz*")]:
+            try:
+                e = int(path.name.split("_")[1].split(".")[0])
+            except ValueError:
+                continue
+            if e > epoch or path.name.endswith(".tmp"):
+                path.unlink()

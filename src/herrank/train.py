@@ -9,7 +9,6 @@ from __future__ import annotations
 import functools
 import random
 import resource
-import shutil
 import sys
 import time
 from collections import defaultdict
@@ -22,7 +21,7 @@ import torch
 from tqdm import tqdm
 
 from herrank.agent.ddpg import DDPG, PreparedBatch
-from herrank.checkpoint import BEST, LAST_POLICY, STATE, atomic_savez, atomic_torch_save, safe_load
+from herrank.checkpoint import STATE, RunStore
 from herrank.config import RESUME_MAY_CHANGE, TrainConfig
 from herrank.core.episode import Episodes
 from herrank.core.runtime import set_torch_threads, torch_threads
@@ -38,28 +37,6 @@ from herrank.replay.sampler import HERSampler, SamplingScheme
 from herrank.rollout import EpisodeRollouts, Rollouts, RolloutWorker
 
 CKPT_FORMAT = 1
-RUN_MARKERS = ("config.json", "progress.csv", "checkpoints", "episodes")
-#: Where ``--log-episodes`` writes ``epoch_XXXXX.npz`` (one file per epoch).
-EPISODE_DIR = "episodes"
-
-
-def prepare_run_dir(run_dir: Path, resume: bool, force: bool) -> None:
-    """Refuse to overwrite another run unless ``force``; ``resume`` needs an existing run."""
-    holds_run = run_dir.exists() and any((run_dir / m).exists() for m in RUN_MARKERS)
-    if resume:
-        if not (run_dir / "config.json").is_file():
-            raise UsageError(f"cannot resume: {run_dir} holds no herrank run (no config.json)")
-        return
-    if holds_run and not force:
-        raise UsageError(f"{run_dir} already holds a run; pass --resume to continue it or --force to replace it")
-    if holds_run:
-        for m in (*RUN_MARKERS, "tb"):
-            p = run_dir / m
-            if p.is_dir():
-                shutil.rmtree(p)
-            elif p.exists():
-                p.unlink()
-    run_dir.mkdir(parents=True, exist_ok=True)
 
 
 def _cnn_ranker(path: str, env_id: str) -> Ranker:
@@ -92,13 +69,13 @@ class Trainer:
         self.run_dir = Path(run_dir)
         self.progress = progress
         reward_env = make_goal_env(cfg.env_id)  # validates the id before any file is touched
+        self.store = RunStore(self.run_dir)
         resume_state = saved = None
         if resume:
-            prepare_run_dir(self.run_dir, resume=True, force=False)
-            saved = TrainConfig.from_json(self.run_dir / "config.json")
+            self.store.prepare(resume=True, force=False)
+            saved = TrainConfig.from_json(self.store.config_path)
             cfg = saved.replace(**{f: getattr(cfg, f) for f in RESUME_MAY_CHANGE})
-            state_path = self.run_dir / "checkpoints" / STATE
-            resume_state = safe_load(state_path) if state_path.exists() else None
+            resume_state = self.store.load_state()
         # Rankers are built before any file is touched, so a bad name loses no data.
         self.ranker = ranker if ranker is not None else build_ranker(cfg.ranker, cfg.env_id, cfg.edges)
         # Without a ranker there are no groups for rank_mode to act on.
@@ -136,7 +113,7 @@ class Trainer:
                 reward_env.close()
                 raise UsageError(f"--handle-detector: {exc}") from None
         if not resume:
-            prepare_run_dir(self.run_dir, resume=False, force=force)
+            self.store.prepare(resume=False, force=force)
         self.cfg = cfg
         self.dt = float(getattr(reward_env.unwrapped, "dt", 1.0))
         self._rank_stats: defaultdict[str, float] = defaultdict(float)
@@ -162,10 +139,8 @@ class Trainer:
         if resume_state is not None:
             self._restore(resume_state)
         if cfg != saved:  # a new run, or a resumed one with a changed length or thread count
-            cfg.to_json(self.run_dir / "config.json")
-        self.ckpt_dir = self.run_dir / "checkpoints"
-        (self.ckpt_dir / "buffer").mkdir(parents=True, exist_ok=True)
-        self._drop_stale_chunks()
+            cfg.to_json(self.store.config_path)
+        self.store.start(self.epoch)
         self.logger = RunLogger(self.run_dir, resume_epoch=self.epoch if resume else None,
                                 tensorboard=tensorboard)
         self.timers: defaultdict[str, float] = defaultdict(float)
@@ -376,20 +351,19 @@ class Trainer:
         """Write this epoch's buffer chunk and the policies (state.pt follows the CSV row)."""
         if self.cfg.save_buffer:
             start, stop = self._new_chunk
-            self.buffer.save_chunk(self.ckpt_dir / "buffer" / f"epoch_{self.epoch:05d}.npz", start, stop)
+            self.buffer.save_chunk(self.store.chunk_path(self.epoch), start, stop)
         if self._episode_log:
             log = {k: np.concatenate([x[k] for x in self._episode_log]) for k in self._episode_log[0]}
             log["epoch"] = np.full(len(log["episode"]), self.epoch, np.int64)
-            atomic_savez(self.run_dir / EPISODE_DIR / f"epoch_{self.epoch:05d}.npz", log)
+            self.store.save_episode_log(self.epoch, log)
             self._episode_log.clear()
         if self.detector is not None:
             self.detector.save(self.run_dir)
-        payload = self._policy_payload()
-        atomic_torch_save(payload, self.ckpt_dir / LAST_POLICY)
         success = row["test/success_rate"]
-        if success > self.best_success:
+        best = success > self.best_success
+        if best:
             self.best_success = success
-            atomic_torch_save({**payload, "test_success_rate": success}, self.ckpt_dir / BEST)
+        self.store.save_policy({**self._policy_payload(), "test_success_rate": success}, best)
 
     def _save_state(self) -> None:
         state = {
@@ -399,7 +373,7 @@ class Trainer:
             "torch_rng": torch.get_rng_state(), "py_rng": list(random.getstate()[1]),
             "buffer_saved": self.cfg.save_buffer, "total_stored": self.buffer.total_stored,
         }
-        atomic_torch_save(state, self.ckpt_dir / STATE)
+        self.store.save_state(state)
 
     def _restore(self, state: dict[str, Any]) -> None:
         try:
@@ -412,12 +386,11 @@ class Trainer:
             torch.set_rng_state(state["torch_rng"])
             random.setstate((3, tuple(state["py_rng"]), None))
         except (KeyError, RuntimeError, ValueError, TypeError) as exc:
-            raise UsageError(f"checkpoint {self.run_dir / 'checkpoints' / STATE} does not match "
+            raise UsageError(f"checkpoint {self.store.checkpoints / STATE} does not match "
                              f"this run: {type(exc).__name__}: {exc}") from None
-        chunk_dir = self.run_dir / "checkpoints" / "buffer"
         if state.get("buffer_saved", True):
             for e in range(1, self.epoch + 1):
-                path = chunk_dir / f"epoch_{e:05d}.npz"
+                path = self.store.chunk_path(e)
                 try:
                     self.buffer.load_chunk(path)
                 except Exception as exc:  # noqa: BLE001
@@ -425,18 +398,6 @@ class Trainer:
             if self.buffer.total_stored != int(state["total_stored"]):
                 raise UsageError("replay chunks do not add up to the checkpointed buffer")
             self.sampler.refresh()
-
-    def _drop_stale_chunks(self) -> None:
-        """Chunks (and episode logs) newer than the checkpointed epoch come from a killed epoch."""
-        stale = [*(self.ckpt_dir / "buffer").glob("epoch_*.npz*"),
-                 *(self.run_dir / EPISODE_DIR).glob("epoch_*.npz*")]
-        for p in stale:
-            try:
-                e = int(p.name.split("_")[1].split(".")[0])
-            except ValueError:
-                continue
-            if e > self.epoch or p.name.endswith(".tmp"):
-                p.unlink()
 
     def close(self) -> None:
         """Close envs and logs."""
