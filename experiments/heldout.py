@@ -44,7 +44,7 @@ class Task:
 
 TASKS = {
     "door": Task(DOOR, (0, 1, 2), 12, ("--preset", "cpu", "--epochs", "30", "--crop", "32,32,216")),
-    "fetchpush": Task("FetchPush-v4", (0, 1), 20, ("--preset", "cpu", "--epochs", "30")),
+    "fetchpush": Task("FetchPush-v4", (0, 1), 20, ("--preset", "cpu")),  # the preset's 12 epochs
 }
 #: The handle detector fit: the cpu preset, 20 epochs (as ``experiments.handle``).
 HANDLE_FIT = ["--preset", "cpu", "--epochs", "20"]
@@ -78,9 +78,16 @@ def results(task: str) -> Path:
 def step_logs(task: str) -> int:
     """DDPG+HER runs whose episode logs become the ER-CNN data (door seed 0: the handle policy)."""
     t = TASKS[task]
-    return sweep.main(["--env", t.env_id, "--epochs", str(t.epochs), "--seeds", *map(str, t.seeds),
-                       "--runs", str(RUNS / task), "--results", str(results(task) / "logs"),
-                       "--parallel", "1", "--variant", "ddpg-her=--log-episodes"])
+    # The sweep's own results folder sits under runs/: a committed CSV must not stand in for the
+    # episode logs, which only the run directory holds.
+    local = RUNS / task / "results"
+    rc = sweep.main(["--env", t.env_id, "--epochs", str(t.epochs), "--seeds", *map(str, t.seeds),
+                     "--runs", str(RUNS / task), "--results", str(local),
+                     "--parallel", "1", "--variant", "ddpg-her=--log-episodes"])
+    for f in local.rglob("*"):
+        if f.is_file():
+            copy(f, results(task) / "logs" / f.relative_to(local))
+    return rc
 
 
 def step_rank(task: str) -> None:
