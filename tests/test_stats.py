@@ -35,6 +35,8 @@ def test_exactly_the_level_counts_as_reached(tmp_path) -> None:
     assert stats.first_reach(run, 0.9) == stats.Reach(600, 6, False)
     # the partial windows at the start: epoch 2's mean is (2 + 7) / 20
     assert stats.smoothed(run)[1] == Fraction(9, 20)
+    # the stop rule of --stop-success agrees epoch by epoch
+    assert [stats.reached(counts[: i + 1], 10, 0.9) for i in range(6)] == [False] * 5 + [True]
 
 
 def test_never_reaching_is_censored_at_the_horizon(tmp_path) -> None:

@@ -78,3 +78,27 @@ def test_the_her_rule_is_the_one_the_spread_was_measured_for() -> None:
     assert d["settings"]["epochs"] == 30 and d["settings"]["n_test_rollouts"] == 20
     assert len(d["seeds"]) >= 20
     assert d["false_failure_normal_approx"] < 1e-3 and d["false_failure_over_all_subsets"] < 1e-3
+
+
+def test_stop_success_stops_where_the_stats_definition_first_reaches(tmp_path) -> None:
+    """--stop-success ends the run at the first epoch whose trailing mean (herrank.stats) reaches
+    the level, and the CSV then says the same; test outcomes are forced so the stop is certain."""
+    from herrank.rollout import RolloutStats
+    from herrank.stats import first_reach, load_run
+
+    cfg = TrainConfig(**{**preset("fast", "herrank/PointGoal-v0"), "env_id": "herrank/PointGoal-v0",
+                         "torch_threads": 1, "epochs": 6, "stop_success": 0.5})
+    trainer = Trainer(cfg, tmp_path / "stop", progress=False, tensorboard=False)
+    forced = iter([0, 1, 1, 1, 1, 1])  # per epoch: none, then all test episodes succeed
+    real = trainer.worker.evaluate
+
+    def evaluate(agent, n, rng):  # type: ignore[no-untyped-def]
+        out = real(agent, n, rng)
+        return RolloutStats(np.full(n, next(forced), dtype=out.success.dtype), out.returns)
+
+    trainer.worker.evaluate = evaluate  # type: ignore[method-assign]
+    trainer.run()
+    rows = read_progress(tmp_path / "stop" / "progress.csv")
+    assert [r["test/success_rate"] for r in rows] == [0.0, 1.0]  # (0 + 4) / 8 = 0.5 at epoch 2
+    reach = first_reach(load_run(tmp_path / "stop"), 0.5)
+    assert not reach.censored and reach.epoch == len(rows) == 2

@@ -45,6 +45,8 @@ class TrainConfig:
     env_id: str = _f("FetchReach-v4", "gymnasium goal-env id", cli="env")
     seed: int = _f(0, "seed for networks, exploration and env resets")
     epochs: int = _f(50, "number of epochs (an epoch is n_cycles cycles, then a test)")
+    stop_success: float = _f(0.0, "stop before --epochs once the trailing 5-epoch mean test "
+                             "success reaches this level (herrank.stats' definition; 0: never)")
     n_cycles: int = _f(50, "cycles per epoch (baselines: 50, 10 for FetchReach)")
     rollout_batch_size: int = _f(2, "episodes per cycle, collected in parallel envs")
     n_batches: int = _f(40, "gradient updates per cycle")
@@ -162,7 +164,7 @@ class TrainConfig:
             raise UsageError("--update-kernel reference runs in one process; drop --parallel-update")
         if self.vector_mode not in VECTOR_MODES:
             raise UsageError(f"--vector-mode must be one of {', '.join(VECTOR_MODES)}, got {self.vector_mode!r}")
-        for name in ("polyak", "random_eps"):
+        for name in ("polyak", "random_eps", "stop_success"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise UsageError(f"--{name.replace('_', '-')} must be in [0, 1]")
         if not 0.0 <= self.gamma < 1.0:
@@ -261,4 +263,4 @@ def preset(name: str, env_id: str) -> dict[str, Any]:
 PRESETS = ("baselines", "fast")
 #: The fields ``--resume`` may change: the schedule's length and pure resource settings (which
 #: give the same numbers: threads, the helper process, how the envs are stepped).
-RESUME_MAY_CHANGE = ("epochs", "torch_threads", "parallel_update", "vector_mode", "fast_env")
+RESUME_MAY_CHANGE = ("epochs", "stop_success", "torch_threads", "parallel_update", "vector_mode", "fast_env")

@@ -23,6 +23,7 @@ Definitions used throughout herrank's tables and plots:
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -97,6 +98,15 @@ def smoothed(run: Run, window: int = WINDOW) -> list[Fraction]:
         lo = max(0, i + 1 - window)
         out.append(Fraction(int(c[i + 1] - c[lo]), run.n_test * (i + 1 - lo)))
     return out
+
+
+def reached(successes: Sequence[int], n_test: int, level: float, window: int = WINDOW) -> bool:
+    """Whether the exact trailing mean of the last ``window`` epochs' successes (fewer at the
+    start, as :func:`smoothed`) has reached ``level``: the stop rule of ``--stop-success``."""
+    if not successes:
+        return False
+    last = list(successes)[-window:]
+    return Fraction(int(sum(last)), n_test * len(last)) >= _level(level)
 
 
 def _level(level: float) -> Fraction:

@@ -35,6 +35,7 @@ from herrank.replay.her import GoalStrategy
 from herrank.replay.priority import trajectory_energy
 from herrank.replay.sampler import HERSampler, SamplingScheme
 from herrank.rollout import EpisodeRollouts, Rollouts, RolloutWorker
+from herrank.stats import WINDOW, reached
 
 CKPT_FORMAT = 1
 
@@ -135,6 +136,7 @@ class Trainer:
         self.epoch = 0
         self.counters = {"episodes": 0, "env_steps": 0, "updates": 0}
         self.best_success = -1.0
+        self.test_successes: list[int] = []  # successful test episodes of each epoch
         self.wall_offset = 0.0
         if resume_state is not None:
             self._restore(resume_state)
@@ -276,6 +278,7 @@ class Trainer:
         with torch_threads(1), timed(timers, "test"):
             test = self.worker.evaluate(self.agent, cfg.n_test_rollouts, self.rng)
         self.epoch += 1
+        self.test_successes.append(int(np.sum(test.success)))
         n_ep = cfg.n_cycles * cfg.rollout_batch_size
         steps = n_ep * self.info.horizon
         n_upd = cfg.n_cycles * cfg.n_batches
@@ -336,6 +339,10 @@ class Trainer:
                 self.logger.log(row)
                 self._save_state()
                 self.bar.set_postfix(test_success=f"{row['test/success_rate']:.2f}")
+                if cfg.stop_success and reached(self.test_successes, cfg.n_test_rollouts, cfg.stop_success):
+                    print(f"[herrank] stop at epoch {self.epoch}: the {WINDOW}-epoch mean test success "
+                          f"reached {cfg.stop_success}", file=sys.stderr)
+                    break
         finally:
             self.bar.close()
             self.close()
@@ -369,6 +376,7 @@ class Trainer:
         state = {
             "format": CKPT_FORMAT, "epoch": self.epoch, "counters": dict(self.counters),
             "best_success": self.best_success, "wall_s": self.wall_offset,
+            "test_successes": self.test_successes,
             "agent": self.agent.state_dict(), "rng": self.rng.bit_generator.state,
             "torch_rng": torch.get_rng_state(), "py_rng": list(random.getstate()[1]),
             "buffer_saved": self.cfg.save_buffer, "total_stored": self.buffer.total_stored,
@@ -381,6 +389,7 @@ class Trainer:
             self.epoch = int(state["epoch"])
             self.counters = {k: int(v) for k, v in state["counters"].items()}
             self.best_success = float(state["best_success"])
+            self.test_successes = [int(k) for k in state.get("test_successes", [])]
             self.wall_offset = float(state["wall_s"])
             self.rng.bit_generator.state = state["rng"]
             torch.set_rng_state(state["torch_rng"])
