@@ -946,6 +946,21 @@ def headline() -> str:
     return "\n".join(rows) + "\n"
 
 
+def main_job() -> str:
+    """The README's main-job block: its time on a fresh clone, the curve and the GIF."""
+    d = result("main_job.json")
+    if d is None:
+        return ""
+    k, n = d["final_mean_successes"]
+    end = ("reached 0.9" if d["reached_0.9"] else "did not reach 0.9 and stopped at the epoch cap")
+    return (f"Measured by `{d['command']}` on a fresh clone of commit {d['commit']}: "
+            f"{d['total_s'] / 60:.1f} minutes in all, {d['setup_s'] / 60:.1f} of them set-up, on a "
+            f"{d['host']['cores']}-core host; {d['epochs']} epochs ({d['episodes']:,} training episodes), "
+            f"when the 5-epoch mean test success, {k}/{n}, {end}.\n\n"
+            "![main job: learning curve](docs/quickstart/learning_curve.png)\n"
+            "![main job: the learned policy](docs/quickstart/policy.gif)\n")
+
+
 def main() -> None:
     """Write docs/results.md (every table), the README's headline table and docs/throughput.md's."""
     parts = [p for p in (fetchreach(), fetchpush(), ranking("fetchpush", "FetchPush-v4"),
@@ -961,6 +976,7 @@ def main() -> None:
     splice(ROOT / "docs" / "throughput.md", "throughput-table", throughput_doc_table())
     splice(ROOT / "docs" / "throughput.md", "sb3-peer", sb3_peer_table())
     splice(ROOT / "README.md", "headline", headline())
+    splice(ROOT / "README.md", "main-job", main_job())
     splice(ROOT / "docs" / "ranking.md", "ranking-verdict", ranking_verdict())
     print(headline())
 

@@ -1,8 +1,7 @@
 """Waiting for another process without paying the machine's wake-up latency.
 
-On the 2-vCPU virtual machines herrank is benchmarked on, a process that blocks (pipe ``recv``,
-semaphore ``acquire``) and is woken a millisecond later resumes 0.3-0.4 ms late: the idle vCPU
-has to be woken by the host. A rollout step or an update waits like that several times, so the
+On small virtual machines a process that blocks (pipe ``recv``, semaphore ``acquire``) and is
+woken soon after resumes late, because the idle vCPU has to be woken by the host first. A rollout step or an update waits like that several times, so the
 waits that are expected to end within about a millisecond first spin on a non-blocking check.
 """
 

@@ -86,7 +86,7 @@ class RowActor:
 
     Acting runs the actor on one or two rows per env step, between MuJoCo steps that push its
     weights out of cache; there torch's per-op dispatch costs more than the arithmetic, and a
-    BLAS matrix-vector product per layer is about 1.7x as fast (``benchmarks/env_step.py``:
+    BLAS matrix-vector product per layer is faster (``benchmarks/env_step.py`` measures
     ``act_numpy_us`` against ``act_torch_us``). The arrays are views of the actor's live
     parameters, rebuilt if a parameter's storage moves (``share_memory_``), so optimiser steps
     and ``load_state_dict`` are seen at once. It is the same float32 function as
