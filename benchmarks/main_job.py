@@ -14,8 +14,10 @@ import argparse
 import json
 import os
 import platform
+import re
 import shutil
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -36,16 +38,14 @@ def main(argv: list[str] | None = None) -> int:
         subprocess.run(["git", "clone", "-q", str(ROOT), str(clone)], check=True)
         env = {k: v for k, v in os.environ.items() if k not in ("VIRTUAL_ENV", "PYTHONPATH")}
         tic = time.perf_counter()
-        subprocess.run(["scripts/setup.sh"], cwd=clone, check=True, env=env)
-        setup_s = time.perf_counter() - tic
-        # quickstart.sh runs setup.sh again (a no-op check now); time it whole from the start
         log = clone / "quickstart.log"
         with open(log, "w") as fh:
             subprocess.run(["scripts/quickstart.sh"], cwd=clone, check=True, env=env, stdout=fh,
                            stderr=subprocess.STDOUT)
         total_s = time.perf_counter() - tic
         run = clone / "runs/quickstart"
-        import sys
+        found = re.search(r"\[quickstart\] set-up took (\d+) s", log.read_text())
+        setup_s = float(found.group(1)) if found else float("nan")
         sys.path.insert(0, str(ROOT / "src"))
         from herrank.stats import load_run, smoothed
 
@@ -57,7 +57,9 @@ def main(argv: list[str] | None = None) -> int:
         shutil.copy2(run / "progress.csv", args.docs / "progress.csv")
         result = {
             "command": "python benchmarks/main_job.py", "commit": commit,
-            "host": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count()},
+            "host": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
+                     "cores_allowed": len(os.sched_getaffinity(0)),
+                     "load_avg_1min_at_end": round(os.getloadavg()[0], 2)},
             "setup_s": round(setup_s, 1), "total_s": round(total_s, 1),
             "epochs": int(rec.epochs[-1]), "episodes": int(rec.episodes[-1]),
             "final_mean_successes": [last.numerator, last.denominator],

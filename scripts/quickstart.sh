@@ -7,6 +7,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
+echo "[quickstart] set-up took ${SECONDS} s"
 H=.venv/bin/herrank
 if [ "${1:-door}" = "fetchreach" ]; then
   $H train --env FetchReach-v4 --epochs "${EPOCHS:-5}" --seed 0 --run-dir runs/quickstart-reach --force
