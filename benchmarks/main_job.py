@@ -54,7 +54,8 @@ def main(argv: list[str] | None = None) -> int:
         args.docs.mkdir(parents=True, exist_ok=True)
         for name in ("learning_curve.png", "policy.gif"):
             shutil.copy2(run / name, args.docs / name)
-        shutil.copy2(run / "progress.csv", args.docs / "progress.csv")
+        for name in ("progress.csv", "config.json"):
+            shutil.copy2(run / name, args.docs / name)
         result = {
             "command": "python benchmarks/main_job.py", "commit": commit,
             "host": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),

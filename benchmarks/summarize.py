@@ -951,7 +951,9 @@ def main_job() -> str:
     d = result("main_job.json")
     if d is None:
         return ""
-    k, n = d["final_mean_successes"]
+    run = stats.load_run(ROOT / "docs" / "quickstart")  # the run's progress.csv, copied there
+    last = run.successes[-stats.WINDOW:]
+    k, n = int(last.sum()), run.n_test * len(last)
     end = ("reached 0.9" if d["reached_0.9"] else "did not reach 0.9 and stopped at the epoch cap")
     return (f"Measured by `{d['command']}` on a fresh clone of commit {d['commit']}: "
             f"{d['total_s'] / 60:.1f} minutes in all, {d['setup_s'] / 60:.1f} of them set-up, on "
