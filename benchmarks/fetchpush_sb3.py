@@ -41,11 +41,13 @@ ALGOS = {"ddpg": ("stable_baselines3", "DDPG"), "tqc": ("sb3_contrib", "TQC")}
 
 
 class EpochEval(BaseCallback):
-    """Deterministic test episodes every ``EPOCH_STEPS`` env steps, logged like herrank."""
+    """Deterministic test episodes every ``eval_every`` env steps (herrank's epoch: 5,000),
+    logged like herrank; the wall-clock cap is checked after every step."""
 
     def __init__(self, env_id: str, logger: RunLogger, n_test: int, seed: int, run_dir: Path,
-                 every: int, state: dict | None, max_s: float) -> None:
+                 every: int, state: dict | None, max_s: float, eval_every: int = EPOCH_STEPS) -> None:
         super().__init__()
+        self.eval_every = eval_every
         self.test_env = gym.make(env_id)
         self.run_logger, self.n_test, self.rng = logger, n_test, np.random.default_rng(seed + 10_000)
         self.run_dir, self.every, self.max_s = run_dir, every, max_s
@@ -74,8 +76,14 @@ class EpochEval(BaseCallback):
         tmp.replace(d / "sb3_state.json")
 
     def _on_step(self) -> bool:
-        if self.num_timesteps % EPOCH_STEPS:
+        wall = self.wall0 + time.perf_counter() - self.t0
+        over = self.max_s > 0 and wall >= self.max_s
+        if self.num_timesteps % self.eval_every and not over:
             return True
+        if over and self.num_timesteps % self.eval_every:
+            self.checkpoint(self.num_timesteps // self.eval_every, wall)
+            self.stopped_early = True
+            return False
         venv = self.model.get_vec_normalize_env()
         succ, rets = [], []
         for _ in range(self.n_test):
@@ -88,9 +96,9 @@ class EpochEval(BaseCallback):
                 ret += float(r)
             succ.append(int(info["is_success"]))
             rets.append(ret)
-        epoch = self.num_timesteps // EPOCH_STEPS
+        epoch = self.num_timesteps // self.eval_every
         wall = self.wall0 + time.perf_counter() - self.t0
-        self.run_logger.log({"epoch": epoch, "episodes": epoch * 100, "env_steps": self.num_timesteps,
+        self.run_logger.log({"epoch": epoch, "episodes": self.num_timesteps // 50, "env_steps": self.num_timesteps,
                              "test/success_rate": sum(succ) / len(succ),
                              "test/successes": sum(succ), "test/episodes": len(succ),
                              "test/mean_return": float(np.mean(rets)), "time/wall_s": wall})
@@ -115,6 +123,8 @@ def main() -> None:
     p.add_argument("--threads", type=int, default=1, help="torch threads")
     p.add_argument("--checkpoint-every", type=int, default=10,
                    help="save model, replay buffer and eval state every N epochs (0: never)")
+    p.add_argument("--eval-every", type=int, default=EPOCH_STEPS,
+                   help="env steps between evaluations (default: herrank's epoch of 5,000)")
     p.add_argument("--max-hours", type=float, default=0.0,
                    help="stop (with a checkpoint) once the run's wall-clock passes this (0: no cap)")
     args = p.parse_args()
@@ -140,13 +150,13 @@ def main() -> None:
     else:
         state = None
         TrainConfig(env_id=args.env, seed=args.seed, label=f"sb3-{args.algo}",
-                    epochs=args.steps // EPOCH_STEPS).to_json(args.run_dir / "config.json")
+                    epochs=args.steps // args.eval_every).to_json(args.run_dir / "config.json")
         (args.run_dir / "sb3_settings.json").write_text(json.dumps(vars(args), default=str, indent=2))
         make = make_sb3_ddpg if args.algo == "ddpg" else make_zoo_tqc
         model = make(venv, seed=args.seed, learning_starts=100 if args.algo == "ddpg" else 1000)
         logger = RunLogger(args.run_dir, tensorboard=False)
     callback = EpochEval(args.env, logger, 10, args.seed, args.run_dir, args.checkpoint_every, state,
-                         3600 * args.max_hours)
+                         3600 * args.max_hours, args.eval_every)
     remaining = args.steps - model.num_timesteps
     if remaining > 0:
         model.learn(total_timesteps=remaining, callback=callback, reset_num_timesteps=state is None)
