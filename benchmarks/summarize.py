@@ -957,7 +957,8 @@ def main_job() -> str:
     end = ("reached 0.9" if d["reached_0.9"] else "did not reach 0.9 and stopped at the epoch cap")
     return (f"Measured by `{d['command']}` on a fresh clone of commit {d['commit']}: "
             f"{d['total_s'] / 60:.1f} minutes in all, {d['setup_s'] / 60:.1f} of them set-up, on "
-            f"{d['host']['cores_allowed']} of a {d['host']['cores']}-core host's cores; {d['epochs']} epochs ({d['episodes']:,} training episodes), "
+            f"{d['host']['cores_allowed']} of a {d['host']['cores']}-core host's cores (1-minute load average "
+            f"{d['host']['load_avg_1min_at_end']} at the end: other jobs shared the host); {d['epochs']} epochs ({d['episodes']:,} training episodes), "
             f"when the 5-epoch mean test success, {k}/{n}, {end}.\n\n"
             "![main job: learning curve](docs/quickstart/learning_curve.png)\n"
             "![main job: the learned policy](docs/quickstart/policy.gif)\n")
