@@ -19,11 +19,11 @@ def test_sweep_skips_and_protects_results(tmp_path, capsys) -> None:
     res = results / "v" / "seed0" / "progress.csv"
     assert len(read_progress(res)) == 1
     assert sweep.main(args) == 0
-    assert "skip finished" in capsys.readouterr().out
+    assert "skip v/seed0: finished" in capsys.readouterr().out
     # runs/ lost: the result stands for the finished run
     shutil.rmtree(runs)
     assert sweep.main(args) == 0
-    assert "already in" in capsys.readouterr().out
+    assert "1 already done" in capsys.readouterr().out
     # a shorter CSV never replaces a longer result
     res.write_text(res.read_text() + res.read_text().splitlines()[-1].replace("1,", "2,", 1) + "\n")
     (runs / "v" / "seed0").mkdir(parents=True)

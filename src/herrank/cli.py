@@ -1,4 +1,4 @@
-"""The ``herrank`` command: train, eval, plot, record, dataset and fit-cnn."""
+"""The ``herrank`` command: train, sweep, eval, plot, record, dataset and fit-cnn."""
 
 from __future__ import annotations
 
@@ -89,6 +89,27 @@ def build_parser() -> argparse.ArgumentParser:
         record = None  # type: ignore[assignment]
     if record is not None:
         record.add_parser(sub)
+    sw = sub.add_parser("sweep", help="run herrank train over envs x variants x seeds",
+                        description="Run every run of a TOML sweep spec ([sweep] envs, seeds, epochs, "
+                        "flags; [variants] name = \"train flags\") into RUNS/<env>/<variant>/seed<k>/, "
+                        "skipping finished runs, resuming partial ones and restarting runs whose "
+                        "process died. Finished runs' progress.csv and config.json are copied to "
+                        "--results. Ctrl-C stops; run the same command again to pick up.")
+    sw.add_argument("spec", type=Path, metavar="SPEC.toml")
+    sw.add_argument("--out", type=Path, required=True, metavar="RUNS", help="root of the run directories "
+                    "(with --backend ray: a path every node shares)")
+    sw.add_argument("--results", type=Path, default=None,
+                    help="where finished runs' small files go (default: benchmarks/results/sweeps/<spec name>)")
+    sw.add_argument("--backend", choices=("local", "ray"), default="local",
+                    help="local: a process pool on this machine (default); ray: one Ray task of 1 CPU "
+                    "per run on an existing cluster (--address) or a local Ray instance")
+    sw.add_argument("--address", default=None, help="Ray cluster: 'auto' or HOST:PORT (default: start a "
+                    "local instance)")
+    sw.add_argument("--workers", type=_positive_int, default=None,
+                    help="local: runs at a time (default: the cores this process may use)")
+    sw.add_argument("--torch-threads", type=_positive_int, default=1, help="torch threads per run")
+    sw.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    sw.set_defaults(func=_cmd_sweep)
     from herrank.vision.cli import add_parsers
 
     add_parsers(sub)
@@ -124,6 +145,37 @@ def _cmd_train(args: argparse.Namespace) -> int:
     print(f"[herrank] epoch {int(row.get('epoch', trainer.epoch))}: test success "
           f"{row.get('test/success_rate', float('nan')):.3f}; curve at {out}", file=sys.stderr)
     return 0
+
+
+def _check_train_flags(flags: list[str]) -> None:
+    """UsageError unless ``herrank train`` accepts ``flags`` (and they make a valid config)."""
+    import contextlib
+    import io
+
+    err = io.StringIO()
+    parser = build_parser()
+    try:
+        with contextlib.redirect_stderr(err):
+            ns = parser.parse_args(["train", "--run-dir", "x", *flags])
+    except SystemExit:
+        raise UsageError(" ".join(err.getvalue().split()).removeprefix("herrank train: error: ")) from None
+    given = {f.name: getattr(ns, f.name) for f in dataclasses.fields(TrainConfig) if hasattr(ns, f.name)}
+    TrainConfig(**{**preset(ns.preset, given.get("env_id", TrainConfig.env_id)), **given}).validate()
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from herrank.envs.make import check_env_id
+    from herrank.sweep import load_spec, run_sweep
+
+    spec = load_spec(args.spec, check_env=check_env_id, check_flags=_check_train_flags)
+    results = args.results or Path("benchmarks/results/sweeps") / spec.name
+    tally = run_sweep(spec, args.out, results, backend=args.backend, workers=args.workers,
+                      address=args.address, threads=args.torch_threads, progress=not args.no_progress)
+    print(f"[herrank] sweep {spec.name}: {tally.total} runs, {tally.skipped} already done, "
+          f"{tally.done} finished now, {len(tally.failed)} failed; results in {results}", file=sys.stderr)
+    for line in tally.failed:
+        print(f"[herrank] failed: {line}", file=sys.stderr)
+    return 1 if tally.failed else 0
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:

@@ -15,7 +15,7 @@ import numpy as np
 RewardFn = Callable[[np.ndarray, np.ndarray, object], np.ndarray]
 
 
-class GoalStrategy(str, Enum):
+class GoalStrategy(str, Enum):  # noqa: UP042 - str() of a member stays as it was
     """Where relabelled goals come from, for a transition at step ``t`` of ``T``.
 
     * ``future``: the achieved goal at ``t'`` uniform in ``[t+1, T]`` (after the transition).
