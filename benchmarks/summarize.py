@@ -955,7 +955,7 @@ def main_job() -> str:
     last = run.successes[-stats.WINDOW:]
     k, n = int(last.sum()), run.n_test * len(last)
     end = ("reached 0.9" if d["reached_0.9"] else "did not reach 0.9 and stopped at the epoch cap")
-    return (f"Measured by `{d['command']}` on a fresh clone of commit {d['commit']}: "
+    return (f"Measured by `{d['command']}` on a fresh clone (set-up included): "
             f"{d['total_s'] / 60:.1f} minutes in all, {d['setup_s'] / 60:.1f} of them set-up, on "
             f"{d['host']['cores_allowed']} of a {d['host']['cores']}-core host's cores (1-minute load average "
             f"{d['host']['load_avg_1min_at_end']} at the end: other jobs shared the host); {d['epochs']} epochs ({d['episodes']:,} training episodes), "
