@@ -939,6 +939,12 @@ def headline() -> str:
         rows.append(f"| FetchPush-v4 env steps/s against the fair SB3 peer, one core each | {len(fair['ratio_per_rep'])} "
                     f"repetitions | {stats.iqm_ci(np.array(fair['ratio_per_rep'])).text('{:.2f}')}x | "
                     "[throughput](docs/throughput.md) |")
+    tqc = result("throughput_tqc_t1.json")
+    if tqc is not None:
+        sps = tqc["sb3"]["median_steps_per_s"]
+        rows.append(f"| FetchPush-v4 env steps/s against RL-Zoo's tuned TQC+HER, one core each | "
+                    f"{len(tqc['ratio_per_rep'])} repetitions | {tqc['ratio_median']:.0f}x median ({sps:.2f} steps/s: its "
+                    f"1e6-step recipe would take {1e6 / sps / 86400:.1f} days here) | [throughput](docs/throughput.md) |")
     for name, what in (("door", "door"), ("fetchpush", "FetchPush")):
         ev = RES / "ercnn" / name / "fit-runsplit" / "eval_test.json"
         if ev.exists():
