@@ -74,3 +74,13 @@ def test_iqm_and_intervals() -> None:
     r = stats.ratio_ci(a, b, reps=500)
     assert (r.value, r.low, r.high) == pytest.approx((2.0, 2.0, 2.0))
     assert r.excludes(1.0) and not r.excludes(2.0)
+
+
+def test_intervals_are_reproducible_and_leave_numpys_global_state_alone() -> None:
+    a, b = np.array([9600, 8900, 10100, 9200, 10500.0]), np.array([8600, 8000, 9100, 8300, 9400.0])
+    np.random.seed(123)
+    before = np.random.random()
+    np.random.seed(123)
+    first = stats.ratio_ci(a, b, reps=500), stats.iqm_ci(a, reps=500)
+    assert np.random.random() == before
+    assert (stats.ratio_ci(a, b, reps=500), stats.iqm_ci(a, reps=500)) == first

@@ -22,8 +22,9 @@ Definitions used throughout herrank's tables and plots:
 
 from __future__ import annotations
 
+import contextlib
 import json
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -194,14 +195,27 @@ class Estimate:
         return not self.low <= x <= self.high
 
 
+@contextlib.contextmanager
+def _global_seed(seed: int) -> Iterator[None]:
+    """rliable's bootstraps draw from numpy's global generator (not only from ``random_state``):
+    seed it for the block and give the caller's state back."""
+    saved = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        yield
+    finally:
+        np.random.set_state(saved)
+
+
 def iqm_ci(values: np.ndarray, reps: int = REPS, seed: int = 0) -> Estimate:
     """IQM of per-seed values with rliable's stratified-bootstrap 95 % interval."""
     from rliable import library
 
     x = np.asarray(values, np.float64).reshape(-1, 1)
-    point, ci = library.get_interval_estimates(
-        {"x": x}, lambda s: np.array([iqm(s)]), reps=reps, confidence_interval_size=CONFIDENCE,
-        random_state=np.random.RandomState(seed))
+    with _global_seed(seed):
+        point, ci = library.get_interval_estimates(
+            {"x": x}, lambda s: np.array([iqm(s)]), reps=reps, confidence_interval_size=CONFIDENCE,
+            random_state=np.random.RandomState(seed))
     return Estimate(float(point["x"][0]), float(ci["x"][0, 0]), float(ci["x"][1, 0]))
 
 
@@ -218,7 +232,8 @@ def ratio_ci(reference: np.ndarray, variant: np.ndarray, reps: int = REPS, seed:
         return iqm(x) / iqm(y)
 
     boot = library.StratifiedIndependentBootstrap(a, b, random_state=np.random.RandomState(seed))
-    lo, hi = boot.conf_int(ratio, reps=reps, size=CONFIDENCE, method="percentile")
+    with _global_seed(seed):
+        lo, hi = boot.conf_int(ratio, reps=reps, size=CONFIDENCE, method="percentile")
     return Estimate(ratio(a, b), float(np.squeeze(lo)), float(np.squeeze(hi)))
 
 
