@@ -116,11 +116,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _given_fields(args: argparse.Namespace) -> dict:
+    """The config fields set on the command line."""
+    return {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig) if hasattr(args, f.name)}
+
+
+def _new_config(preset_name: str, given: dict) -> TrainConfig:
+    """A new run's config: the preset for its env, then the flags given."""
+    return TrainConfig(**{**preset(preset_name, given.get("env_id", TrainConfig.env_id)), **given})
+
+
 def _cmd_train(args: argparse.Namespace) -> int:
     from herrank.plot import plot_runs
     from herrank.train import Trainer
 
-    given = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig) if hasattr(args, f.name)}
+    given = _given_fields(args)
     if args.resume is not None:
         extra = set(given) - set(RESUME_MAY_CHANGE)
         if extra:
@@ -135,8 +145,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     else:
         if args.run_dir is None:
             raise UsageError("--run-dir is required (or --resume RUN_DIR)")
-        env_id = given.get("env_id", TrainConfig.env_id)
-        cfg = TrainConfig(**{**preset(args.preset, env_id), **given})
+        cfg = _new_config(args.preset, given)
         run_dir = args.run_dir
     trainer = Trainer(cfg, run_dir, resume=args.resume is not None, force=args.force,
                       progress=not args.no_progress, tensorboard=not args.no_tensorboard)
@@ -159,8 +168,7 @@ def _check_train_flags(flags: list[str]) -> None:
             ns = parser.parse_args(["train", "--run-dir", "x", *flags])
     except SystemExit:
         raise UsageError(" ".join(err.getvalue().split()).removeprefix("herrank train: error: ")) from None
-    given = {f.name: getattr(ns, f.name) for f in dataclasses.fields(TrainConfig) if hasattr(ns, f.name)}
-    TrainConfig(**{**preset(ns.preset, given.get("env_id", TrainConfig.env_id)), **given}).validate()
+    _new_config(ns.preset, _given_fields(ns)).validate()
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:

@@ -31,7 +31,7 @@ import socket
 import subprocess
 import sys
 import tomllib
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -357,7 +357,3 @@ def run_sweep(spec: Spec, runs_root: Path, results_root: Path, backend: str = "l
         bar.close()
     return tally
 
-
-def iter_runs(spec: Spec, runs_root: Path, results_root: Path) -> Iterator[Run]:
-    """The runs of ``spec`` (for reports and scripts)."""
-    yield from spec.runs(runs_root, results_root)
