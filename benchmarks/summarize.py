@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from sb3_peer import SB3_TAU
 
-from herrank import stats
+from herrank import report, stats
 from herrank.logger import read_progress
 from herrank.plot import plot_runs
 
@@ -99,56 +99,16 @@ STATS_HEADER = ("Uncertainty (`herrank.stats`): success is the exact trailing me
 def stats_table(base: Path, present: list[tuple[str, str]], levels: tuple[float, ...],
                 ref: str = "ddpg-her", runs: dict[str, list[Path]] | None = None,
                 budgets: tuple[int, ...] = (), horizon: int | None = None) -> str:
-    """Per variant and level: the median curve's crossing, per-seed median (IQR), IQM with a
-    95 % CI, and the IQM ratio against ``ref`` with its CI. Censored seeds count as the horizon
-    (the variant's shortest run) and are counted in the table. ``budgets``: smoothed success at
-    those episode counts, IQM [95 % CI] over seeds."""
+    """``herrank report``'s tables (:func:`herrank.report.summarize_env`) for the variants
+    ``present`` (label, display name) of one task: episodes to each level against ``ref``, and
+    success at ``budgets``. ``runs`` (variant -> seed directories) replaces the seeds found under
+    ``base``; ``horizon`` cuts every run there."""
     runs = runs or {v: seeds(base / v) for v, _ in present}
-    loaded = {v: runs_of(base / v, runs[v]) for v, _ in present if runs.get(v)}
-    if horizon is None:
-        horizon = min(int(r.episodes[-1]) for rs in loaded.values() for r in rs)
-    loaded = {v: [r.truncated(int(np.searchsorted(r.episodes, horizon, side="right"))) for r in rs]
-              for v, rs in loaded.items()}
-    lines = ["| variant | seeds | level | median curve reaches | per seed: median (IQR) | censored | "
-             "IQM [95 % CI] | ratio vs DDPG+HER, IQM [95 % CI] | interval excludes 1.0x |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    per_seed: dict[tuple[str, float], np.ndarray] = {}
-    for v, _ in present:
-        if v not in loaded:
-            continue
-        for lv in levels:
-            per_seed[v, lv] = np.array([r.episodes for r in stats.episodes_to_level(loaded[v], lv)], float)
-    for v, name in present:
-        if v not in loaded:
-            continue
-        rs = loaded[v]
-        for lv in levels:
-            reach = stats.episodes_to_level(rs, lv)
-            x = per_seed[v, lv]
-            med, q1, q3 = stats.quartiles(x)
-            est = stats.iqm_ci(x)
-            mc = stats.median_reach(rs, lv)
-            ratio_txt, excl = "-", "-"
-            if v != ref and (ref, lv) in per_seed:
-                r = stats.ratio_ci(per_seed[ref, lv], x)
-                ratio_txt, excl = r.text("{:.2f}") + "x", "yes" if r.excludes(1.0) else "no"
-            lines.append(f"| {name} | {len(rs)} | {lv} | {mc.text()} | {med:,.0f} ({q1:,.0f}-{q3:,.0f}) | "
-                         f"{sum(r.censored for r in reach)} of {len(reach)} | {est.text()} | {ratio_txt} | {excl} |")
-    out = "\n".join(lines)
-    if budgets:
-        bl = ["| variant | " + " | ".join(f"success at {b:,} episodes, IQM [95 % CI] (seeds)" for b in budgets) + " |",
-              "|---|" + "---|" * len(budgets)]
-        for v, name in present:
-            if v not in loaded:
-                continue
-            cells = []
-            for b in budgets:
-                vals = [x for r in loaded[v] if (x := stats.success_at(r, b)) is not None]
-                cells.append(f"{stats.iqm_ci(np.array([float(x) for x in vals])).text('{:.2f}')} ({len(vals)})"
-                             if vals else "-")
-            bl.append(f"| {name} | " + " | ".join(cells) + " |")
-        out += "\n\n" + "\n".join(bl)
-    return out
+    refs = {v: [report.RunRef("", v, int(d.name.removeprefix("seed")), d) for d in runs[v]]
+            for v, _ in present if runs.get(v)}
+    s = report.summarize_env(base.name, refs, reference=ref, levels=levels, budgets=budgets,
+                             horizon=horizon, names=dict(present), longest_only=False)
+    return report.stats_markdown(s)
 
 
 def fetchreach() -> str:
@@ -928,6 +888,22 @@ def headline() -> str:
             verdict = "excludes 1.0x" if r.excludes(1.0) else "includes 1.0x: no measured effect"
             rows.append(f"| {env_id} oracle ranking (paper's filter) vs DDPG+HER: episode ratio at {level} | "
                         f"{len(b)} vs {len(a)} | {r.text('{:.2f}')}x, interval {verdict} | [results](docs/results.md#{anchor}) |")
+    f4 = result("figure4", "summary.json")
+    if f4 is not None:
+        cells, seeds_txt = [], []
+        for env_id, e in f4["envs"].items():
+            rank = e["variants"].get("ddpg-her-rank")
+            her = e["variants"].get(e["reference"] or "")
+            if rank is None or her is None:
+                continue
+            r = rank["levels"]["0.5"]["ratio_vs_reference"]
+            short = env_id.removeprefix("herrank/").removesuffix("-v4").removesuffix("-v0").removeprefix("Fetch")
+            cells.append(f"{short} {r['value']:.2f} [{r['low']:.2f}, {r['high']:.2f}]x")
+            seeds_txt.append(f"{short} {len(rank['seeds'])}v{len(her['seeds'])}")
+        if cells:
+            rows.append("| The paper's Figure 4 (`herrank report`): oracle ranking vs DDPG+HER, episode ratio at 0.5 "
+                        f"per panel | {', '.join(seeds_txt)} | {'; '.join(cells)} | "
+                        "[figure 4](docs/results.md#the-papers-figure-4-four-panels-ddpgher-against-ranking) |")
     d = result("throughput_t1_par_episodes_third.json")
     pooled_r = [x for n in POOLED_INVOCATIONS if (dd := result(f"throughput_{n}.json")) for x in dd["ratio_per_rep"]]
     if d is not None and pooled_r:
@@ -1000,11 +976,119 @@ def main_job() -> str:
             "![main job: the learned policy](docs/quickstart/policy.gif)\n")
 
 
+def figure4() -> str:
+    """The paper's four panels through ``herrank report`` (experiments/figure4.py's roots), as a
+    section of docs/results.md; writes benchmarks/results/figure4/."""
+    import sys
+
+    sys.path.insert(0, str(ROOT))
+    from experiments import figure4 as f4
+
+    rel = f4.OUT.relative_to(ROOT).as_posix()
+    report.write_report([r for r in f4.ROOTS if r.exists()], f4.OUT, list(f4.VARIANTS))
+    body = (f4.OUT / "results.md").read_text()
+    body = re.sub(r"\]\(([\w.-]+\.png)\)", lambda m: f"]({rel}/{m.group(1)})", body)
+    body = body.replace("## All panels", "### All panels").replace("\n### ", "\n#### ")
+    missing = [p for p in f4.PANELS if not (RES / "sweeps" / f"figure4-{p}").exists()]
+    return ("## The paper's Figure 4: four panels, DDPG+HER against ranking\n\n"
+            f"`python -m experiments.figure4 --report-only` (`herrank report` over the committed runs; "
+            f"`python -m experiments.figure4` first runs `specs/figure4-*.toml`, which complete every panel to "
+            f"10 seeds per variant, on this machine or with `--backend ray` on a cluster). Output in `{rel}/`."
+            + (f" Specs not yet started: {', '.join(missing)}." if missing else "") + "\n\n" + body)
+
+
+def sweep_scaling() -> str:
+    """docs/sweeps.md's measured table: workers, Ray against the pool, and the fault test."""
+    d = result("sweep_scaling.json")
+    if d is None:
+        return ""
+    g, w, f = d["grid"], d["wall_s"], d["fault"]
+    rows = [f"`{d['command']}` on a {d['cores']}-core host with nothing else running: {g['runs']} runs "
+            f"({g['env']}, {' and '.join(g['variants'])}, seeds {g['seeds']}, {g['epochs']} epochs of {g['n_cycles']} cycles).",
+            "", "| sweep | wall-clock | runs per hour |", "|---|---|---|"]
+    label = {"local_1": "`--workers 1`", "local_2": "`--workers 2` (the default here)",
+             "ray_2": "`--backend ray` (a local Ray instance, 2 CPUs)"}
+    for k, v in w.items():
+        rows.append(f"| {label[k]} | {v:.0f} s | {d['runs_per_hour'][k]:.0f} |")
+    rows += ["", f"Two workers against one: {d['speedup_2_vs_1_workers']:.2f}x the runs per hour."]
+    if "ray_vs_local" in d:
+        r = d["ray_vs_local"]
+        rows.append(f"Ray against the local pool with the same 2 slots: {r['extra_wall_s']:+.0f} s in all, "
+                    f"{r['overhead_core_s_per_run']:+.1f} core-seconds per run (Ray's start-up and scheduling).")
+    rows += ["", f"Fault test: `{f['killed_run']}` was killed (SIGKILL) {f['killed_after_s']:.0f} s into a "
+             f"2-worker sweep, with {f['epochs_logged_when_killed']} epochs logged; the sweep started it again and "
+             f"it resumed at epoch {f['resumed_at_epoch']}; its epochs are "
+             + ("contiguous" if f["epochs_contiguous"] else "NOT contiguous")
+             + f"; the sweep took {f['wall_s']:.0f} s, {f['lost_wall_s']:+.0f} s against the clean 2-worker sweep."]
+    return "\n".join(rows) + "\n"
+
+
+#: Figure 4's panels: (label, committed run directories, epochs of the figure's runs, variants).
+PLAN_PANELS = (("door", ("ercnn/door/rl/ddpg-her", "ercnn/door/rl/ddpg-her-rank", "ercnn/door/rl/ddpg-her-ercnn"), 30, 3),
+               ("FetchPickAndPlace", ("fetchpickandplace/ddpg-her", "fetchpickandplace/ddpg-her-rank"), 200, 2),
+               ("FetchPush", ("fetchpush/ddpg-her", "fetchpush/ddpg-her-rank"), 150, 2),
+               ("FetchSlide", ("sweeps/figure4-slide/FetchSlide-v4/ddpg-her",
+                               "sweeps/figure4-slide/FetchSlide-v4/ddpg-her-rank"), 200, 2))
+
+
+def makespan(durations: list[float], slots: int) -> float:
+    """Wall-clock of runs (whole runs, longest first) greedily placed on ``slots`` cores."""
+    import heapq
+
+    free = [0.0] * slots
+    for t in sorted(durations, reverse=True):
+        heapq.heappush(free, heapq.heappop(free) + t)
+    return max(free)
+
+
+def sweep_plan() -> str:
+    """docs/sweeps.md's plan for N nodes, from the committed runs' epoch wall-clock and the storage
+    a baselines-size run writes (sweep_storage.json)."""
+    rows = ["| panel | epochs | seconds per epoch (median over committed runs) | core-hours per run | runs at 10 seeds "
+            "| core-hours |", "|---|---|---|---|---|---|"]
+    durations: list[float] = []
+    epoch_s_all = []
+    for name, dirs, epochs, n_var in PLAN_PANELS:
+        per_epoch = [r.wall_s[-1] / len(r) for d in dirs for sd in seeds(RES / d) if len(r := stats.load_run(sd))]
+        if not per_epoch:
+            rows.append(f"| {name} | {epochs} | no runs yet | - | {10 * n_var} | - |")
+            continue
+        sec = float(np.median(per_epoch))
+        epoch_s_all.append(sec)
+        run_h = sec * epochs / 3600
+        durations += [run_h] * (10 * n_var)
+        rows.append(f"| {name} | {epochs} | {sec:.0f} ({len(per_epoch)} runs) | {run_h:.2f} | {10 * n_var} | "
+                    f"{10 * n_var * run_h:.0f} |")
+    total = sum(durations)
+    out = "\n".join(rows) + f"\n\nThe figure at 10 seeds per variant: {len(durations)} runs, {total:.0f} core-hours.\n\n"
+    out += "| two-core nodes | slots | wall-clock (whole runs, longest first) | limited by |\n|---|---|---|---|\n"
+    longest = max(durations)
+    for nodes in (1, 10, 100):
+        m = makespan(durations, 2 * nodes)
+        why = "the longest run" if m <= longest * 1.0001 else "core-hours / slots"
+        out += f"| {nodes} | {2 * nodes} | {m:.1f} h | {why} |\n"
+    st = result("sweep_storage.json")
+    if st is not None:
+        mb = st["written_bytes_per_epoch"] / 1e6
+        sec = float(np.median(epoch_s_all)) if epoch_s_all else float("nan")
+        out += (f"\nStorage, measured on {st['env_id']} runs at the baselines schedule (`{st['command']}`): each "
+                f"epoch a run appends a {st['replay_chunk_bytes_per_epoch'] / 1e6:.1f} MB replay chunk and rewrites "
+                f"its {st['state_bytes'] / 1e6:.1f} MB state checkpoint and {st['policy_bytes'] / 1e6:.2f} MB policy: "
+                f"about {mb:.1f} MB per run per epoch, and a 200-epoch run directory ends near "
+                f"{200 * st['replay_chunk_bytes_per_epoch'] / 1e9 + st['state_bytes'] / 1e9:.1f} GB. At the median "
+                f"epoch of {sec:.0f} s, 200 runs at once (100 nodes) write about {200 * mb / sec:.0f} MB/s to the "
+                "shared storage. The figure needs "
+                f"{sum(10 * nv for _, _, _, nv in PLAN_PANELS)} runs, so beyond "
+                f"{sum(10 * nv for _, _, _, nv in PLAN_PANELS) // 2} nodes extra nodes sit idle and the longest "
+                "run sets the wall-clock. Shortening that needs shorter runs (the `fast` preset), not more nodes.\n")
+    return out
+
+
 def main() -> None:
     """Write docs/results.md (every table), the README's headline table and docs/throughput.md's."""
     parts = [p for p in (fetchreach(), fetchpush(), ranking("fetchpush", "FetchPush-v4"),
                          ranking("fetchpickandplace", "FetchPickAndPlace-v4"), pointpush(), ercnn(), handle(),
-                         throughput(), update_reference(), memory(), door()) if p]
+                         throughput(), update_reference(), memory(), door(), figure4()) if p]
     body = "\n".join(parts)
     (RES / "summary.md").write_text(body)
     page = ("# Results\n\nGenerated by `python benchmarks/summarize.py` from the committed files under "
@@ -1020,6 +1104,8 @@ def main() -> None:
 
     plot_peers.main([])
     splice(ROOT / "docs" / "ranking.md", "ranking-verdict", ranking_verdict())
+    splice(ROOT / "docs" / "sweeps.md", "sweep-scaling", sweep_scaling())
+    splice(ROOT / "docs" / "sweeps.md", "sweep-plan", sweep_plan())
     print(headline())
 
 

@@ -104,6 +104,35 @@ def test_a_killed_run_resumes_and_its_epochs_stay_contiguous(tmp_path) -> None:
 
 
 @pytest.mark.slow
+def test_ctrl_c_stops_every_run_and_the_same_command_picks_up(tmp_path) -> None:
+    """SIGINT to the sweep (as Ctrl-C) stops it and its runs, exit 130; the same command then
+    finishes both runs, each with epochs 1..N once."""
+    text = GRID.format(seeds="[0]", epochs=5)
+    s, runs, res = spec(tmp_path, text=text), tmp_path / "runs", tmp_path / "res"
+    cmd = [sys.executable, "-m", "herrank.cli", "sweep", str(s), "--out", str(runs), "--results", str(res),
+           "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    first = runs / "herrank-PointPush-v0" / "her" / "seed0"
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and not read_progress(first / "progress.csv"):
+        time.sleep(0.05)
+    pids = [int(p.read_text()) for p in runs.rglob("train.pid")]
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "run the same command again" in err
+    for pid in pids:  # the runs stopped with the sweep
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+    assert results_of(res).get("herrank-PointPush-v0/her/seed0", 0) < 5
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr
+    for variant in ("her", "rank"):
+        rows = read_progress(runs / "herrank-PointPush-v0" / variant / "seed0" / "progress.csv")
+        assert [int(r["epoch"]) for r in rows] == [1, 2, 3, 4, 5]
+
+
+@pytest.mark.slow
 def test_ray_runs_a_two_by_two_grid_on_a_local_instance(tmp_path) -> None:
     pytest.importorskip("ray")
     s, runs, res = spec(tmp_path, seeds="[0, 1]"), tmp_path / "runs", tmp_path / "res"

@@ -1,4 +1,4 @@
-"""The ``herrank`` command: train, sweep, eval, plot, record, dataset and fit-cnn."""
+"""The ``herrank`` command: train, sweep, report, eval, plot, record, dataset and fit-cnn."""
 
 from __future__ import annotations
 
@@ -110,6 +110,23 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--torch-threads", type=_positive_int, default=1, help="torch threads per run")
     sw.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     sw.set_defaults(func=_cmd_sweep)
+    rp = sub.add_parser("report", help="tables, JSON and figures of every run below some directories",
+                        description="Compare the variants of every env found below RUNS (run directories "
+                        "with progress.csv and config.json; the variant is the run's --label) against "
+                        "DDPG+HER: episodes to each level (median curve, per-seed median and IQR, IQM with "
+                        "stratified-bootstrap 95 %% CIs, the ratio and its interval), success at fixed "
+                        "episode budgets, and the paper's claim. Writes DIR/results.md, DIR/summary.json, "
+                        "DIR/<env>.png and DIR/panels.png (the paper's four-panel layout).")
+    rp.add_argument("runs", type=Path, nargs="+", metavar="RUNS", help="directories to search for runs")
+    rp.add_argument("--out", type=Path, required=True, metavar="DIR")
+    rp.add_argument("--variants", nargs="+", default=None, help="only these variant labels")
+    rp.add_argument("--reference", default=None,
+                    help="the variant the ratios are against (default: ddpg-her, else her)")
+    rp.add_argument("--levels", type=float, nargs="+", default=[0.5, 0.9], help="success levels (default: 0.5 0.9)")
+    rp.add_argument("--budgets", type=_positive_int, nargs="+", default=None,
+                    help="episode budgets for success at fixed budgets (default: 1/3, 2/3 and all of each "
+                    "env's horizon)")
+    rp.set_defaults(func=_cmd_report)
     from herrank.vision.cli import add_parsers
 
     add_parsers(sub)
@@ -186,6 +203,19 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 1 if tally.failed else 0
 
 
+def _cmd_report(args: argparse.Namespace) -> int:
+    from herrank.report import write_report
+
+    if not all(0 < lv <= 1 for lv in args.levels):
+        raise UsageError(f"--levels must lie in (0, 1], got {args.levels}")
+    summary = write_report(args.runs, args.out, args.variants, args.reference, tuple(args.levels),
+                           None if args.budgets is None else tuple(args.budgets))
+    n = {e: sum(len(v["seeds"]) for v in s["variants"].values()) for e, s in summary["envs"].items()}
+    print(f"[herrank] report of {sum(n.values())} runs over {len(n)} envs: {args.out / 'results.md'}",
+          file=sys.stderr)
+    return 0
+
+
 def _cmd_eval(args: argparse.Namespace) -> int:
     from herrank.evaluate import main_json
 
@@ -212,7 +242,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"herrank {args.command}: error: {message}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("herrank: interrupted; resume with --resume", file=sys.stderr)
+        hint = "run the same command again" if args.command == "sweep" else "resume with --resume"
+        print(f"herrank: interrupted; {hint}", file=sys.stderr)
         return 130
 
 

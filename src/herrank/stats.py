@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import warnings
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
@@ -202,7 +203,9 @@ def _global_seed(seed: int) -> Iterator[None]:
     saved = np.random.get_state()
     np.random.seed(seed)
     try:
-        yield
+        with warnings.catch_warnings():  # arch (under rliable) warns that RandomState is deprecated
+            warnings.filterwarnings("ignore", category=FutureWarning, module="arch")
+            yield
     finally:
         np.random.set_state(saved)
 
@@ -231,8 +234,8 @@ def ratio_ci(reference: np.ndarray, variant: np.ndarray, reps: int = REPS, seed:
     def ratio(x: np.ndarray, y: np.ndarray) -> float:
         return iqm(x) / iqm(y)
 
-    boot = library.StratifiedIndependentBootstrap(a, b, random_state=np.random.RandomState(seed))
     with _global_seed(seed):
+        boot = library.StratifiedIndependentBootstrap(a, b, random_state=np.random.RandomState(seed))
         lo, hi = boot.conf_int(ratio, reps=reps, size=CONFIDENCE, method="percentile")
     return Estimate(ratio(a, b), float(np.squeeze(lo)), float(np.squeeze(hi)))
 

@@ -7,6 +7,7 @@ A spec is a TOML file::
     seeds = [0, 1]
     epochs = 3
     flags = "--preset fast"          # optional: given to every run
+    order = "seeds"                  # optional: every variant of a seed first (default "variants")
 
     [variants]
     her = ""
@@ -107,7 +108,7 @@ def load_spec(path: Path, check_env: Callable[[str], None] | None = None,
     if unknown:
         raise UsageError(f"{path}: unknown tables {sorted(unknown)}; a spec has [sweep] and [variants]")
     s = data.get("sweep", {})
-    extra = set(s) - {"envs", "seeds", "epochs", "flags"}
+    extra = set(s) - {"envs", "seeds", "epochs", "flags", "order"}
     if extra:
         raise UsageError(f"{path}: unknown [sweep] keys {sorted(extra)}")
     envs, seeds, epochs = s.get("envs", []), s.get("seeds", []), s.get("epochs")
@@ -125,6 +126,10 @@ def load_spec(path: Path, check_env: Callable[[str], None] | None = None,
                          f"{len(envs)} x {len(variants_raw)} x {len(seeds)})")
     if len(set(seeds)) != len(seeds) or len(set(envs)) != len(envs):
         raise UsageError(f"{path}: envs and seeds must not repeat")
+    order = s.get("order", "variants")
+    if order not in ("variants", "seeds"):
+        raise UsageError(f"{path}: [sweep] order must be 'variants' (each variant's seeds in turn) or "
+                         f"'seeds' (every variant of a seed before the next seed), got {order!r}")
     common = tuple(shlex.split(str(s.get("flags", ""))))
     variants = {name: tuple(shlex.split(v)) for name, v in variants_raw.items()}
     owned = {"--env", "--seed", "--epochs", "--run-dir", "--resume", "--force", "--label"}
@@ -143,7 +148,8 @@ def load_spec(path: Path, check_env: Callable[[str], None] | None = None,
                 check_flags([*common, *flags])
             except UsageError as exc:
                 raise UsageError(f"{path}: variant {name!r}: {exc}") from None
-    return Spec(tuple(envs), tuple(seeds), epochs, variants, common, Path(path).stem)
+    return Spec(tuple(envs), tuple(seeds), epochs, variants, common, Path(path).stem,
+                seed_major=order == "seeds")
 
 
 # ------------------------------------------------------------------ one run

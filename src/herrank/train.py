@@ -140,6 +140,8 @@ class Trainer:
         self.wall_offset = 0.0
         if resume_state is not None:
             self._restore(resume_state)
+            print(f"[herrank] resuming {self.run_dir} after epoch {self.epoch} "
+                  f"({self.counters['episodes']} episodes)", flush=True)
         if cfg != saved:  # a new run, or a resumed one with a changed length or thread count
             cfg.to_json(self.store.config_path)
         self.store.start(self.epoch)

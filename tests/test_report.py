@@ -1,0 +1,96 @@
+"""``herrank report`` on a handmade run set: every figure checked against numbers worked out by hand."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from herrank.errors import UsageError
+from herrank.report import discover, summarize_env, write_report
+from tests.cli_helpers import herrank_cli, one_error_line
+
+ENV = "herrank/PointPush-v0"
+# successes (of 10 test episodes) per epoch; each epoch is 100 training episodes
+HER = {0: [0, 2, 4, 6, 8, 10], 1: [5, 5, 5, 5, 5, 5], 2: [0, 0, 10, 10, 10, 10], 3: [0, 10, 10, 10, 10, 10]}
+RANK = {0: [10] * 6, 1: [5] * 6, 2: [0, 10, 10, 10, 10, 10], 3: [0, 0, 0, 10, 10, 10],
+        4: [10, 10, 10]}  # seed 4 is still running: 3 of 6 epochs
+
+
+def write_run(d: Path, variant: str, seed: int, successes: list[int], env_id: str = ENV) -> None:
+    d.mkdir(parents=True)
+    (d / "config.json").write_text(json.dumps({"env_id": env_id, "seed": seed, "label": variant,
+                                               "n_test_rollouts": 10}))
+    rows = ["epoch,episodes,env_steps,test/success_rate,time/wall_s"]
+    rows += [f"{e},{100 * e},{5000 * e},{k / 10},{10.0 * e}" for e, k in enumerate(successes, 1)]
+    (d / "progress.csv").write_text("\n".join(rows) + "\n")
+
+
+@pytest.fixture
+def runs(tmp_path: Path) -> Path:
+    root = tmp_path / "runs"
+    for variant, table in (("her", HER), ("rank", RANK)):
+        for seed, succ in table.items():
+            write_run(root / "herrank-PointPush-v0" / variant / f"seed{seed}", variant, seed, succ)
+    return root
+
+
+def test_report_matches_hand_computed_numbers(runs: Path) -> None:
+    s = summarize_env(ENV, discover([runs])[ENV])
+    assert s["reference"] == "her" and s["horizon_episodes"] == 600 and s["n_test"] == 10
+    her, rank = s["variants"]["her"], s["variants"]["rank"]
+    assert rank["in_progress"] == {"seed4": 3} and rank["seeds"] == [0, 1, 2, 3]
+    # her, level 0.5: seed 0 smoothed 0, .1, .2, .3, .4, .6 -> epoch 6; seed 1 .5 at epoch 1;
+    # seed 2 0, 0, 10/30, 20/40 -> epoch 4; seed 3 0, 10/20 -> epoch 2
+    h5 = her["levels"]["0.5"]
+    assert [p["episodes"] for p in h5["per_seed"]] == [600, 100, 400, 200] and h5["censored"] == 0
+    assert (h5["median"], h5["q1"], h5["q3"]) == (300, 175, 450)  # numpy's linear percentiles
+    assert h5["iqm"]["value"] == 300  # mean of the middle two of four
+    # the median curve: epoch 4's smoothed values .3, .5, .5, .75 -> median .5: 400 episodes
+    assert h5["median_curve"] == {"episodes": 400, "censored": False}
+    # level 0.9: only seed 3 reaches it (50/50 at epoch 6); the others are censored at 600
+    h9 = her["levels"]["0.9"]
+    assert [(p["episodes"], p["censored"]) for p in h9["per_seed"]] == [(600, True), (600, True), (600, True),
+                                                                        (600, False)]
+    assert h9["censored"] == 3 and h9["median_curve"]["censored"]
+    # rank, level 0.5: 100, 100, 200, 600 -> IQM 150, ratio 300 / 150 = 2
+    r5 = rank["levels"]["0.5"]
+    assert [p["episodes"] for p in r5["per_seed"]] == [100, 100, 200, 600]
+    assert r5["iqm"]["value"] == 150 and (r5["median"], r5["q1"], r5["q3"]) == (150, 100, 300)
+    ratio = r5["ratio_vs_reference"]
+    assert ratio["value"] == pytest.approx(2.0)
+    assert 1 / 6 <= ratio["low"] <= 2.0 <= ratio["high"] <= 6  # resampled IQMs stay within [100, 600]
+    assert her["levels"]["0.5"]["ratio_vs_reference"] is None
+    # success at the budgets 200, 400, 600 (a third, two thirds, all of 600): exact window counts
+    assert list(her["budgets"]) == ["200", "400", "600"]
+    at400 = her["budgets"]["400"]["per_seed"]
+    assert [(p["successes"], p["episodes"]) for p in at400] == [(12, 40), (20, 40), (20, 40), (30, 40)]
+    assert her["budgets"]["400"]["median"] == 0.5
+    at600 = rank["budgets"]["600"]["per_seed"]  # the trailing 5 epochs of epoch 6
+    assert [(p["successes"], p["episodes"]) for p in at600] == [(50, 50), (25, 50), (50, 50), (30, 50)]
+
+
+def test_cli_writes_tables_json_and_figures(runs: Path, tmp_path: Path) -> None:
+    out = tmp_path / "report"
+    r = herrank_cli("report", str(runs), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert {p.name for p in out.iterdir()} == {"results.md", "summary.json", "herrank-PointPush-v0.png",
+                                               "panels.png"}
+    md = (out / "results.md").read_text()
+    # rank's median curve at epoch 2: smoothed 1, .5, .5, 0 -> .5 at 200 episodes
+    assert "| + ranking (oracle, filter) | 4 (in progress: seed4 at epoch 3) | 0.5 | 200 | 150 (100-300) | 0 of 4 |" in md
+    assert "| 2.00 [" in md and "seed0: 600 / >600; seed1: 100 / >600" in md and "seed3: 200 / 600 |" in md
+    assert json.loads((out / "summary.json").read_text())["envs"][ENV]["variants"]["rank"]["seeds"] == [0, 1, 2, 3]
+
+
+def test_duplicate_runs_and_missing_roots_are_errors(runs: Path, tmp_path: Path) -> None:
+    write_run(tmp_path / "copy" / "seed0", "her", 0, HER[0])
+    with pytest.raises(UsageError, match="two runs of"):
+        discover([runs, tmp_path / "copy"])
+    one_error_line(herrank_cli("report", str(tmp_path / "nope"), "--out", str(tmp_path / "o")), "no such directory")
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    one_error_line(herrank_cli("report", str(empty), "--out", str(tmp_path / "o")), "no runs")
+    with pytest.raises(UsageError, match="reference variant"):
+        write_report([runs], tmp_path / "o2", reference="ebp")
