@@ -31,7 +31,7 @@ VARIANTS = {"her": {}, "plain": {"replay_strategy": "none"}}
 
 def final_success(variant: str, seed: int) -> float:
     """Mean test success over the last 5 of the run's epochs."""
-    cfg = TrainConfig(**{**preset("fast", ENV), "env_id": ENV, "seed": seed, **SETTINGS, **VARIANTS[variant]})
+    cfg = TrainConfig(**{**preset("smoke", ENV), "env_id": ENV, "seed": seed, **SETTINGS, **VARIANTS[variant]})
     with tempfile.TemporaryDirectory() as d:
         tr = Trainer(cfg, Path(d) / "run", progress=False, tensorboard=False)
         try:

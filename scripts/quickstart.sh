@@ -16,7 +16,7 @@ if [ "${1:-door}" = "fetchreach" ]; then
   exit 0
 fi
 $H train --env herrank/AuboDoor-v0 --ranker oracle --n-cycles 10 --epochs "${EPOCHS:-90}" \
-  --stop-success 0.9 --seed 0 --run-dir runs/quickstart --force
+  --target-success 0.9 --seed 0 --run-dir runs/quickstart --force
 $H eval --run-dir runs/quickstart --episodes 20
 $H record --policy runs/quickstart --out runs/quickstart/policy.gif --episodes 2
 echo "learning curve: runs/quickstart/learning_curve.png   policy: runs/quickstart/policy.gif"

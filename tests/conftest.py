@@ -14,4 +14,4 @@ torch.set_num_threads(1)
 @pytest.fixture
 def tiny_args() -> list[str]:
     """CLI flags for a seconds-long run on the tiny point-mass env."""
-    return ["--env", "herrank/PointGoal-v0", "--preset", "fast", "--no-progress", "--no-tensorboard"]
+    return ["--env", "herrank/PointGoal-v0", "--preset", "smoke", "--no-progress", "--no-tensorboard"]

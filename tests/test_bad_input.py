@@ -21,7 +21,7 @@ def digest(root: Path) -> dict[str, str]:
 @pytest.fixture(scope="module")
 def finished_run(tmp_path_factory) -> Path:
     run = tmp_path_factory.mktemp("runs") / "done"
-    r = herrank("train", "--env", "herrank/PointGoal-v0", "--preset", "fast", "--epochs", "1",
+    r = herrank("train", "--env", "herrank/PointGoal-v0", "--preset", "smoke", "--epochs", "1",
                 "--run-dir", str(run), "--no-progress", "--no-tensorboard")
     assert r.returncode == 0, r.stderr
     return run

@@ -225,7 +225,7 @@ def test_episode_worker_errors_reach_the_trainer() -> None:
 
 
 def _epochs(tmp_path, name: str, **kw) -> list[dict[str, float]]:
-    cfg = TrainConfig(**{**preset("fast", "herrank/PointGoal-v0"), "env_id": "herrank/PointGoal-v0",
+    cfg = TrainConfig(**{**preset("smoke", "herrank/PointGoal-v0"), "env_id": "herrank/PointGoal-v0",
                          "torch_threads": 1, "epochs": 2, **kw})
     tr = Trainer(cfg, tmp_path / name, progress=False, tensorboard=False)
     try:
@@ -257,7 +257,7 @@ def test_bf16_matmuls_are_close_to_ieee_and_scoped() -> None:
 def test_bf16_request_warns_exactly_where_it_has_no_effect(tmp_path) -> None:
     """A bf16 run warns (once) where the knob changes nothing, and then trains ieee's numbers;
     where the knob works it does not warn."""
-    cfg = TrainConfig(**{**preset("fast", "herrank/PointGoal-v0"), "env_id": "herrank/PointGoal-v0",
+    cfg = TrainConfig(**{**preset("smoke", "herrank/PointGoal-v0"), "env_id": "herrank/PointGoal-v0",
                          "epochs": 1, "matmul_precision": "bf16"})
     tr = Trainer(cfg, tmp_path / "run", progress=False, tensorboard=False)
     try:
@@ -274,7 +274,7 @@ def test_bf16_request_warns_exactly_where_it_has_no_effect(tmp_path) -> None:
 def test_resume_may_switch_to_the_two_core_modes(tmp_path) -> None:
     ref = _epochs(tmp_path, "ref", epochs=3)
     _epochs(tmp_path, "run", epochs=2)
-    cfg = TrainConfig(**{**preset("fast", "herrank/PointGoal-v0"), "env_id": "herrank/PointGoal-v0",
+    cfg = TrainConfig(**{**preset("smoke", "herrank/PointGoal-v0"), "env_id": "herrank/PointGoal-v0",
                          "epochs": 3, "parallel_update": True, "vector_mode": "episodes"})
     tr = Trainer(cfg, tmp_path / "run", resume=True, progress=False, tensorboard=False)
     try:

@@ -18,7 +18,7 @@ def rows(run) -> list[dict[str, str]]:
 
 def test_filter_logs_and_relabel_fraction(tmp_path) -> None:
     run = tmp_path / "rank"
-    assert main(["train", "--env", "herrank/PointPush-v0", "--preset", "fast", "--no-progress",
+    assert main(["train", "--env", "herrank/PointPush-v0", "--preset", "smoke", "--no-progress",
                  "--no-tensorboard", "--epochs", "2", "--ranker", "oracle", "--rank-threshold", "0",
                  "--run-dir", str(run)]) == 0
     last = rows(run)[-1]
@@ -52,7 +52,7 @@ def test_trainer_samples_by_scheme(tmp_path) -> None:
 
 def test_resume_restores_ranks(tmp_path) -> None:
     run = tmp_path / "r"
-    args = ["train", "--env", "herrank/PointPush-v0", "--preset", "fast", "--no-progress", "--no-tensorboard",
+    args = ["train", "--env", "herrank/PointPush-v0", "--preset", "smoke", "--no-progress", "--no-tensorboard",
             "--ranker", "oracle", "--priority", "energy", "--run-dir", str(run)]
     assert main([*args, "--epochs", "1"]) == 0
     assert main(["train", "--resume", str(run), "--epochs", "2", "--torch-threads", "2",

@@ -12,7 +12,7 @@ from herrank.checkpoint import safe_load
 from herrank.logger import read_progress
 
 EPOCHS = 6
-FLAGS = ["--env", "herrank/PointGoal-v0", "--preset", "fast", "--no-progress", "--no-tensorboard",
+FLAGS = ["--env", "herrank/PointGoal-v0", "--preset", "smoke", "--no-progress", "--no-tensorboard",
          "--n-cycles", "20", "--seed", "3"]
 
 

@@ -35,7 +35,7 @@ def test_exactly_the_level_counts_as_reached(tmp_path) -> None:
     assert stats.first_reach(run, 0.9) == stats.Reach(600, 6, False)
     # the partial windows at the start: epoch 2's mean is (2 + 7) / 20
     assert stats.smoothed(run)[1] == Fraction(9, 20)
-    # the stop rule of --stop-success agrees epoch by epoch
+    # the stop rule of --target-success agrees epoch by epoch
     assert [stats.reached(counts[: i + 1], 10, 0.9) for i in range(6)] == [False] * 5 + [True]
 
 

@@ -14,7 +14,7 @@ from herrank.logger import read_progress
 def test_sweep_skips_and_protects_results(tmp_path, capsys) -> None:
     runs, results = tmp_path / "runs", tmp_path / "results"
     args = ["--env", "herrank/PointGoal-v0", "--epochs", "1", "--seeds", "0", "--runs", str(runs),
-            "--results", str(results), "--parallel", "1", "--variant", "v=--preset fast --no-tensorboard"]
+            "--results", str(results), "--parallel", "1", "--variant", "v=--preset smoke --no-tensorboard"]
     assert sweep.main(args) == 0
     res = results / "v" / "seed0" / "progress.csv"
     assert len(read_progress(res)) == 1

@@ -20,7 +20,7 @@ GRID = """
 envs = ["herrank/PointPush-v0"]
 seeds = {seeds}
 epochs = {epochs}
-flags = "--preset fast --no-tensorboard"
+flags = "--preset smoke --no-tensorboard"
 [variants]
 her = ""
 rank = "--ranker oracle"

@@ -13,7 +13,7 @@ from herrank.train import Trainer
 
 
 def _run(tmp_path, name: str, **kw) -> list[dict[str, float]]:
-    cfg = TrainConfig(**{**preset("fast", "herrank/PointGoal-v0"), "env_id": "herrank/PointGoal-v0",
+    cfg = TrainConfig(**{**preset("smoke", "herrank/PointGoal-v0"), "env_id": "herrank/PointGoal-v0",
                          "torch_threads": 1, **kw})
     Trainer(cfg, tmp_path / name, progress=False, tensorboard=False).run()
     return read_progress(tmp_path / name / "progress.csv")
@@ -80,14 +80,14 @@ def test_the_her_rule_is_the_one_the_spread_was_measured_for() -> None:
     assert d["false_failure_normal_approx"] < 1e-3 and d["false_failure_over_all_subsets"] < 1e-3
 
 
-def test_stop_success_stops_where_the_stats_definition_first_reaches(tmp_path) -> None:
-    """--stop-success ends the run at the first epoch whose trailing mean (herrank.stats) reaches
+def test_target_success_stops_where_the_stats_definition_first_reaches(tmp_path) -> None:
+    """--target-success ends the run at the first epoch whose trailing mean (herrank.stats) reaches
     the level, and the CSV then says the same; test outcomes are forced so the stop is certain."""
     from herrank.rollout import RolloutStats
     from herrank.stats import first_reach, load_run
 
-    cfg = TrainConfig(**{**preset("fast", "herrank/PointGoal-v0"), "env_id": "herrank/PointGoal-v0",
-                         "torch_threads": 1, "epochs": 6, "stop_success": 0.5})
+    cfg = TrainConfig(**{**preset("smoke", "herrank/PointGoal-v0"), "env_id": "herrank/PointGoal-v0",
+                         "torch_threads": 1, "epochs": 6, "target_success": 0.5})
     trainer = Trainer(cfg, tmp_path / "stop", progress=False, tensorboard=False)
     forced = iter([0, 1, 1, 1, 1, 1])  # per epoch: none, then all test episodes succeed
     real = trainer.worker.evaluate
@@ -102,3 +102,6 @@ def test_stop_success_stops_where_the_stats_definition_first_reaches(tmp_path) -
     assert [r["test/success_rate"] for r in rows] == [0.0, 1.0]  # (0 + 4) / 8 = 0.5 at epoch 2
     reach = first_reach(load_run(tmp_path / "stop"), 0.5)
     assert not reach.censored and reach.epoch == len(rows) == 2
+    hit = json.loads((tmp_path / "stop" / "target.json").read_text())
+    assert (hit["epoch"], hit["episodes"]) == (2, int(rows[-1]["episodes"]))
+    assert hit["wall_s"] == pytest.approx(rows[-1]["time/wall_s"], rel=1e-4)

@@ -271,7 +271,7 @@ def test_cnn_ranker_sees_the_data_set_pixels_and_learnt_them(door_run, door_data
 @pytest.mark.slow
 def test_train_with_cnn_ranker_logs_agreement(door_model, tmp_path) -> None:
     run = tmp_path / "run"
-    r = herrank_cli("train", "--env", DOOR, "--preset", "fast", "--epochs", "1", "--n-cycles", "2",
+    r = herrank_cli("train", "--env", DOOR, "--preset", "smoke", "--epochs", "1", "--n-cycles", "2",
                     "--ranker", f"cnn:{door_model}", "--log-episodes", "--run-dir", str(run),
                     "--no-progress", "--no-tensorboard")
     assert r.returncode == 0, r.stderr
@@ -364,7 +364,7 @@ def test_unreadable_and_mislabelled_files_are_skipped_and_reported(door_data, tm
 @pytest.mark.slow
 def test_log_episodes_resume_drops_logs_of_a_killed_epoch(tmp_path) -> None:
     run = tmp_path / "run"
-    base = ["--preset", "fast", "--n-cycles", "2", "--no-progress", "--no-tensorboard"]
+    base = ["--preset", "smoke", "--n-cycles", "2", "--no-progress", "--no-tensorboard"]
     r = herrank_cli("train", "--env", DOOR, "--epochs", "1", "--log-episodes", "--run-dir", str(run), *base)
     assert r.returncode == 0, r.stderr
     stale = run / "episodes" / "epoch_00002.npz"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -26,6 +27,22 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _threads(text: str) -> int | str:
+    if text == "auto":
+        return text
+    return _positive_int(text)
+
+
+def auto_threads(given: dict, cores: int) -> tuple[dict, str]:
+    """The fields ``--torch-threads auto`` sets for ``cores`` usable cores (never those given
+    explicitly), and the line that says so. From CPU affinity only, never from the load."""
+    if cores < 2 or given.get("update_kernel") == "reference" or {"parallel_update", "vector_mode"} & set(given):
+        return {"torch_threads": 1}, f"--torch-threads auto: {cores} usable core(s): 1 torch thread"
+    return ({"torch_threads": 1, "parallel_update": True, "vector_mode": "episodes"},
+            f"--torch-threads auto: {cores} usable cores: --parallel-update --vector-mode episodes, "
+            "1 torch thread in each process (the same numbers as one thread alone)")
+
+
 def _add_config_flags(p: argparse.ArgumentParser) -> None:
     group = p.add_argument_group("config (defaults: the baselines preset)")
     for f in dataclasses.fields(TrainConfig):
@@ -37,6 +54,12 @@ def _add_config_flags(p: argparse.ArgumentParser) -> None:
         else:
             kw["type"] = {"int": int, "float": float, "str": str}[str(f.type)]
             kw["metavar"] = f.name.upper() if f.type != "str" else "STR"
+        if f.name == "torch_threads":
+            kw.update(type=_threads, metavar="N|auto",
+                      help="torch threads for updates, or 'auto' (the default of a new run): the fastest "
+                      "exact setting for the cores this process may use (with 2 or more: "
+                      "--parallel-update --vector-mode episodes, one thread each; pin side-by-side runs "
+                      "to a core each, e.g. with taskset, and a sweep gives each run one core)")
         group.add_argument(flag, **kw)
 
 
@@ -148,6 +171,11 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from herrank.train import Trainer
 
     given = _given_fields(args)
+    line = None
+    if given.get("torch_threads") == "auto" or (args.resume is None and "torch_threads" not in given):
+        given.pop("torch_threads", None)
+        fields, line = auto_threads(given, len(os.sched_getaffinity(0)))
+        given.update({k: v for k, v in fields.items() if k not in given})
     if args.resume is not None:
         extra = set(given) - set(RESUME_MAY_CHANGE)
         if extra:
@@ -166,6 +194,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
         run_dir = args.run_dir
     trainer = Trainer(cfg, run_dir, resume=args.resume is not None, force=args.force,
                       progress=not args.no_progress, tensorboard=not args.no_tensorboard)
+    if line is not None:  # said once the run is set up, so that a bad flag still gives one line
+        print(f"[herrank] {line}", file=sys.stderr)
     row = trainer.run()
     out = plot_runs([run_dir], Path(run_dir) / "learning_curve.png", title=cfg.variant)
     print(f"[herrank] epoch {int(row.get('epoch', trainer.epoch))}: test success "
@@ -185,7 +215,10 @@ def _check_train_flags(flags: list[str]) -> None:
             ns = parser.parse_args(["train", "--run-dir", "x", *flags])
     except SystemExit:
         raise UsageError(" ".join(err.getvalue().split()).removeprefix("herrank train: error: ")) from None
-    _new_config(ns.preset, _given_fields(ns)).validate()
+    given = _given_fields(ns)
+    if given.get("torch_threads") == "auto":
+        given.pop("torch_threads")
+    _new_config(ns.preset, given).validate()
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:

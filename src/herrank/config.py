@@ -45,8 +45,9 @@ class TrainConfig:
     env_id: str = _f("FetchReach-v4", "gymnasium goal-env id", cli="env")
     seed: int = _f(0, "seed for networks, exploration and env resets")
     epochs: int = _f(50, "number of epochs (an epoch is n_cycles cycles, then a test)")
-    stop_success: float = _f(0.0, "stop before --epochs once the trailing 5-epoch mean test "
-                             "success reaches this level (herrank.stats' definition; 0: never)")
+    target_success: float = _f(0.0, "stop before --epochs once the trailing 5-epoch mean test "
+                               "success reaches this level (herrank.stats' definition; 0: never); "
+                               "the epoch, episodes and wall-clock go to RUN_DIR/target.json")
     n_cycles: int = _f(50, "cycles per epoch (baselines: 50, 10 for FetchReach)")
     rollout_batch_size: int = _f(2, "episodes per cycle, collected in parallel envs")
     n_batches: int = _f(40, "gradient updates per cycle")
@@ -164,7 +165,7 @@ class TrainConfig:
             raise UsageError("--update-kernel reference runs in one process; drop --parallel-update")
         if self.vector_mode not in VECTOR_MODES:
             raise UsageError(f"--vector-mode must be one of {', '.join(VECTOR_MODES)}, got {self.vector_mode!r}")
-        for name in ("polyak", "random_eps", "stop_success"):
+        for name in ("polyak", "random_eps", "target_success"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise UsageError(f"--{name.replace('_', '-')} must be in [0, 1]")
         if not 0.0 <= self.gamma < 1.0:
@@ -235,6 +236,8 @@ class TrainConfig:
         data = json.loads(path.read_text())
         if isinstance(data, dict):
             data.setdefault("flush_denormal", False)
+            if "stop_success" in data:  # the field's earlier name
+                data["target_success"] = data.pop("stop_success")
             if "rank_mode" not in data:  # written before rank_mode: soft priority was a priority
                 data["rank_mode"] = "soft" if data.get("priority") == "rank" else "filter"
                 if data.get("priority") == "rank":
@@ -250,17 +253,17 @@ def preset(name: str, env_id: str) -> dict[str, Any]:
     """Field overrides of a named preset for ``env_id``.
 
     * ``baselines``: OpenAI baselines HER defaults; FetchReach uses ``n_cycles=10`` as there.
-    * ``fast``: a tiny schedule for smoke tests and the tiny goal env (not for results).
+    * ``smoke``: a tiny schedule for smoke tests and the tiny goal env (not for results).
     """
     if name == "baselines":
         return {"n_cycles": 10} if env_id.startswith("FetchReach") else {}
-    if name == "fast":
+    if name == "smoke":
         return {"n_cycles": 5, "n_batches": 10, "batch_size": 64, "hidden": 64,
                 "n_test_rollouts": 4, "buffer_size": 100_000}
-    raise UsageError(f"unknown preset {name!r}; choose from baselines, fast")
+    raise UsageError(f"unknown preset {name!r}; choose from {', '.join(PRESETS)}")
 
 
-PRESETS = ("baselines", "fast")
+PRESETS = ("baselines", "smoke")
 #: The fields ``--resume`` may change: the schedule's length and pure resource settings (which
 #: give the same numbers: threads, the helper process, how the envs are stepped).
-RESUME_MAY_CHANGE = ("epochs", "stop_success", "torch_threads", "parallel_update", "vector_mode", "fast_env")
+RESUME_MAY_CHANGE = ("epochs", "target_success", "torch_threads", "parallel_update", "vector_mode", "fast_env")

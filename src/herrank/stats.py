@@ -104,7 +104,7 @@ def smoothed(run: Run, window: int = WINDOW) -> list[Fraction]:
 
 def reached(successes: Sequence[int], n_test: int, level: float, window: int = WINDOW) -> bool:
     """Whether the exact trailing mean of the last ``window`` epochs' successes (fewer at the
-    start, as :func:`smoothed`) has reached ``level``: the stop rule of ``--stop-success``."""
+    start, as :func:`smoothed`) has reached ``level``: the stop rule of ``--target-success``."""
     if not successes:
         return False
     last = list(successes)[-window:]

@@ -6,7 +6,7 @@ A spec is a TOML file::
     envs = ["herrank/PointPush-v0"]
     seeds = [0, 1]
     epochs = 3
-    flags = "--preset fast"          # optional: given to every run
+    flags = "--preset smoke"          # optional: given to every run
     order = "seeds"                  # optional: every variant of a seed first (default "variants")
 
     [variants]

@@ -7,6 +7,7 @@ epoch -> n_cycles x (rollout_batch_size episodes, store, n_batches updates, targ
 from __future__ import annotations
 
 import functools
+import json
 import random
 import resource
 import sys
@@ -341,9 +342,14 @@ class Trainer:
                 self.logger.log(row)
                 self._save_state()
                 self.bar.set_postfix(test_success=f"{row['test/success_rate']:.2f}")
-                if cfg.stop_success and reached(self.test_successes, cfg.n_test_rollouts, cfg.stop_success):
-                    print(f"[herrank] stop at epoch {self.epoch}: the {WINDOW}-epoch mean test success "
-                          f"reached {cfg.stop_success}", file=sys.stderr)
+                if cfg.target_success and reached(self.test_successes, cfg.n_test_rollouts, cfg.target_success):
+                    hit = {"target_success": cfg.target_success, "window_epochs": WINDOW, "epoch": self.epoch,
+                           "episodes": self.counters["episodes"], "env_steps": self.counters["env_steps"],
+                           "wall_s": row["time/wall_s"]}
+                    (self.run_dir / "target.json").write_text(json.dumps(hit, indent=1) + "\n")
+                    print(f"[herrank] target reached at epoch {self.epoch}: the {WINDOW}-epoch mean test success "
+                          f"reached {cfg.target_success} after {hit['episodes']:,} episodes and "
+                          f"{hit['wall_s'] / 60:.1f} minutes", file=sys.stderr)
                     break
         finally:
             self.bar.close()
