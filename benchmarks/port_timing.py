@@ -137,6 +137,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--port", type=Path, required=True, help="a checkout of TianhongDai/hindsight-experience-replay")
     p.add_argument("--epochs", type=int, default=3)
     p.add_argument("--seed", type=int, default=123)
+    p.add_argument("--port-commit", default=None, help="the port's commit, when --port is not a git checkout")
     p.add_argument("--sb3-cycles", type=int, default=10, help="SB3 peer: timed cycles of 100 steps")
     p.add_argument("--sb3-threads", type=int, default=2)
     p.add_argument("--out", type=Path, default=Path("benchmarks/results/port_timing.json"))
@@ -152,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
     git = shutil.which("git")
     rev = (subprocess.run([git, "-C", str(args.port), "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
            if git else "")
-    out = {"port": {"repo": "TianhongDai/hindsight-experience-replay", "commit": rev, **port},
+    out = {"port": {"repo": "TianhongDai/hindsight-experience-replay", "commit": rev or args.port_commit, **port},
            "sb3": {"threads": args.sb3_threads, "cycles": args.sb3_cycles, **sb3},
            "host": {"cpu": platform.processor() or platform.machine(), "cores": len(os.sched_getaffinity(0))},
            "port_over_sb3_steps_per_s": (port["steps_per_s"] or 0) / sb3["steps_per_s"],

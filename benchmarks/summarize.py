@@ -997,6 +997,38 @@ def figure4() -> str:
             + (f" Specs not yet started: {', '.join(missing)}." if missing else "") + "\n\n" + body)
 
 
+def default_run() -> str:
+    """docs/throughput.md: a plain herrank train against SB3, whole processes (default_run.json)."""
+    d = result("default_run.json")
+    if d is None:
+        return ""
+    reps = ", ".join(f"{r['herrank_steps_per_s']:.0f} vs {r['sb3_steps_per_s']:.0f} ({r['ratio']:.2f}x)" for r in d["reps"])
+    return (f"`{d['command']}` on a {d['host']['cores']}-core host, {d['env_steps']:,} training steps a process: "
+            f"herrank {d['median_herrank_steps_per_s']:.0f} env steps/s against SB3's "
+            f"{d['median_sb3_steps_per_s']:.0f}, **{d['median_ratio']:.2f}x** (median of {len(d['reps'])} "
+            f"alternating pairs: {reps}). herrank said: `{d['auto'].removeprefix('[herrank] ')}`.\n")
+
+
+def port_timing() -> str:
+    """docs/throughput.md: the TianhongDai port's speed beside SB3's (port_timing.json)."""
+    d = result("port_timing.json")
+    if d is None:
+        return ""
+    p, s3 = d["port"], d["sb3"]
+    push = RES / "fetchpush"
+    pooled = [d for v in ("ddpg-her", "ddpg-her-flush") for d in longest_seeds(push / v)[0]]
+    reach = stats.median_reach([r.truncated(150) for r in runs_of(push, pooled)], 0.9)
+    minutes = reach.episodes * 50 / p["steps_per_s"] / 60
+    return (f"`{d['command']}`: the port (commit {p['commit'] or 'unrecorded'}) ran {p['epochs']} epochs of 5,000 "
+            f"training steps; its epochs after the first took {', '.join(f'{x:.0f}' for x in p['epoch_s_after_first'])} s "
+            f"(10 test episodes included), **{p['steps_per_s']:.0f} steps/s**, against SB3's {s3['steps_per_s']:.0f} "
+            f"with {s3['threads']} threads in the same script ({d['port_over_sb3_steps_per_s']:.2f}x SB3). Its test "
+            f"success per epoch: {', '.join(f'{x:.1f}' for x in p['success'])}. At that speed, the {reach.episodes:,} "
+            f"episodes at which the median curve of our {len(pooled)} baselines-faithful FetchPush seeds reaches 0.9 "
+            f"would take the port about {minutes:.0f} minutes here "
+            f"({minutes * s3['steps_per_s'] / 130:.0f} normalised to a host where SB3 runs 130 steps/s).\n")
+
+
 def sweep_scaling() -> str:
     """docs/sweeps.md's measured table: workers, Ray against the pool, and the fault test."""
     d = result("sweep_scaling.json")
@@ -1105,6 +1137,8 @@ def main() -> None:
     plot_peers.main([])
     splice(ROOT / "docs" / "ranking.md", "ranking-verdict", ranking_verdict())
     splice(ROOT / "docs" / "sweeps.md", "sweep-scaling", sweep_scaling())
+    splice(ROOT / "docs" / "throughput.md", "default-run", default_run())
+    splice(ROOT / "docs" / "throughput.md", "port-timing", port_timing())
     splice(ROOT / "docs" / "sweeps.md", "sweep-plan", sweep_plan())
     print(headline())
 

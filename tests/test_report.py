@@ -37,7 +37,7 @@ def runs(tmp_path: Path) -> Path:
 
 
 def test_report_matches_hand_computed_numbers(runs: Path) -> None:
-    s = summarize_env(ENV, discover([runs])[ENV])
+    s = summarize_env(ENV, discover([runs])[ENV], reps=500)
     assert s["reference"] == "her" and s["horizon_episodes"] == 600 and s["n_test"] == 10
     her, rank = s["variants"]["her"], s["variants"]["rank"]
     assert rank["in_progress"] == {"seed4": 3} and rank["seeds"] == [0, 1, 2, 3]
@@ -73,7 +73,7 @@ def test_report_matches_hand_computed_numbers(runs: Path) -> None:
 
 def test_cli_writes_tables_json_and_figures(runs: Path, tmp_path: Path) -> None:
     out = tmp_path / "report"
-    r = herrank_cli("report", str(runs), "--out", str(out))
+    r = herrank_cli("report", str(runs), "--out", str(out), "--reps", "500")
     assert r.returncode == 0, r.stderr
     assert {p.name for p in out.iterdir()} == {"results.md", "summary.json", "herrank-PointPush-v0.png",
                                                "panels.png"}
@@ -93,4 +93,4 @@ def test_duplicate_runs_and_missing_roots_are_errors(runs: Path, tmp_path: Path)
     empty.mkdir()
     one_error_line(herrank_cli("report", str(empty), "--out", str(tmp_path / "o")), "no runs")
     with pytest.raises(UsageError, match="reference variant"):
-        write_report([runs], tmp_path / "o2", reference="ebp")
+        write_report([runs], tmp_path / "o2", reference="ebp", reps=100)

@@ -149,6 +149,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--budgets", type=_positive_int, nargs="+", default=None,
                     help="episode budgets for success at fixed budgets (default: 1/3, 2/3 and all of each "
                     "env's horizon)")
+    rp.add_argument("--reps", type=_positive_int, default=5000,
+                    help="bootstrap repetitions of each 95 %% interval (default: 5000)")
     rp.set_defaults(func=_cmd_report)
     from herrank.vision.cli import add_parsers
 
@@ -242,7 +244,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     if not all(0 < lv <= 1 for lv in args.levels):
         raise UsageError(f"--levels must lie in (0, 1], got {args.levels}")
     summary = write_report(args.runs, args.out, args.variants, args.reference, tuple(args.levels),
-                           None if args.budgets is None else tuple(args.budgets))
+                           None if args.budgets is None else tuple(args.budgets), reps=args.reps)
     n = {e: sum(len(v["seeds"]) for v in s["variants"].values()) for e, s in summary["envs"].items()}
     print(f"[herrank] report of {sum(n.values())} runs over {len(n)} envs: {args.out / 'results.md'}",
           file=sys.stderr)

@@ -114,11 +114,12 @@ def default_budgets(horizon: int) -> tuple[int, ...]:
 def summarize_env(env_id: str, variants: dict[str, list[RunRef]], reference: str | None = None,
                   levels: tuple[float, ...] = LEVELS, budgets: tuple[int, ...] | None = None,
                   horizon: int | None = None, names: dict[str, str] | None = None,
-                  longest_only: bool = True) -> dict[str, Any]:
+                  longest_only: bool = True, reps: int = stats.REPS) -> dict[str, Any]:
     """Every statistic of one env, JSON-ready (see the module docstring for the definitions).
     ``horizon``: cut and censor every run there (default: the shortest counted run); ``names``:
     display names of the variants (default: :data:`NAMES`); ``longest_only``: count only the
-    seeds at a variant's furthest epoch, listing the others as in progress (False: count all)."""
+    seeds at a variant's furthest epoch, listing the others as in progress (False: count all);
+    ``reps``: bootstrap repetitions of every interval."""
     loaded: dict[str, list[stats.Run]] = {}
     behind: dict[str, dict[int, int]] = {}
     seeds_of: dict[str, list[int]] = {}
@@ -152,14 +153,14 @@ def summarize_env(env_id: str, variants: dict[str, list[RunRef]], reference: str
             ratio = None
             if ref is not None and v != ref:
                 xr = np.array([r.episodes for r in per_seed[ref, lv]], float)
-                est = stats.ratio_ci(xr, x)
+                est = stats.ratio_ci(xr, x, reps=reps)
                 ratio = {**_est(est), "excludes_1": est.excludes(1.0)}
             lv_out[str(lv)] = {
                 "median_curve": {"episodes": mc.episodes, "censored": mc.censored},
                 "per_seed": [{"seed": s, "episodes": r.episodes, "censored": r.censored}
                              for s, r in zip(seeds_of[v], reach, strict=True)],
                 "median": med, "q1": q1, "q3": q3, "censored": sum(r.censored for r in reach),
-                "iqm": _est(stats.iqm_ci(x)), "ratio_vs_reference": ratio,
+                "iqm": _est(stats.iqm_ci(x, reps=reps)), "ratio_vs_reference": ratio,
             }
         b_out: dict[str, Any] = {}
         for b in budgets:
@@ -172,12 +173,12 @@ def summarize_env(env_id: str, variants: dict[str, list[RunRef]], reference: str
             med, q1, q3 = stats.quartiles(vals)
             b_out[str(b)] = {"per_seed": [{"seed": s, "successes": k, "episodes": n}
                                           for s, (k, n) in zip(seeds_of[v], counts, strict=True)],
-                             "median": med, "q1": q1, "q3": q3, "iqm": _est(stats.iqm_ci(vals))}
+                             "median": med, "q1": q1, "q3": q3, "iqm": _est(stats.iqm_ci(vals, reps=reps))}
         out_variants[v] = {"name": (names or {}).get(v, name_of(v)), "seeds": seeds_of[v], "epochs": len(rs[0]),
                            "in_progress": {f"seed{s}": e for s, e in behind[v].items()},
                            "levels": lv_out, "budgets": b_out}
     claim = next((c for e, _, c in PAPER_PANELS if e == env_id), None)
-    return {"env_id": env_id, "reference": ref, "horizon_episodes": horizon, "window": stats.WINDOW,
+    return {"env_id": env_id, "reference": ref, "horizon_episodes": horizon, "window": stats.WINDOW, "reps": reps,
             "n_test": loaded[order[0]][0].n_test, "paper_claim": claim, "variants": out_variants}
 
 
@@ -189,7 +190,7 @@ HEADER = ("Success is the exact trailing mean over {window} epochs of the intege
           "({n_test} deterministic episodes an epoch). A seed reaches a level at the first epoch whose "
           "smoothed success is at least the level; a seed that never does is censored at the horizon "
           "({horizon:,} episodes, at most the shortest counted run) and counts as the horizon. Medians (IQR) and "
-          "IQMs with stratified-bootstrap 95 % CIs are over seeds (rliable, {reps:,} reps); the ratio is "
+          "IQMs with stratified-bootstrap 95 % CIs are over seeds (rliable, {reps:,} repetitions); the ratio is "
           "IQM(reference episodes) / IQM(variant episodes), above 1 is fewer episodes.")
 
 
@@ -200,7 +201,7 @@ def env_markdown(s: dict[str, Any], figure: str | None = None) -> str:
         lines += [f"![{s['env_id']}]({figure})", ""]
     if s["paper_claim"]:
         lines += [f"The paper's claim: {s['paper_claim']}.", ""]
-    lines += [HEADER.format(window=s["window"], n_test=s["n_test"], horizon=s["horizon_episodes"], reps=stats.REPS), "",
+    lines += [HEADER.format(window=s["window"], n_test=s["n_test"], horizon=s["horizon_episodes"], reps=s["reps"]), "",
               stats_markdown(s)]
     lines += ["", "Per seed, episodes to " + " / ".join(next(iter(s["variants"].values()))["levels"])
               + " (`>` censored):", "", "| variant | per seed |", "|---|---|"]
@@ -271,7 +272,7 @@ def draw_env(ax: Any, variants: dict[str, list[RunRef]], horizon: int, title: st
 
 def write_report(roots: list[Path], out: Path, variants: list[str] | None = None, reference: str | None = None,
                  levels: tuple[float, ...] = LEVELS, budgets: tuple[int, ...] | None = None,
-                 link_prefix: str = "") -> dict[str, Any]:
+                 link_prefix: str = "", reps: int = stats.REPS) -> dict[str, Any]:
     """Write ``results.md``, ``summary.json``, ``<env>.png`` per env and ``panels.png`` to ``out``;
     returns the summary. ``link_prefix`` goes before figure names in ``results.md`` (for a page
     that embeds it from elsewhere)."""
@@ -290,7 +291,7 @@ def write_report(roots: list[Path], out: Path, variants: list[str] | None = None
     sections = []
     titles = {e: t for e, t, _ in PAPER_PANELS}
     for env_id in envs:
-        s = summarize_env(env_id, found[env_id], reference, levels, budgets)
+        s = summarize_env(env_id, found[env_id], reference, levels, budgets, reps=reps)
         summary["envs"][env_id] = s
         png = env_id.replace("/", "-") + ".png"
         fig, ax = plt.subplots(figsize=(6.4, 4.2))
