@@ -997,6 +997,20 @@ def figure4() -> str:
             + (f" Specs not yet started: {', '.join(missing)}." if missing else "") + "\n\n" + body)
 
 
+def goal_filter() -> str:
+    """docs/ranking.md: the calibrated --goal-filter thresholds (goal_filter_calibration.json)."""
+    d = result("goal_filter_calibration.json")
+    if d is None:
+        return ""
+    qs = list(next(iter(d["tasks"].values()))["quantiles_m"])
+    rows = ["| task | relabelled transitions | " + " | ".join(f"{float(q):.0%} quantile (m)" for q in qs)
+            + " | `--goal-filter` |", "|---|---|" + "---|" * len(qs) + "---|"]
+    for env_id, t in d["tasks"].items():
+        rows.append(f"| {env_id} | {t['relabelled']:,} | " + " | ".join(f"{t['quantiles_m'][q]:.3f}" for q in qs)
+                    + f" | {t['goal_filter_m']} |")
+    return f"`{d['command']}` (seed {d['seed']}, {d['samples']:,} sampled transitions per task):\n\n" + "\n".join(rows) + "\n"
+
+
 def default_run() -> str:
     """docs/throughput.md: a plain herrank train against SB3, whole processes (default_run.json)."""
     d = result("default_run.json")
@@ -1138,6 +1152,7 @@ def main() -> None:
     splice(ROOT / "docs" / "ranking.md", "ranking-verdict", ranking_verdict())
     splice(ROOT / "docs" / "sweeps.md", "sweep-scaling", sweep_scaling())
     splice(ROOT / "docs" / "throughput.md", "default-run", default_run())
+    splice(ROOT / "docs" / "ranking.md", "goal-filter", goal_filter())
     splice(ROOT / "docs" / "throughput.md", "port-timing", port_timing())
     splice(ROOT / "docs" / "sweeps.md", "sweep-plan", sweep_plan())
     print(headline())

@@ -13,4 +13,4 @@ if [ "${1:-}" = "--fast" ]; then
   shift
   marks=(-m "not slow")
 fi
-OMP_NUM_THREADS=1 MUJOCO_GL=egl .venv/bin/python -m pytest -q "${marks[@]}" "$@"
+OMP_NUM_THREADS=1 MUJOCO_GL=egl .venv/bin/python -m pytest -q --durations=15 "${marks[@]}" "$@"

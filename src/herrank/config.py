@@ -90,6 +90,13 @@ class TrainConfig:
     rank_weights: str = _f("5,4,3,2,1", "soft rank priority: sampling weight of groups 0,1,2,3,4")
     energy_clip: float = _f(0.5, "EBP: clip of each step's energy increase")
     energy_temperature: float = _f(1.0, "EBP: episode probability ~ energy^(1/temperature)")
+    transition_filter: float = _f(0.0, "the authors' released filter (ExperienceRanking, her.py): after "
+                                  "relabelling, drop every sampled transition whose next achieved goal "
+                                  "is at least this far (m) from its goal, relabelled or not, so the "
+                                  "batch shrinks (their code: 0.4; 0: off)")
+    goal_filter: float = _f(0.0, "goal-level ranking (Nguyen, La et al. 2019): drop relabelled "
+                            "transitions whose virtual goal is farther than this (m) from the "
+                            "episode's original goal, so the batch shrinks (0: off)")
     log_episodes: bool = _f(False, "record every training episode's final sim state, distance, "
                             "opening and oracle group under RUN_DIR/episodes/ (what 'herrank "
                             "dataset' replays); door and Fetch envs")
@@ -165,6 +172,9 @@ class TrainConfig:
             raise UsageError("--update-kernel reference runs in one process; drop --parallel-update")
         if self.vector_mode not in VECTOR_MODES:
             raise UsageError(f"--vector-mode must be one of {', '.join(VECTOR_MODES)}, got {self.vector_mode!r}")
+        for name in ("transition_filter", "goal_filter"):
+            if getattr(self, name) < 0:
+                raise UsageError(f"--{name.replace('_', '-')} must be >= 0 (0: off), got {getattr(self, name)}")
         for name in ("polyak", "random_eps", "target_success"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise UsageError(f"--{name.replace('_', '-')} must be in [0, 1]")

@@ -133,7 +133,8 @@ class Trainer:
         self.agent = DDPG(self.info, cfg, self.gamma)
         self.buffer = EpisodeBuffer(cfg.buffer_size, T, self.info.obs_dim, self.info.goal_dim,
                                     self.info.act_dim)
-        self.sampler = HERSampler(self.buffer, self.reward_fn, self.strategy, cfg.replay_k, self.scheme)
+        self.sampler = HERSampler(self.buffer, self.reward_fn, self.strategy, cfg.replay_k, self.scheme,
+                                  transition_filter=cfg.transition_filter, goal_filter=cfg.goal_filter)
         self.epoch = 0
         self.counters = {"episodes": 0, "env_steps": 0, "updates": 0}
         self.best_success = -1.0
@@ -236,8 +237,10 @@ class Trainer:
                 row["rank/filtered_frac"] = st["filtered"] / n
         if self.compare:
             row[f"rank/{getattr(self.ranker, 'name', 'ranker')}_oracle_agreement"] = st["agree"] / n
-        sampled, relabelled = self.sampler.take_counts()
+        sampled, relabelled, dropped = self.sampler.take_counts()
         row["rank/relabelled_frac"] = relabelled / max(sampled, 1.0)
+        if self.cfg.transition_filter or self.cfg.goal_filter:
+            row["rank/dropped_transitions_frac"] = dropped / max(sampled + dropped, 1.0)
         row["rank/energy_mean"] = st["energy"] / n
         st.clear()
         return row

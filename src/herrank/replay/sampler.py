@@ -113,9 +113,16 @@ class HERSampler:
     """
 
     def __init__(self, buffer: EpisodeBuffer, reward_fn: RewardFn, strategy: GoalStrategy,
-                 replay_k: int, scheme: SamplingScheme) -> None:
+                 replay_k: int, scheme: SamplingScheme, transition_filter: float = 0.0,
+                 goal_filter: float = 0.0) -> None:
         self.buffer, self.reward_fn, self.strategy = buffer, reward_fn, strategy
         self.replay_k, self.scheme = replay_k, scheme
+        #: Drop transitions whose next achieved goal is this far from their goal (0: off).
+        self.transition_filter = transition_filter
+        #: Drop relabelled transitions whose goal is this far from the episode's goal (0: off).
+        self.goal_filter = goal_filter
+        #: Transitions the two filters dropped since the last :meth:`take_counts`.
+        self.dropped = 0
         #: Episode sampling probabilities over the stored episodes (None: uniform).
         self.episode_p: np.ndarray | None = None
         #: Per stored episode, whether it may be relabelled (None: all of them).
@@ -140,9 +147,27 @@ class HERSampler:
         batch = sample_her_transitions(self.buffer.data, self.buffer.size, batch_size, rng,
                                        self.reward_fn, self.strategy, self.replay_k,
                                        episode_cdf=self._cdf, relabel_mask=self.relabel_mask)
+        if self.transition_filter or self.goal_filter:
+            batch = self._filtered(batch)
         self.sampled += batch["relabelled"].size
         self.relabelled += int(batch["relabelled"].sum())
         return batch
+
+    def _filtered(self, batch: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """``batch`` without the transitions the transition and goal filters drop."""
+        keep = np.ones(batch["reward"].shape[0], bool)
+        if self.transition_filter:  # as ExperienceRanking's her.py: drop ||ag_2 - g|| >= D
+            keep &= np.linalg.norm(batch["next_achieved_goal"] - batch["desired_goal"], axis=-1) < self.transition_filter
+        if self.goal_filter:
+            original = self.buffer.data["desired_goal"][batch["episode"], batch["t"]]
+            far = np.linalg.norm(batch["desired_goal"] - original, axis=-1) > self.goal_filter
+            keep &= ~(far & batch["relabelled"])
+        self.dropped += int((~keep).sum())
+        if keep.all():
+            return batch
+        if not keep.any():  # the authors' code would pass an empty batch on (a NaN loss): keep one
+            keep[0] = True
+        return {k: v[keep] for k, v in batch.items()}
 
     def normalizer_batch(self, episodes: Episodes, rank: np.ndarray | None,
                          rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -154,8 +179,8 @@ class HERSampler:
         return sample_her_transitions(arrays, episodes.n, episodes.n * episodes.horizon, rng,
                                       self.reward_fn, self.strategy, self.replay_k, relabel_mask=mask)
 
-    def take_counts(self) -> tuple[int, int]:
-        """(sampled, relabelled) transitions since the last call; resets them."""
-        out = (self.sampled, self.relabelled)
-        self.sampled = self.relabelled = 0
+    def take_counts(self) -> tuple[int, int, int]:
+        """(sampled, relabelled, dropped by the filters) transitions since the last call; resets them."""
+        out = (self.sampled, self.relabelled, self.dropped)
+        self.sampled = self.relabelled = self.dropped = 0
         return out
