@@ -31,9 +31,10 @@ QUANTILES = (0.25, 0.5, 0.75, 0.9)
 CHOSEN = 0.75
 
 
-def distances(env_id: str, seed: int, n: int) -> np.ndarray:
+def distances(env_id: str, seed: int, n: int) -> tuple[np.ndarray, float]:
     """Virtual-to-original goal distances of the relabelled transitions in ``n`` HER samples
-    from one epoch of ``env_id``."""
+    from one epoch of ``env_id``, and the share of all ``n`` that ``--transition-filter 0.4``
+    (the authors' filter) would drop."""
     with tempfile.TemporaryDirectory() as d:
         cfg = TrainConfig(env_id=env_id, seed=seed, epochs=1, n_batches=1, n_test_rollouts=1,
                           save_buffer=False, torch_threads=1)
@@ -45,7 +46,8 @@ def distances(env_id: str, seed: int, n: int) -> np.ndarray:
         finally:
             tr.close()
     rel = batch["relabelled"]
-    return np.linalg.norm(batch["desired_goal"][rel] - original[rel], axis=-1)
+    far = np.linalg.norm(batch["next_achieved_goal"] - batch["desired_goal"], axis=-1) >= 0.4
+    return np.linalg.norm(batch["desired_goal"][rel] - original[rel], axis=-1), float(far.mean())
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -58,10 +60,11 @@ def main(argv: list[str] | None = None) -> int:
     out: dict[str, object] = {"quantile_chosen": CHOSEN, "samples": args.samples, "seed": args.seed,
                               "command": "python benchmarks/goal_filter_calibration.py", "tasks": {}}
     for env_id in TASKS:
-        dist = distances(env_id, args.seed, args.samples)
+        dist, tf_drop = distances(env_id, args.seed, args.samples)
         q = {str(x): float(np.quantile(dist, x)) for x in QUANTILES}
         out["tasks"][env_id] = {"relabelled": int(dist.size), "quantiles_m": q,  # type: ignore[index]
-                                "goal_filter_m": round(float(np.quantile(dist, CHOSEN)), 3)}
+                                "goal_filter_m": round(float(np.quantile(dist, CHOSEN)), 3),
+                                "transition_filter_0.4_drops": tf_drop}
         print(f"[calibrate] {env_id}: {q}", flush=True)
     args.out.write_text(json.dumps(out, indent=1) + "\n")
     print(json.dumps(out, indent=1))

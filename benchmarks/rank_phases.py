@@ -24,8 +24,9 @@ import json
 from pathlib import Path
 
 import numpy as np
-from summarize import RES, curves, episodes_to  # benchmarks/summarize.py, beside this script
+from summarize import RES  # benchmarks/summarize.py, beside this script
 
+from herrank import stats
 from herrank.logger import read_progress
 
 PHASES = "1-10,11-40,41-70,71-90,91-150"
@@ -61,26 +62,23 @@ def groups_by_epoch(seed_dir: Path, rows: list[dict[str, float]],
 
 
 def episodes_needed(seed_dir: Path, levels: tuple[float, ...], epochs: int) -> dict[float, int | None]:
-    """Episodes to a 5-epoch mean test success of each level within the first ``epochs`` epochs.
-
-    Computed as the README's per-seed table does; the mean is trailing, so cutting the curve at
-    ``epochs`` gives what the run showed at that epoch, and runs of unequal length compare fairly.
-    """
-    ep, episodes, ys = curves(seed_dir.parent, [seed_dir])
-    return {lv: episodes_to(ep[:epochs], episodes[:epochs], ys[0][:epochs], lv) for lv in levels}
+    """Episodes to a 5-epoch mean test success of each level within the first ``epochs`` epochs
+    (:func:`herrank.stats.first_reach` on the exact integer counts; None where not reached).
+    The mean is trailing, so cutting the curve at ``epochs`` gives what the run showed at that
+    epoch, and runs of unequal length compare fairly."""
+    run = stats.load_run(seed_dir).truncated(epochs)
+    out: dict[float, int | None] = {}
+    for lv in levels:
+        r = stats.first_reach(run, lv)
+        out[lv] = None if r.censored else r.episodes
+    return out
 
 
 def spearman(x: list[float], y: list[float]) -> float:
-    """Spearman rank correlation (average ranks for ties)."""
-    def ranks(a: list[float]) -> np.ndarray:
-        arr = np.asarray(a, dtype=float)
-        order = arr.argsort()
-        r = np.empty(len(arr))
-        r[order] = np.arange(len(arr), dtype=float)
-        for v in np.unique(arr):
-            r[arr == v] = r[arr == v].mean()
-        return r
-    return float(np.corrcoef(ranks(x), ranks(y))[0, 1])
+    """Spearman rank correlation (scipy's, average ranks for ties)."""
+    from scipy.stats import spearmanr
+
+    return float(spearmanr(x, y).statistic)
 
 
 def main() -> None:

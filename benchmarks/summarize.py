@@ -898,7 +898,13 @@ def headline() -> str:
                 continue
             r = rank["levels"]["0.5"]["ratio_vs_reference"]
             short = env_id.removeprefix("herrank/").removesuffix("-v4").removesuffix("-v0").removeprefix("Fetch")
-            cells.append(f"{short} {r['value']:.2f} [{r['low']:.2f}, {r['high']:.2f}]x")
+            none = all(x["censored"] == len(x["per_seed"]) for x in (rank["levels"]["0.5"], her["levels"]["0.5"]))
+            if none:
+                cells.append(f"{short}: neither reaches 0.5 by {e['horizon_episodes']:,} episodes")
+            elif r["low"] is None:
+                cells.append(f"{short} {r['value']:.2f}x (one seed: no interval)")
+            else:
+                cells.append(f"{short} {r['value']:.2f} [{r['low']:.2f}, {r['high']:.2f}]x")
             seeds_txt.append(f"{short} {len(rank['seeds'])}v{len(her['seeds'])}")
         if cells:
             rows.append("| The paper's Figure 4 (`herrank report`): oracle ranking vs DDPG+HER, episode ratio at 0.5 "
@@ -997,6 +1003,47 @@ def figure4() -> str:
             + (f" Specs not yet started: {', '.join(missing)}." if missing else "") + "\n\n" + body)
 
 
+def rank_edges() -> str:
+    """docs/ranking.md's table of the default group edges, from rank_edges.json."""
+    d = result("rank_edges.json")
+    if d is None:
+        return ""
+    cuts = ("0.001", "0.005", "0.02", "0.05")
+    rows = ["| episodes | " + " | ".join(f"moved > {1000 * float(c):.0f} mm" for c in cuts)
+            + " | final distance quartiles, not moved (m) | default edges (m) |", "|---|" + "---|" * (len(cuts) + 2)]
+    for key, v in d.items():
+        if not isinstance(v, dict):
+            continue
+        if key.startswith("runs/"):
+            run, _, epochs = key.partition(" ")
+            label = f"FetchPush run, {epochs}, {run.rsplit('/', 1)[-1].replace('seed', 'seed ')}"
+            edges = ""
+        else:
+            label = f"{key.removesuffix('-v4')}, untrained"
+            edges = ", ".join(f"{x:g}" for x in v["suggested_edges_m"])
+        q = ", ".join(f"{x:.3f}" for x in v["final_distance_quartiles_m_not_moved"])
+        rows.append(f"| {label} ({v['episodes']:,}) | " + " | ".join(f"{100 * v['frac_moved_gt'][c]:.1f} %" for c in cuts)
+                    + f" | {q} | {edges} |")
+    return "\n".join(rows) + "\n"
+
+
+def ranking_results() -> str:
+    """docs/ranking.md's results: per task, herrank.report's episode tables of DDPG+HER, ranking
+    and EBP, and rank_phases.py's phase table."""
+    out = []
+    for task, env_id in (("fetchpush", "FetchPush-v4"), ("fetchpickandplace", "FetchPickAndPlace-v4")):
+        base = RES / task
+        refs = {v: [report.RunRef(env_id, v, int(d.name.removeprefix("seed")), d) for d in seeds(base / v)]
+                for v in ("ddpg-her", "ddpg-her-rank", "ddpg-her-ebp") if seeds(base / v)}
+        if len(refs) < 2:
+            continue
+        s = report.summarize_env(env_id, refs)
+        body = report.env_markdown(s).replace(f"### {env_id}", f"**{env_id}, baselines schedule**", 1)
+        phases = base / "rank_phases.md"
+        out.append(body + ("\n" + phases.read_text() if phases.exists() else ""))
+    return "\n".join(out)
+
+
 def goal_filter() -> str:
     """docs/ranking.md: the calibrated --goal-filter thresholds (goal_filter_calibration.json)."""
     d = result("goal_filter_calibration.json")
@@ -1004,10 +1051,11 @@ def goal_filter() -> str:
         return ""
     qs = list(next(iter(d["tasks"].values()))["quantiles_m"])
     rows = ["| task | relabelled transitions | " + " | ".join(f"{float(q):.0%} quantile (m)" for q in qs)
-            + " | `--goal-filter` |", "|---|---|" + "---|" * len(qs) + "---|"]
+            + " | `--goal-filter` | `--transition-filter 0.4` drops (share of all sampled) |",
+            "|---|---|" + "---|" * len(qs) + "---|---|"]
     for env_id, t in d["tasks"].items():
         rows.append(f"| {env_id} | {t['relabelled']:,} | " + " | ".join(f"{t['quantiles_m'][q]:.3f}" for q in qs)
-                    + f" | {t['goal_filter_m']} |")
+                    + f" | {t['goal_filter_m']} | {100 * t['transition_filter_0.4_drops']:.2f} % |")
     return f"`{d['command']}` (seed {d['seed']}, {d['samples']:,} sampled transitions per task):\n\n" + "\n".join(rows) + "\n"
 
 
@@ -1144,7 +1192,8 @@ def main() -> None:
     (ROOT / "docs" / "results.md").write_text(page)
     splice(ROOT / "docs" / "throughput.md", "throughput-table", throughput_doc_table())
     splice(ROOT / "docs" / "throughput.md", "sb3-peer", sb3_peer_table())
-    splice(ROOT / "README.md", "headline", headline())
+    head = headline()
+    splice(ROOT / "README.md", "headline", head)
     splice(ROOT / "README.md", "main-job", main_job())
     import plot_peers
 
@@ -1153,9 +1202,11 @@ def main() -> None:
     splice(ROOT / "docs" / "sweeps.md", "sweep-scaling", sweep_scaling())
     splice(ROOT / "docs" / "throughput.md", "default-run", default_run())
     splice(ROOT / "docs" / "ranking.md", "goal-filter", goal_filter())
+    splice(ROOT / "docs" / "ranking.md", "ranking-results", ranking_results())
+    splice(ROOT / "docs" / "ranking.md", "rank-edges", rank_edges())
     splice(ROOT / "docs" / "throughput.md", "port-timing", port_timing())
     splice(ROOT / "docs" / "sweeps.md", "sweep-plan", sweep_plan())
-    print(headline())
+    print(head)
 
 
 if __name__ == "__main__":

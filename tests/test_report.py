@@ -94,3 +94,12 @@ def test_duplicate_runs_and_missing_roots_are_errors(runs: Path, tmp_path: Path)
     one_error_line(herrank_cli("report", str(empty), "--out", str(tmp_path / "o")), "no runs")
     with pytest.raises(UsageError, match="reference variant"):
         write_report([runs], tmp_path / "o2", reference="ebp", reps=100)
+
+
+def test_one_seed_has_no_interval(tmp_path: Path) -> None:
+    for variant, succ in (("her", HER[0]), ("rank", RANK[2])):
+        write_run(tmp_path / variant / "seed0", variant, 0, succ)
+    s = summarize_env(ENV, discover([tmp_path])[ENV], reps=100)
+    r = s["variants"]["rank"]["levels"]["0.5"]["ratio_vs_reference"]
+    assert r == {"value": 3.0, "low": None, "high": None, "excludes_1": None}  # 600 / 200 episodes
+    assert s["variants"]["her"]["levels"]["0.5"]["iqm"] == {"value": 600.0, "low": None, "high": None}

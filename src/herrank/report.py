@@ -106,6 +106,13 @@ def _est(e: stats.Estimate) -> dict[str, float]:
     return {"value": e.value, "low": e.low, "high": e.high}
 
 
+def _iqm(x: np.ndarray, reps: int) -> dict[str, float | None]:
+    """IQM with its bootstrap interval; no interval (None) from a single seed."""
+    if len(x) < 2:
+        return {"value": float(x[0]), "low": None, "high": None}
+    return _est(stats.iqm_ci(x, reps=reps))
+
+
 def default_budgets(horizon: int) -> tuple[int, ...]:
     """A third, two thirds and all of the horizon, rounded down to 100 episodes."""
     return tuple(sorted({max(100, horizon * k // 300 * 100) for k in (1, 2, 3)}))
@@ -153,14 +160,18 @@ def summarize_env(env_id: str, variants: dict[str, list[RunRef]], reference: str
             ratio = None
             if ref is not None and v != ref:
                 xr = np.array([r.episodes for r in per_seed[ref, lv]], float)
-                est = stats.ratio_ci(xr, x, reps=reps)
-                ratio = {**_est(est), "excludes_1": est.excludes(1.0)}
+                if min(len(xr), len(x)) < 2:  # one seed has no spread to bootstrap
+                    ratio = {"value": stats.iqm(xr) / stats.iqm(x), "low": None, "high": None,
+                             "excludes_1": None}
+                else:
+                    est = stats.ratio_ci(xr, x, reps=reps)
+                    ratio = {**_est(est), "excludes_1": est.excludes(1.0)}
             lv_out[str(lv)] = {
                 "median_curve": {"episodes": mc.episodes, "censored": mc.censored},
                 "per_seed": [{"seed": s, "episodes": r.episodes, "censored": r.censored}
                              for s, r in zip(seeds_of[v], reach, strict=True)],
                 "median": med, "q1": q1, "q3": q3, "censored": sum(r.censored for r in reach),
-                "iqm": _est(stats.iqm_ci(x, reps=reps)), "ratio_vs_reference": ratio,
+                "iqm": _iqm(x, reps), "ratio_vs_reference": ratio,
             }
         b_out: dict[str, Any] = {}
         for b in budgets:
@@ -173,7 +184,7 @@ def summarize_env(env_id: str, variants: dict[str, list[RunRef]], reference: str
             med, q1, q3 = stats.quartiles(vals)
             b_out[str(b)] = {"per_seed": [{"seed": s, "successes": k, "episodes": n}
                                           for s, (k, n) in zip(seeds_of[v], counts, strict=True)],
-                             "median": med, "q1": q1, "q3": q3, "iqm": _est(stats.iqm_ci(vals, reps=reps))}
+                             "median": med, "q1": q1, "q3": q3, "iqm": _iqm(vals, reps)}
         out_variants[v] = {"name": (names or {}).get(v, name_of(v)), "seeds": seeds_of[v], "epochs": len(rs[0]),
                            "in_progress": {f"seed{s}": e for s, e in behind[v].items()},
                            "levels": lv_out, "budgets": b_out}
@@ -182,7 +193,9 @@ def summarize_env(env_id: str, variants: dict[str, list[RunRef]], reference: str
             "n_test": loaded[order[0]][0].n_test, "paper_claim": claim, "variants": out_variants}
 
 
-def _cell(e: dict[str, float], fmt: str = "{:,.0f}") -> str:
+def _cell(e: dict[str, Any], fmt: str = "{:,.0f}") -> str:
+    if e["low"] is None:
+        return f"{fmt.format(e['value'])} (one seed: no interval)"
     return f"{fmt.format(e['value'])} [{fmt.format(e['low'])}, {fmt.format(e['high'])}]"
 
 
@@ -227,7 +240,7 @@ def stats_markdown(s: dict[str, Any]) -> str:
             ratio, excl = "-", "-"
             if x["ratio_vs_reference"] is not None:
                 ratio = _cell(x["ratio_vs_reference"], "{:.2f}") + "x"
-                excl = "yes" if x["ratio_vs_reference"]["excludes_1"] else "no"
+                excl = {True: "yes", False: "no", None: "-"}[x["ratio_vs_reference"]["excludes_1"]]
             lines.append(f"| {d['name']} | {seeds} | {lv} | {reach} | {x['median']:,.0f} "
                          f"({x['q1']:,.0f}-{x['q3']:,.0f}) | {x['censored']} of {len(x['per_seed'])} | "
                          f"{_cell(x['iqm'])} | {ratio} | {excl} |")
