@@ -30,3 +30,16 @@ def test_sweep_skips_and_protects_results(tmp_path, capsys) -> None:
     (runs / "v" / "seed0" / "progress.csv").write_text(res.read_text().splitlines()[0] + "\n")
     sweep.collect(runs / "v" / "seed0", results / "v" / "seed0")
     assert len(read_progress(res)) == 2
+
+
+def test_spec_order_seeds_runs_every_variant_of_a_seed_first(tmp_path) -> None:
+    from herrank.sweep import load_spec
+
+    text = '[sweep]\nenvs = ["herrank/PointPush-v0"]\nseeds = [0, 1]\nepochs = 1\norder = "{}"\n[variants]\na = ""\nb = ""\n'
+    names = {}
+    for order in ("variants", "seeds"):
+        path = tmp_path / f"{order}.toml"
+        path.write_text(text.format(order))
+        names[order] = [r.name.split("/", 1)[1] for r in load_spec(path).runs(tmp_path / "r", tmp_path / "x")]
+    assert names["variants"] == ["a/seed0", "a/seed1", "b/seed0", "b/seed1"]
+    assert names["seeds"] == ["a/seed0", "b/seed0", "a/seed1", "b/seed1"]

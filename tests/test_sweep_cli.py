@@ -56,6 +56,7 @@ def test_local_sweep_runs_the_grid_then_skips_it(tmp_path) -> None:
     (GRID.format(seeds="[0]", epochs=0), "epochs must be a positive integer"),
     (GRID.format(seeds="[0]", epochs=1).replace('her = ""', 'her = "--seed 3"'), "the sweep sets those itself"),
     ("[sweep\n", "not valid TOML"),
+    (GRID.format(seeds="[0]", epochs=1).replace("[variants]", 'order = "random"\n[variants]'), "order must be"),
 ])
 def test_bad_specs_fail_before_any_run(tmp_path, text: str, needle: str) -> None:
     runs = tmp_path / "runs"
