@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from herrank.cli import main
 from herrank.errors import UsageError
 from herrank.report import discover, summarize_env, write_report
 from tests.cli_helpers import herrank_cli, one_error_line
@@ -73,8 +74,7 @@ def test_report_matches_hand_computed_numbers(runs: Path) -> None:
 
 def test_cli_writes_tables_json_and_figures(runs: Path, tmp_path: Path) -> None:
     out = tmp_path / "report"
-    r = herrank_cli("report", str(runs), "--out", str(out), "--reps", "500")
-    assert r.returncode == 0, r.stderr
+    assert main(["report", str(runs), "--out", str(out), "--reps", "500"]) == 0
     assert {p.name for p in out.iterdir()} == {"results.md", "summary.json", "herrank-PointPush-v0.png",
                                                "panels.png"}
     md = (out / "results.md").read_text()
@@ -84,14 +84,15 @@ def test_cli_writes_tables_json_and_figures(runs: Path, tmp_path: Path) -> None:
     assert json.loads((out / "summary.json").read_text())["envs"][ENV]["variants"]["rank"]["seeds"] == [0, 1, 2, 3]
 
 
-def test_duplicate_runs_and_missing_roots_are_errors(runs: Path, tmp_path: Path) -> None:
+def test_duplicate_runs_and_missing_roots_are_errors(runs: Path, tmp_path: Path, capsys) -> None:
     write_run(tmp_path / "copy" / "seed0", "her", 0, HER[0])
     with pytest.raises(UsageError, match="two runs of"):
         discover([runs, tmp_path / "copy"])
     one_error_line(herrank_cli("report", str(tmp_path / "nope"), "--out", str(tmp_path / "o")), "no such directory")
     empty = tmp_path / "empty"
     empty.mkdir()
-    one_error_line(herrank_cli("report", str(empty), "--out", str(tmp_path / "o")), "no runs")
+    assert main(["report", str(empty), "--out", str(tmp_path / "o")]) == 2
+    assert "no runs" in capsys.readouterr().err
     with pytest.raises(UsageError, match="reference variant"):
         write_report([runs], tmp_path / "o2", reference="ebp", reps=100)
 

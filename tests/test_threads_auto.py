@@ -32,6 +32,7 @@ def _train(tmp_path, cores: set[int], *extra: str) -> tuple[dict, str]:
     return json.loads((run / "config.json").read_text()), r.stderr
 
 
+@pytest.mark.slow
 def test_a_plain_run_uses_the_cores_it_may_use(tmp_path) -> None:
     allowed = sorted(os.sched_getaffinity(0))
     cfg, err = _train(tmp_path, {allowed[0]})
