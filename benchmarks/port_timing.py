@@ -15,6 +15,9 @@ with 2 threads right after, in this process. Writes ``benchmarks/results/port_ti
 the port's own log beside it.
 
     python benchmarks/port_timing.py --port /path/to/hindsight-experience-replay --epochs 3
+    # from an exported tree (no .git), say which commit it is:
+    git -C MIRROR archive --prefix=her-port/ HEAD | tar -x -C /tmp
+    python benchmarks/port_timing.py --port /tmp/her-port --port-commit "$(git -C MIRROR rev-parse HEAD)"
 """
 
 from __future__ import annotations
