@@ -102,7 +102,7 @@ def _window_counts(run: stats.Run, idx: int, window: int = stats.WINDOW) -> tupl
     return int(run.successes[lo:idx + 1].sum()), run.n_test * (idx + 1 - lo)
 
 
-def _est(e: stats.Estimate) -> dict[str, float]:
+def _est(e: stats.Estimate) -> dict[str, float | None]:
     return {"value": e.value, "low": e.low, "high": e.high}
 
 
