@@ -862,13 +862,19 @@ def ranking_verdict() -> str:
     return "\n".join(out)
 
 
+def pooled_push() -> list[stats.Run]:
+    """The ten baselines-faithful FetchPush DDPG+HER seeds (`ddpg-her` and `ddpg-her-flush`:
+    one algorithm), cut at their common 150 epochs."""
+    push = RES / "fetchpush"
+    dirs = [d for v in ("ddpg-her", "ddpg-her-flush") for d in longest_seeds(push / v)[0]]
+    return [r.truncated(150) for r in runs_of(push, dirs)] if dirs else []
+
+
 def headline() -> str:
     """The README's one table: each row a result with the page that holds its details."""
     rows = ["| result | seeds | figure (IQM [95 % CI] over seeds) | details |", "|---|---|---|---|"]
-    push = RES / "fetchpush"
-    pooled = [d for v in ("ddpg-her", "ddpg-her-flush") for d in longest_seeds(push / v)[0]]
-    if pooled:
-        rs = [r.truncated(150) for r in runs_of(push, pooled)]
+    rs = pooled_push()
+    if rs:
         reach = stats.episodes_to_level(rs, 0.9)
         x = np.array([r.episodes for r in reach], float)
         mc = stats.median_reach(rs, 0.9)
@@ -1077,9 +1083,8 @@ def port_timing() -> str:
     if d is None:
         return ""
     p, s3 = d["port"], d["sb3"]
-    push = RES / "fetchpush"
-    pooled = [d for v in ("ddpg-her", "ddpg-her-flush") for d in longest_seeds(push / v)[0]]
-    reach = stats.median_reach([r.truncated(150) for r in runs_of(push, pooled)], 0.9)
+    pooled = pooled_push()
+    reach = stats.median_reach(pooled, 0.9)
     minutes = reach.episodes * 50 / p["steps_per_s"] / 60
     return (f"`{d['command']}`: the port (commit {p['commit'] or 'unrecorded'}) ran {p['epochs']} epochs of 5,000 "
             f"training steps; its epochs after the first took {', '.join(f'{x:.0f}' for x in p['epoch_s_after_first'])} s "

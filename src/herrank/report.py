@@ -266,11 +266,10 @@ def _curves(refs: list[RunRef], horizon: int) -> tuple[np.ndarray, np.ndarray]:
     return runs[0].episodes[:n], ys
 
 
-def draw_env(ax: Any, variants: dict[str, list[RunRef]], horizon: int, title: str,  # noqa: ANN401
-             order: list[str]) -> None:
-    """Median and IQR band of the smoothed test success per variant, against episodes."""
-    for v in order:
-        x, ys = _curves(variants[v], horizon)
+def draw_env(ax: Any, curves: dict[str, tuple[np.ndarray, np.ndarray]], title: str) -> None:  # noqa: ANN401
+    """Median and IQR band of the smoothed test success per variant (``curves``: variant ->
+    :func:`_curves`, in drawing order), against episodes."""
+    for v, (x, ys) in curves.items():
         med = np.median(ys, 0)
         line, = ax.plot(x, med, label=f"{name_of(v)} (n={len(ys)})")
         if len(ys) > 1:
@@ -303,12 +302,14 @@ def write_report(roots: list[Path], out: Path, variants: list[str] | None = None
     summary: dict[str, Any] = {"definitions": HEADER.split(" Medians")[0], "envs": {}}
     sections = []
     titles = {e: t for e, t, _ in PAPER_PANELS}
+    curves: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = {}
     for env_id in envs:
         s = summarize_env(env_id, found[env_id], reference, levels, budgets, reps=reps)
         summary["envs"][env_id] = s
+        curves[env_id] = {v: _curves(found[env_id][v], s["horizon_episodes"]) for v in s["variants"]}
         png = env_id.replace("/", "-") + ".png"
         fig, ax = plt.subplots(figsize=(6.4, 4.2))
-        draw_env(ax, found[env_id], s["horizon_episodes"], titles.get(env_id, env_id), list(s["variants"]))
+        draw_env(ax, curves[env_id], titles.get(env_id, env_id))
         fig.tight_layout()
         fig.savefig(out / png, dpi=110)
         plt.close(fig)
@@ -317,8 +318,7 @@ def write_report(roots: list[Path], out: Path, variants: list[str] | None = None
     fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 4.0), squeeze=False)
     for ax, env_id in zip(axes[0], panels, strict=True):
         if env_id in found:
-            s = summary["envs"][env_id]
-            draw_env(ax, found[env_id], s["horizon_episodes"], titles.get(env_id, env_id), list(s["variants"]))
+            draw_env(ax, curves[env_id], titles.get(env_id, env_id))
         else:
             ax.set_title(titles.get(env_id, env_id), fontsize=10)
             ax.text(0.5, 0.5, "no runs yet", ha="center", va="center", transform=ax.transAxes)
