@@ -43,3 +43,16 @@ def test_spec_order_seeds_runs_every_variant_of_a_seed_first(tmp_path) -> None:
         names[order] = [r.name.split("/", 1)[1] for r in load_spec(path).runs(tmp_path / "r", tmp_path / "x")]
     assert names["variants"] == ["a/seed0", "a/seed1", "b/seed0", "b/seed1"]
     assert names["seeds"] == ["a/seed0", "b/seed0", "a/seed1", "b/seed1"]
+
+
+def test_a_run_stopped_at_its_target_counts_as_finished(tmp_path) -> None:
+    from herrank.sweep import collect, run_done
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "progress.csv").write_text("epoch,test/success_rate\n1,0.2\n2,0.6\n")
+    assert not run_done(run, 10)
+    (run / "target.json").write_text('{"epoch": 2}\n')
+    assert run_done(run, 10)
+    collect(run, tmp_path / "res")
+    assert (tmp_path / "res" / "target.json").read_text() == '{"epoch": 2}\n'

@@ -154,7 +154,10 @@ def load_spec(path: Path, check_env: Callable[[str], None] | None = None,
 
 # ------------------------------------------------------------------ one run
 def run_done(run_dir: Path, epochs: int) -> bool:
-    """True when the run has logged ``epochs`` epochs."""
+    """True when the run has logged ``epochs`` epochs, or stopped at its ``--target-success``
+    (it wrote ``target.json``)."""
+    if (run_dir / "target.json").exists():
+        return True
     rows = read_progress(run_dir / "progress.csv")
     return bool(rows) and int(rows[-1]["epoch"]) >= epochs
 
@@ -175,7 +178,7 @@ def collect(run_dir: Path, dest: Path) -> None:
     if not src_rows or (dest_rows and len(src_rows) < len(dest_rows)):
         return
     dest.mkdir(parents=True, exist_ok=True)
-    for name in ("progress.csv", "config.json"):
+    for name in ("progress.csv", "config.json", "target.json"):
         if (run_dir / name).exists():
             shutil.copy2(run_dir / name, dest / name)
 
