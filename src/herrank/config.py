@@ -71,6 +71,10 @@ class TrainConfig:
     clip_obs: float = _f(200.0, "raw observations and goals are clipped to [-clip_obs, clip_obs]")
     replay_strategy: str = _f("future", "HER goal strategy: future, final, episode or none")
     replay_k: int = _f(4, "HER ratio: relabel probability is 1 - 1/(1 + replay_k)")
+    n_step: int = _f(1, "steps of the critic's return (multi-step HER, Yang et al. 2021): the "
+                     "target sums the next n rewards, each recomputed for the relabelled goal, "
+                     "and bootstraps gamma^n Q' from the state n steps on (fewer at the "
+                     "episode's end); 1 is one-step TD, as baselines")
     ranker: str = _f("none", "episode ranker: 'none', 'oracle' (true final state; FetchPush, "
                      "FetchPickAndPlace, FetchSlide, herrank/AuboDoor-v0, herrank/PointPush-v0) or 'cnn:PATH' "
                      "(the ER-CNN)")
@@ -149,7 +153,7 @@ class TrainConfig:
 
     def validate(self) -> None:
         """Raise :class:`UsageError` for out-of-range values (before anything is touched)."""
-        positive = ["epochs", "n_cycles", "rollout_batch_size", "n_batches", "batch_size", "n_test_rollouts", "buffer_size", "hidden", "layers", "torch_threads"]
+        positive = ["epochs", "n_step", "n_cycles", "rollout_batch_size", "n_batches", "batch_size", "n_test_rollouts", "buffer_size", "hidden", "layers", "torch_threads"]
         for name in positive:
             value = getattr(self, name)
             if value <= 0:

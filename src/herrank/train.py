@@ -134,7 +134,8 @@ class Trainer:
         self.buffer = EpisodeBuffer(cfg.buffer_size, T, self.info.obs_dim, self.info.goal_dim,
                                     self.info.act_dim)
         self.sampler = HERSampler(self.buffer, self.reward_fn, self.strategy, cfg.replay_k, self.scheme,
-                                  transition_filter=cfg.transition_filter, goal_filter=cfg.goal_filter)
+                                  transition_filter=cfg.transition_filter, goal_filter=cfg.goal_filter,
+                                  n_step=cfg.n_step, gamma=self.gamma)
         self.epoch = 0
         self.counters = {"episodes": 0, "env_steps": 0, "updates": 0}
         self.best_success = -1.0

@@ -10,9 +10,12 @@ import torch
 @dataclass(frozen=True)
 class PreparedBatch:
     """A transition batch ready for :meth:`DDPG.update` (see :meth:`DDPG.prepare`): the
-    normalised inputs ``x = [o, g]`` and ``x2 = [o2, g]``, actions ``u`` and rewards ``r``."""
+    normalised inputs ``x = [o, g]`` and ``x2 = [o2, g]``, actions ``u``, rewards ``r`` and,
+    for multi-step returns, the per-transition discount ``d`` of the bootstrapped value (None:
+    the agent's ``gamma`` for every transition)."""
 
     x: torch.Tensor
     x2: torch.Tensor
     u: torch.Tensor
     r: torch.Tensor
+    d: torch.Tensor | None = None

@@ -118,9 +118,11 @@ class DDPG:
         self.g_norm.normalize_(np.clip(g, -c, c, out=g))
         x = np.concatenate([o[:n], g], axis=-1)
         x2 = np.concatenate([o[n:], g], axis=-1)
+        d = batch.get("discount")
         return PreparedBatch(torch.from_numpy(x), torch.from_numpy(x2),
                              torch.from_numpy(np.ascontiguousarray(batch["action"], dtype=np.float32)),
-                             torch.from_numpy(np.ascontiguousarray(batch["reward"], dtype=np.float32)))
+                             torch.from_numpy(np.ascontiguousarray(batch["reward"], dtype=np.float32)),
+                             None if d is None else torch.from_numpy(np.ascontiguousarray(d, dtype=np.float32)))
 
     def update(self, batch: dict[str, np.ndarray] | PreparedBatch) -> dict[str, float]:
         """One gradient step of critic and actor on a transition batch.
@@ -169,7 +171,8 @@ class DDPG:
         """
         with torch.no_grad():  # the TD target from the target networks, clipped like baselines'
             q2 = self.critic_target(b.x2, self.actor_target(b.x2))
-            y = (b.r.unsqueeze(-1) + self.gamma * q2).clamp(-self.clip_return, 0.0)
+            disc = self.gamma if b.d is None else b.d.unsqueeze(-1)
+            y = (b.r.unsqueeze(-1) + disc * q2).clamp(-self.clip_return, 0.0)
         q = self.critic(b.x, b.u)
         critic_loss = (y - q).pow(2).mean()
         pi = self.actor(b.x)

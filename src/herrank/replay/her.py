@@ -57,6 +57,8 @@ def sample_her_transitions(
     episode_p: np.ndarray | None = None,
     relabel_mask: np.ndarray | None = None,
     episode_cdf: np.ndarray | None = None,
+    n_step: int = 1,
+    gamma: float = 0.98,
 ) -> dict[str, np.ndarray]:
     """Sample ``batch_size`` transitions from the first ``n_episodes`` stored episodes.
 
@@ -73,10 +75,18 @@ def sample_her_transitions(
         relabel_mask: optional per-episode booleans; episodes marked False are never relabelled.
         episode_cdf: optionally, ``np.cumsum(episode_p)`` computed once by the caller (it saves an
             O(n_episodes) pass per batch when the probabilities change less often than batches).
+        n_step: steps of the return (multi-step HER, Yang et al. 2021). Above 1, ``reward`` is
+            ``sum_i gamma^i r_{t+i}`` over the ``k = min(n_step, T - t)`` steps left, each
+            reward recomputed for the (relabelled) goal, ``next_observation`` is the observation
+            at ``t + k`` and ``discount`` is ``gamma^k``, the weight of the bootstrapped value.
+            No random draw depends on it, so the batch is otherwise the one-step batch.
+        gamma: the discount of the multi-step return (unused at ``n_step = 1``).
 
     Returns:
         ``observation, next_observation, achieved_goal, next_achieved_goal, desired_goal,
-        action, reward`` plus the bookkeeping arrays ``episode``, ``t`` and ``relabelled``.
+        action, reward`` plus the bookkeeping arrays ``episode``, ``t`` and ``relabelled``
+        (and ``discount`` when ``n_step > 1``). ``next_achieved_goal`` is always the one at
+        ``t + 1``.
     """
     strategy = GoalStrategy.parse(strategy)
     horizon = episodes["action"].shape[1]
@@ -107,18 +117,31 @@ def sample_her_transitions(
     if relabel.any():
         goal[relabel] = np.take(ag, (ep * (horizon + 1) + t_goal)[relabel], axis=0)
     next_ag = np.take(ag, i + 1, axis=0)
-    return {
+    reward = np.asarray(reward_fn(next_ag, goal, {}), dtype=np.float32).reshape(batch_size)
+    out = {
         "observation": np.take(obs, i, axis=0),
         "next_observation": np.take(obs, i + 1, axis=0),
         "achieved_goal": np.take(ag, i, axis=0),
         "next_achieved_goal": next_ag,
         "desired_goal": goal,
         "action": np.take(_rows(episodes["action"]), j, axis=0),
-        "reward": np.asarray(reward_fn(next_ag, goal, {}), dtype=np.float32).reshape(batch_size),
+        "reward": reward,
         "episode": ep,
         "t": t,
         "relabelled": relabel,
     }
+    if n_step > 1:
+        steps = np.minimum(n_step, horizon - t)  # k: the steps left in the episode, at most n
+        ret = reward.astype(np.float64)
+        for s in range(1, n_step):
+            live = steps > s
+            r_s = np.asarray(reward_fn(np.take(ag, np.minimum(i + 1 + s, ag.shape[0] - 1), axis=0),
+                                       goal, {}), dtype=np.float64).reshape(batch_size)
+            ret += np.where(live, gamma**s * r_s, 0.0)
+        out["reward"] = ret.astype(np.float32)
+        out["next_observation"] = np.take(obs, i + steps, axis=0)
+        out["discount"] = np.power(gamma, steps).astype(np.float32)
+    return out
 
 
 def _rows(a: np.ndarray) -> np.ndarray:

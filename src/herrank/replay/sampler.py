@@ -110,12 +110,18 @@ class HERSampler:
         strategy: the HER goal strategy.
         replay_k: HER's ratio ``k``.
         scheme: how episodes are weighted and which are relabelled.
+        transition_filter: drop transitions whose next achieved goal is this far from the goal.
+        goal_filter: drop relabelled transitions whose goal is this far from the episode's.
+        n_step: steps of the return the critic learns from (1: one-step TD).
+        gamma: the discount of that return.
     """
 
     def __init__(self, buffer: EpisodeBuffer, reward_fn: RewardFn, strategy: GoalStrategy,
                  replay_k: int, scheme: SamplingScheme, transition_filter: float = 0.0,
-                 goal_filter: float = 0.0) -> None:
+                 goal_filter: float = 0.0, n_step: int = 1, gamma: float = 0.98) -> None:
         self.buffer, self.reward_fn, self.strategy = buffer, reward_fn, strategy
+        #: Steps of the critic's return and its discount (:func:`sample_her_transitions`).
+        self.n_step, self.gamma = n_step, gamma
         self.replay_k, self.scheme = replay_k, scheme
         #: Drop transitions whose next achieved goal is this far from their goal (0: off).
         self.transition_filter = transition_filter
@@ -146,7 +152,8 @@ class HERSampler:
         """A training batch of ``batch_size`` transitions (with HER relabelling)."""
         batch = sample_her_transitions(self.buffer.data, self.buffer.size, batch_size, rng,
                                        self.reward_fn, self.strategy, self.replay_k,
-                                       episode_cdf=self._cdf, relabel_mask=self.relabel_mask)
+                                       episode_cdf=self._cdf, relabel_mask=self.relabel_mask,
+                                       n_step=self.n_step, gamma=self.gamma)
         if self.transition_filter or self.goal_filter:
             batch = self._filtered(batch)
         self.sampled += batch["relabelled"].size

@@ -117,7 +117,7 @@ class FusedUpdate:
             layers = self.layers
             loss, q, grads = critic_grads(layers["actor_target"], layers["critic_target"], layers["critic"],
                                           batch.x, batch.x2, batch.u, batch.r, self.gamma,
-                                          self.clip_return, self.max_u)
+                                          self.clip_return, self.max_u, batch.d)
         set_grads(self.critic_params, grads)
         return loss, q
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, Optional
 
 import torch
 from torch import Tensor
@@ -89,15 +89,20 @@ def critic_grads(actor_target: tuple[list[Tensor], list[Tensor]],
                  critic_target: tuple[list[Tensor], list[Tensor]],
                  critic: tuple[list[Tensor], list[Tensor]], x: Tensor, x2: Tensor, u: Tensor,
                  r: Tensor, gamma: float, clip_return: float,
-                 max_u: float) -> tuple[Tensor, Tensor, list[Tensor]]:
+                 max_u: float, discount: Optional[Tensor] = None,  # noqa: UP045 - TorchScript
+                 ) -> tuple[Tensor, Tensor, list[Tensor]]:
     """Critic loss ``mean((clip(r + gamma Q'(x2, pi'(x2)), -clip_return, 0) - Q(x, u))^2)``,
-    ``Q(x, u)`` and the critic's parameter gradients."""
+    ``Q(x, u)`` and the critic's parameter gradients. A per-transition ``discount`` (multi-step
+    returns) takes ``gamma``'s place."""
     a2 = torch.tanh(mlp_forward(actor_target[0], actor_target[1], x2)[-1])
     if max_u != 1.0:
         a2 = (max_u * a2) / max_u
         u = u / max_u
     q2 = mlp_forward(critic_target[0], critic_target[1], torch.cat([x2, a2], -1))[-1]
-    y = (r.unsqueeze(-1) + gamma * q2).clamp(-clip_return, 0.0)
+    if discount is None:
+        y = (r.unsqueeze(-1) + gamma * q2).clamp(-clip_return, 0.0)
+    else:
+        y = (r.unsqueeze(-1) + discount.unsqueeze(-1) * q2).clamp(-clip_return, 0.0)
     acts = mlp_forward(critic[0], critic[1], torch.cat([x, u], -1))
     q = acts[-1]
     d = y - q
