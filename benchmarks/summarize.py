@@ -1211,6 +1211,11 @@ def main() -> None:
     splice(ROOT / "docs" / "ranking.md", "rank-edges", rank_edges())
     splice(ROOT / "docs" / "throughput.md", "port-timing", port_timing())
     splice(ROOT / "docs" / "sweeps.md", "sweep-plan", sweep_plan())
+    import fast_screen
+    import throughput_doc
+
+    throughput_doc.main()
+    splice(ROOT / "docs" / "fast.md", "fast-screen", fast_screen.markdown(fast_screen.load()))
     print(head)
 
 

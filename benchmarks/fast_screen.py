@@ -1,0 +1,251 @@
+"""The `fast` preset's screen on FetchPush-v4: episodes and wall-clock to a 5-epoch mean test
+success of 0.5, per screened configuration, against the baselines preset.
+
+Screened runs come from ``herrank sweep specs/fast-screen-*.toml`` (each stops at 0.5 with
+``--target-success 0.5``, or is censored at its epoch cap); their CSVs are committed under
+``benchmarks/results/screen/<screen>/FetchPush-v4/<variant>/seed<k>/``. The baselines
+reference is the ten committed baselines-faithful FetchPush seeds (episodes) and, for minutes,
+the seconds per epoch of a baselines run measured on this host beside a screened run
+(``screen/baselines-timing``), since the committed seeds ran on other hosts and loads.
+
+    python benchmarks/fast_screen.py                 # table, JSON, plot and docs/fast.md
+    python benchmarks/fast_screen.py --measure-sb3   # first time the SB3 peer on this host
+
+Writes ``benchmarks/results/screen/screen.json``, ``screen.png`` and the generated block of
+``docs/fast.md``. Every figure is computed with :mod:`herrank.stats` from the CSVs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+RES = HERE / "results"
+SCREEN = RES / "screen"
+ENV = "FetchPush-v4"
+LEVEL = 0.5
+#: SB3 speed of the issue's reference host (steps/s); normalised minutes = minutes x (SB3 here / this).
+SB3_REFERENCE = 130.0
+#: Fields that say how a run was executed or named, not what it learns.
+NOT_LEARNING = {"seed", "epochs", "label", "target_success", "torch_threads", "parallel_update",
+                "vector_mode", "fast_env", "save_buffer", "env_id", "log_episodes"}
+
+sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(ROOT / "src"))
+
+from herrank import stats  # noqa: E402
+from herrank.config import TrainConfig, preset  # noqa: E402
+
+
+def changes(config: dict[str, Any]) -> str:
+    """What a run's config changes from the baselines preset, as flags."""
+    base = dataclasses.asdict(TrainConfig(env_id=ENV).replace(**preset("baselines", ENV)))
+    diff = [f"--{k.replace('_', '-')} {v}" for k, v in config.items()
+            if k not in NOT_LEARNING and k in base and base[k] != v]
+    return " ".join(diff) or "(baselines)"
+
+
+def seed_dirs(variant_dir: Path) -> list[Path]:
+    """The seed directories of one screened variant, in seed order."""
+    return sorted((d for d in variant_dir.glob("seed*") if (d / "progress.csv").exists()),
+                  key=lambda d: int(d.name.removeprefix("seed")))
+
+
+def reference() -> dict[str, Any]:
+    """The baselines preset: the ten committed seeds' episodes to the level, and this host's
+    measured seconds per epoch."""
+    from summarize import pooled_push
+
+    runs = pooled_push()
+    reach = [stats.first_reach(r, LEVEL) for r in runs]
+    timing = sorted(SCREEN.glob(f"baselines-timing/{ENV}/*/seed*"))
+    epoch_s = None
+    if timing:
+        walls = np.concatenate([np.diff(np.concatenate([[0.0], stats.load_run(d).wall_s])) for d in timing])
+        epoch_s = float(np.median(walls))
+    return {"runs": len(runs), "episodes": [r.episodes for r in reach], "censored": [r.censored for r in reach],
+            "epoch_s_here": epoch_s, "timing_runs": [d.relative_to(ROOT).as_posix() for d in timing]}
+
+
+def screened(ref: dict[str, Any]) -> list[dict[str, Any]]:
+    """One row per screened configuration."""
+    rows = []
+    ref_ep = np.array(ref["episodes"], float)
+    for vdir in sorted(SCREEN.glob(f"*/{ENV}/*")):
+        if vdir.parent.parent.name == "baselines-timing":
+            continue
+        dirs = seed_dirs(vdir)
+        if not dirs:
+            continue
+        runs = [stats.load_run(d) for d in dirs]
+        cfg = json.loads((dirs[0] / "config.json").read_text())
+        cap = int(cfg["epochs"]) * int(cfg["n_cycles"]) * int(cfg["rollout_batch_size"])
+        seeds = []
+        for d, r in zip(dirs, runs, strict=True):
+            reach = stats.first_reach(r, LEVEL, horizon=cap)
+            done = reach.censored is False or int(r.episodes[-1]) >= cap
+            idx = (reach.epoch or len(r)) - 1
+            epoch_s = np.diff(np.concatenate([[0.0], r.wall_s]))
+            seeds.append({"seed": d.name, "episodes": reach.episodes, "censored": reach.censored,
+                          "finished": bool(done), "minutes": float(r.wall_s[idx]) / 60,
+                          "epoch_s": float(np.median(epoch_s)), "epochs_logged": len(r)})
+        fin = [s for s in seeds if s["finished"]]
+        row: dict[str, Any] = {"screen": vdir.parent.parent.name, "variant": vdir.name, "changes": changes(cfg),
+                               "episodes_cap": cap, "seeds": seeds}
+        if len(fin) >= 2:
+            ep = np.array([s["episodes"] for s in fin], float)
+            mins = np.array([s["minutes"] for s in fin], float)
+            row["episodes_iqm"] = dataclasses.asdict(stats.iqm_ci(ep))
+            row["minutes_iqm"] = dataclasses.asdict(stats.iqm_ci(mins))
+            row["episode_ratio"] = dataclasses.asdict(stats.ratio_ci(ref_ep, ep))
+            if ref["epoch_s_here"]:
+                per_ep = ref["epoch_s_here"] / 100
+                row["minute_ratio"] = dataclasses.asdict(stats.ratio_ci(ref_ep * per_ep / 60, mins))
+        rows.append(row)
+    return rows
+
+
+def measure_sb3(cycles: int) -> dict[str, Any]:
+    """The throughput benchmark's SB3 peer (fair DDPG + HER, 2 threads) on this host."""
+    from throughput import bench_sb3
+
+    os.environ.setdefault("OMP_NUM_THREADS", "2")
+    r = bench_sb3(cycles, threads=2)
+    return {"steps_per_s": r["steps_per_s"], "cycles": cycles, "threads": 2, "measured_unix": time.time(),
+            "host": {"cpu": platform.processor() or platform.machine(),
+                     "load_avg_1min": os.getloadavg()[0]},
+            "command": f"python benchmarks/fast_screen.py --measure-sb3 --sb3-cycles {cycles}"}
+
+
+def plot(rows: list[dict[str, Any]], ref: dict[str, Any], out: Path) -> None:
+    """Median and IQR of the smoothed success of each screened variant, per episode and per
+    minute, beside the baselines seeds (their minutes at this host's measured epoch time)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from summarize import pooled_push
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+
+    def band(runs: list[stats.Run], label: str, per_epoch_min: float | None) -> None:
+        n = max(len(r) for r in runs)
+        curves = np.full((len(runs), n), np.nan)
+        for i, r in enumerate(runs):
+            s = [float(x) for x in stats.smoothed(r)]
+            curves[i, :len(s)] = s
+            curves[i, len(s):] = s[-1] if r.episodes[-1] < n * 100 else np.nan  # a stopped run holds its level
+        med, lo, hi = (np.nanpercentile(curves, q, axis=0) for q in (50, 25, 75))
+        ep = np.arange(1, n + 1) * int(runs[0].episodes[0])
+        minutes = (np.arange(1, n + 1) * per_epoch_min if per_epoch_min is not None else
+                   np.nanmedian([np.pad(r.wall_s, (0, n - len(r)), constant_values=np.nan) for r in runs], 0) / 60)
+        for ax, x in zip(axes, (ep, minutes), strict=True):
+            (line,) = ax.plot(x, med, label=label)
+            ax.fill_between(x, lo, hi, alpha=0.2, color=line.get_color())
+
+    band([r.truncated(100) for r in pooled_push()], f"baselines ({ref['runs']} seeds)",
+         ref["epoch_s_here"] / 60 if ref["epoch_s_here"] else None)
+    for row in rows:
+        dirs = [SCREEN / row["screen"] / ENV / row["variant"] / s["seed"] for s in row["seeds"]]
+        band([stats.load_run(d) for d in dirs], f"{row['variant']} ({len(dirs)} seeds)", None)
+    for ax, xl in zip(axes, ("training episodes", "minutes (this host, one core per run)"), strict=True):
+        ax.axhline(LEVEL, color="grey", lw=0.8, ls=":")
+        ax.set_xlabel(xl)
+        ax.set_ylabel("test success, 5-epoch mean (median, IQR)")
+        ax.set_title(ENV)
+    axes[0].set_xlim(0, 10_000)
+    axes[1].set_xlim(0, 100 * (ref["epoch_s_here"] or 60) / 60)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def markdown(d: dict[str, Any]) -> str:
+    """docs/fast.md's generated block."""
+    ref, sb3 = d["reference"], d.get("sb3")
+    ref_ep = np.array(ref["episodes"], float)
+    rq = stats.quartiles(ref_ep)
+    lines = []
+    if sb3:
+        lines.append(f"SB3 peer on this host (the throughput benchmark's fair DDPG + HER, 2 threads, "
+                     f"`{sb3['command']}`): **{sb3['steps_per_s']:.0f} steps/s**; normalised minutes = "
+                     f"minutes x {sb3['steps_per_s']:.0f} / {SB3_REFERENCE:.0f}.\n")
+    epoch_s = ref["epoch_s_here"]
+    lines.append(f"Episodes and minutes to a 5-epoch mean test success of {LEVEL} (`herrank.stats`: exact "
+                 "trailing mean of the integer test successes, 10 test episodes per 100 training episodes). "
+                 "Screened runs ran two at a time, one core and one torch thread each; minutes are each run's "
+                 f"own wall-clock at the crossing. baselines: the {ref['runs']} committed seeds' episodes"
+                 + (f" and, for minutes, {epoch_s:.1f} s per epoch measured here the same way "
+                    f"({', '.join(f'`{t}`' for t in ref['timing_runs'])})" if epoch_s else "")
+                 + ". A censored seed (never reached within the cap) counts as the cap, so its ratio is an upper "
+                 "bound. Ratio = IQM(baselines) / IQM(variant), above 1 is faster; 95 % stratified-bootstrap "
+                 "intervals (rliable).\n")
+    lines.append("| configuration | changes from baselines | seeds | episodes per seed | episodes: median (IQR); IQM [95 % CI] "
+                 "| minutes: median (IQR); IQM [95 % CI] | s per epoch | episode ratio [95 % CI] | minute ratio [95 % CI] |")
+    lines.append("|---|---|---|---|---|---|---|---|---|")
+    ref_min = ref_ep * epoch_s / 100 / 60 if epoch_s else None
+    per_ref = ", ".join(f"{int(e):,}" + ("*" if c else "") for e, c in zip(ref["episodes"], ref["censored"], strict=True))
+    minutes = (f"{np.median(ref_min):.1f}; {stats.iqm_ci(ref_min).text('{:.1f}')}" if ref_min is not None else "-")
+    lines.append(f"| baselines | (baselines) | {ref['runs']} | {per_ref} | {rq[0]:,.0f} ({rq[1]:,.0f}-{rq[2]:,.0f}); "
+                 f"{stats.iqm_ci(ref_ep).text()} | {minutes} | {f'{epoch_s:.1f}' if epoch_s else '-'} | 1 | 1 |")
+    for row in d["rows"]:
+        fin = [s for s in row["seeds"] if s["finished"]]
+        per = ", ".join((f"{s['episodes']:,}" + ("*" if s["censored"] else "")) if s["finished"]
+                        else f"running ({s['epochs_logged']} epochs)" for s in row["seeds"])
+        if "episodes_iqm" in row:
+            ep = np.array([s["episodes"] for s in fin], float)
+            mi = np.array([s["minutes"] for s in fin], float)
+            q, qm = stats.quartiles(ep), stats.quartiles(mi)
+            e = stats.Estimate(**row["episodes_iqm"])
+            m = stats.Estimate(**row["minutes_iqm"])
+            er = stats.Estimate(**row["episode_ratio"])
+            mr = stats.Estimate(**row["minute_ratio"]) if "minute_ratio" in row else None
+            cells = (f"{q[0]:,.0f} ({q[1]:,.0f}-{q[2]:,.0f}); {e.text()} | {qm[0]:.1f} ({qm[1]:.1f}-{qm[2]:.1f}); "
+                     f"{m.text('{:.1f}')} | {np.median([s['epoch_s'] for s in row['seeds']]):.1f} | {er.text('{:.2f}')}x | "
+                     + (f"{mr.text('{:.2f}')}x" if mr else "-"))
+        else:
+            cells = "- | - | - | - | -"
+        lines.append(f"| `{row['variant']}` | `{row['changes']}` | {len(fin)} of {len(row['seeds'])} | {per} | {cells} |")
+    lines.append("\n\\* censored at the run's cap (never reached). ![screen](../benchmarks/results/screen/screen.png)\n")
+    return "\n".join(lines) + "\n"
+
+
+def load() -> dict[str, Any]:
+    """The committed screen.json (what :func:`main` last wrote)."""
+    return json.loads((SCREEN / "screen.json").read_text())
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point."""
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--measure-sb3", action="store_true", help="time the SB3 peer here first (about 1 minute)")
+    p.add_argument("--sb3-cycles", type=int, default=20, help="100-step cycles the SB3 peer is timed over")
+    args = p.parse_args(argv)
+    out = SCREEN / "screen.json"
+    old = json.loads(out.read_text()) if out.exists() else {}
+    sb3 = measure_sb3(args.sb3_cycles) if args.measure_sb3 else old.get("sb3")
+    ref = reference()
+    d = {"level": LEVEL, "env_id": ENV, "reference": ref, "rows": screened(ref), "sb3": sb3}
+    out.write_text(json.dumps(d, indent=1) + "\n")
+    plot(d["rows"], ref, SCREEN / "screen.png")
+    from summarize import splice
+
+    splice(ROOT / "docs" / "fast.md", "fast-screen", markdown(d))
+    print(markdown(d))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,147 @@
+"""The measured figures of docs/throughput.md's narrative, generated from the committed JSONs.
+
+Each function returns one block of the page (spliced between ``<!-- NAME:begin -->`` and
+``<!-- NAME:end -->``), so that no figure in the narrative is typed by hand. ``python
+benchmarks/summarize.py`` calls :func:`main`; it also runs on its own:
+
+    python benchmarks/throughput_doc.py
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parent.parent
+RES = ROOT / "benchmarks" / "results"
+DOC = ROOT / "docs" / "throughput.md"
+
+
+def _json(name: str) -> dict[str, Any] | None:
+    path = RES / name
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def _frac(pair: list[int]) -> str:
+    return f"{100 * pair[0] / pair[1]:.0f} %"
+
+
+def denormal_figures() -> str:
+    """Denormal Adam moments after IEEE training, and the Adam and update times with and
+    without flushing (``denormals.json``)."""
+    d = _json("denormals.json")
+    if d is None:
+        return ""
+    ep = d["training_without_flush"]
+    first, last = ep[0], ep[-1]
+    m, s = d["median"], d["speedup"]
+    return (f"Training FetchPush in IEEE mode, {_frac(first['critic_adam'])} of the critic's Adam moments and "
+            f"{_frac(first['actor_adam'])} of the actor's were denormal after epoch {first['epoch']}, and "
+            f"{_frac(last['critic_adam'])} and {_frac(last['actor_adam'])} after epoch {last['epoch']} "
+            f"({last['updates']:,} updates; the weights had {last['weights'][0]}). From that state one Adam step took "
+            f"{m['critic_adam_ieee_ms']:.2f} ms (critic) and {m['actor_adam_ieee_ms']:.2f} ms (actor) against "
+            f"{m['critic_adam_flush_ms']:.2f} and {m['actor_adam_flush_ms']:.2f} ms with the flags "
+            f"({s['critic_adam']:.1f}x and {s['actor_adam']:.1f}x), and a one-process update, in runs of 40, "
+            f"{m['update_ieee_ms']:.1f} against {m['update_flush_ms']:.1f} ms ({s['update']:.2f}x; `{d['command']}`, "
+            f"`benchmarks/results/denormals.json`, medians of {d['reps']} interleaved reps, {d.get('note', '')}).\n")
+
+
+def helper_placement() -> str:
+    """The Adam-placement comparison of the helper process (``helper_adam_placement.json``)."""
+    d = _json("helper_adam_placement.json")
+    if d is None:
+        return ""
+    pairs = d["speedup_per_pair"]
+    above = sum(1 for x in pairs if x > 1)
+    return (f"With the critic's step back in the learner and the actor's in the helper (this version), herrank "
+            f"ran {d['speedup_median']:.2f}x as fast as with both in the helper: the median of {len(pairs)} "
+            f"alternating pairs in fresh processes (pairs from {min(pairs):.2f} to {max(pairs):.2f}, {above} of "
+            f"{len(pairs)} above 1; `benchmarks/results/helper_adam_placement.json`).\n")
+
+
+def env_step_figures() -> str:
+    """Env step, acting, rollouts per vector mode and pipe round trips (``env_step.json``)."""
+    d = _json("env_step.json")
+    if d is None:
+        return ""
+    raw, roll, pipe = d["raw_median"], d["median_rollout_ms_per_step"], d["pipe_round_trip_after_1ms_idle_us"]
+    sp = d["rollout_speedup_over_sync"]
+    return (f"Measured by `{d['command']}` (`benchmarks/results/env_step.json`, medians of {d['reps']} reps, "
+            f"{d.get('note', '')}):\n\n"
+            f"- one FetchPush step, both envs given the same actions from the same states: "
+            f"{raw['unwrapped_step_ms']:.2f} ms stock, {raw['unwrapped_step_fast_ms']:.2f} ms with herrank's Fetch "
+            f"step, {raw['mj_step_x_substeps_ms']:.2f} ms of it MuJoCo's substeps;\n"
+            f"- one action right after a MuJoCo step: {raw['act_numpy_us']:.0f} us with `RowActor` against "
+            f"{raw['act_torch_us']:.0f} us through torch;\n"
+            f"- a whole exploring rollout of {d['envs']} envs, per step of the batch: "
+            + ", ".join(f"{roll[k]:.2f} ms `{k}`" for k in ("sync", "async", "split", "episodes") if k in roll)
+            + f" (`episodes` {sp['episodes']:.2f}x `sync`);\n"
+            f"- a pipe round trip to a process that sat idle for 1 ms: {pipe['blocking']:.0f} us when both "
+            f"sides block, {pipe['spinning']:.0f} us when they spin first.\n")
+
+
+def actor_rounding() -> str:
+    """How far the row-by-row actor is from the batched torch forward (``numbers_by_commit.json``)."""
+    d = _json("numbers_by_commit.json")
+    if d is None or "actor_rounding" not in d:
+        return ""
+    a = d["actor_rounding"]
+    return (f"On the same weights and inputs, torch on a batch of two rows and `RowActor` differ by at most "
+            f"{a['max_abs_diff']:.1e} in an action (median {a['median_abs_diff']:.1e}; {a['calls']:,} calls on "
+            f"random weights; `actor_rounding` in `benchmarks/results/numbers_by_commit.json`).\n")
+
+
+def bf16_figures() -> str:
+    """GEMM rates and update times in float32 and bf16 (``update_kernels_parallel_t1.json``)."""
+    d = _json("update_kernels_parallel_t1.json")
+    if d is None:
+        return ""
+    m = d["median"]
+    return (f"A bfloat16 256^3 GEMM ran at {m['gemm_bf16_gflops']:.0f} GFLOP/s against {m['gemm_fp32_gflops']:.0f} "
+            f"in float32 ({m['gemm_bf16_gflops'] / m['gemm_fp32_gflops']:.1f}x). A whole update gains less: "
+            f"{m['update_fp32_ms']:.1f} -> {m['update_bf16_matmul_ms']:.1f} ms on one core "
+            f"({m['update_fp32_ms'] / m['update_bf16_matmul_ms']:.2f}x), {m['update_fp32_parallel_ms']:.1f} -> "
+            f"{m['update_bf16_matmul_parallel_ms']:.1f} ms with the helper (`{d['command']}`, "
+            f"`benchmarks/results/update_kernels_parallel_t1.json`).\n")
+
+
+def cost_breakdown() -> str:
+    """Where a cycle's time goes in the exact two-core setting, and the update's GEMM share."""
+    t = _json("throughput_t1_par_episodes_third.json")
+    k = _json("update_kernels_parallel_t1.json")
+    p = _json("update_kernels_t1.json")
+    if t is None or k is None or p is None:
+        return ""
+    h = t["herrank"]["median"]
+    km, prof = k["median"], p["profile"]
+    gemm_half_ms = k["update_gflop"] / 2 / km["gemm_fp32_gflops"] * 1e3
+    return (f"In the exact setting (`benchmarks/results/throughput_t1_par_episodes_third.json`), a cycle's time is "
+            f"{100 * h['share_update']:.0f} % updates ({h['update_ms']:.1f} ms each in that invocation; "
+            f"{100 * h['share_helper_wait']:.1f} % of the time is the learner waiting for the helper), "
+            f"{100 * h['share_sample']:.0f} % sampling and preparing the next batch, {100 * h['share_env']:.0f} % env "
+            f"steps and {100 * h['share_inference']:.0f} % the actor. One update in one process takes "
+            f"{km['update_fp32_ms']:.1f} ms (`update_kernels_parallel_t1.json`), and a profile of it "
+            f"(`update_kernels_t1.json`) puts {100 * prof['gemm_ms'] / prof['profiled_update_ms']:.0f} % of its time "
+            f"under the profiler ({prof['gemm_ms']:.1f} of {prof['profiled_update_ms']:.1f} ms) in the GEMMs. With "
+            f"the helper an update takes {km['update_fp32_parallel_ms']:.1f} ms ({k['parallel_speedup_fp32']:.2f}x; "
+            f"that benchmark has no sampling on the learner's side). Each process's half is about "
+            f"{k['update_gflop'] / 2:.2f} GFLOP of GEMMs, {gemm_half_ms:.1f} ms at that run's GEMM rate "
+            f"({km['gemm_fp32_gflops']:.0f} GFLOP/s), plus its share of the other ops.\n")
+
+
+BLOCKS = {"denormal-figures": denormal_figures, "helper-placement": helper_placement,
+          "env-step-figures": env_step_figures, "actor-rounding": actor_rounding,
+          "bf16-figures": bf16_figures, "cost-breakdown": cost_breakdown}
+
+
+def main() -> None:
+    """Splice every block into docs/throughput.md."""
+    from summarize import splice
+
+    for tag, fn in BLOCKS.items():
+        splice(DOC, tag, fn())
+
+
+if __name__ == "__main__":
+    main()
