@@ -1211,10 +1211,10 @@ def main() -> None:
     splice(ROOT / "docs" / "ranking.md", "rank-edges", rank_edges())
     splice(ROOT / "docs" / "throughput.md", "port-timing", port_timing())
     splice(ROOT / "docs" / "sweeps.md", "sweep-plan", sweep_plan())
+    import doc_figures
     import fast_screen
-    import throughput_doc
 
-    throughput_doc.main()
+    doc_figures.main()
     splice(ROOT / "docs" / "fast.md", "fast-screen", fast_screen.markdown(fast_screen.load()))
     print(head)
 

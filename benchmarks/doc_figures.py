@@ -1,10 +1,11 @@
-"""The measured figures of docs/throughput.md's narrative, generated from the committed JSONs.
+"""The measured figures of the docs' narratives (docs/throughput.md, ercnn.md, handle.md),
+generated from the committed result files.
 
-Each function returns one block of the page (spliced between ``<!-- NAME:begin -->`` and
+Each function returns one block of a page (spliced between ``<!-- NAME:begin -->`` and
 ``<!-- NAME:end -->``), so that no figure in the narrative is typed by hand. ``python
 benchmarks/summarize.py`` calls :func:`main`; it also runs on its own:
 
-    python benchmarks/throughput_doc.py
+    python benchmarks/doc_figures.py
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 RES = ROOT / "benchmarks" / "results"
-DOC = ROOT / "docs" / "throughput.md"
+DOCS = ROOT / "docs"
 
 
 def _json(name: str) -> dict[str, Any] | None:
@@ -130,17 +131,50 @@ def cost_breakdown() -> str:
             f"({km['gemm_fp32_gflops']:.0f} GFLOP/s), plus its share of the other ops.\n")
 
 
-BLOCKS = {"denormal-figures": denormal_figures, "helper-placement": helper_placement,
-          "env-step-figures": env_step_figures, "actor-rounding": actor_rounding,
-          "bf16-figures": bf16_figures, "cost-breakdown": cost_breakdown}
+def fit_cost() -> str:
+    """CPU per training image of each ER-CNN fit preset (``ercnn/fit_cost.json``)."""
+    d = _json("ercnn/fit_cost.json")
+    if d is None:
+        return ""
+    rows = [r for r in d["rows"] if r["task"] == "rank"]
+    by = {r["preset"]: r for r in rows}
+    if "paper" not in by or "cpu" not in by:
+        return ""
+    p, c = by["paper"], by["cpu"]
+    return (f"Measured by `python benchmarks/ercnn_fit_cost.py --reps {d['reps']}` (`benchmarks/results/ercnn/fit_cost.json`: "
+            f"forward, loss, backward and optimiser step at each preset's batch and input size, medians of {d['reps']} steps, "
+            f"{d['threads']} thread): the `paper` preset ({p['input_size']}x{p['input_size']}, batch {p['batch_size']}) costs "
+            f"{1e3 * p['cpu_s_per_image']:.0f} ms of CPU per training image ({1e3 * p['s_per_image']:.0f} ms of wall-clock "
+            f"in that measurement), so its samples take about {p['cpu_hours_for_preset']:.0f} CPU hours; "
+            f"the `cpu` preset ({c['input_size']}x{c['input_size']}, batch {c['batch_size']}) "
+            f"{1e3 * c['cpu_s_per_image']:.0f} ms ({c['cpu_hours_for_preset']:.2f} CPU hours).\n")
+
+
+def handle_rule150() -> str:
+    """The accuracy of the first handle-labelling rule's fit (``handle/ablation-rule150``)."""
+    d = _json("handle/ablation-rule150/eval_test.json")
+    if d is None:
+        return ""
+    v = d["val"]
+    return (f"A first rule (150 px, centre anywhere) made the task ill-posed at the boundary: a detector fitted on it "
+            f"reached {100 * v['accuracy']:.1f} % on {v['n']} held-out frames "
+            f"(`benchmarks/results/handle/ablation-rule150/eval_test.json`), its errors on tiny handles and handles "
+            f"cut by the frame edge (read off its per-frame predictions at the time, which were not kept).\n")
+
+
+#: (page, block tag, generator) of every generated narrative figure.
+BLOCKS = (("throughput.md", "denormal-figures", denormal_figures), ("throughput.md", "helper-placement", helper_placement),
+          ("throughput.md", "env-step-figures", env_step_figures), ("throughput.md", "actor-rounding", actor_rounding),
+          ("throughput.md", "bf16-figures", bf16_figures), ("throughput.md", "cost-breakdown", cost_breakdown),
+          ("ercnn.md", "fit-cost", fit_cost), ("handle.md", "handle-rule150", handle_rule150))
 
 
 def main() -> None:
-    """Splice every block into docs/throughput.md."""
+    """Splice every block into its page."""
     from summarize import splice
 
-    for tag, fn in BLOCKS.items():
-        splice(DOC, tag, fn())
+    for page, tag, fn in BLOCKS:
+        splice(DOCS / page, tag, fn())
 
 
 if __name__ == "__main__":
