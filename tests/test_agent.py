@@ -98,16 +98,15 @@ def test_direct_fused_adam_step_is_optimizer_step(weight_decay: float) -> None:
     nets[1].load_state_dict(nets[0].state_dict())
     opts = [torch.optim.Adam(n.parameters(), lr=1e-2, weight_decay=weight_decay, fused=True) for n in nets]
     x = torch.randn(32, 5)
-    for step in range(4):  # the first step creates the state (through opt.step), the rest are direct
+    def no_fallback() -> None:
+        raise AssertionError("adam_step fell back to Optimizer.step")
+
+    opts[1].step = no_fallback  # type: ignore[method-assign]
+    for _ in range(4):  # the first step creates the state (opt.step / init_adam_state), the rest step it
         for i, (net, opt) in enumerate(zip(nets, opts, strict=True)):
             zero_grad(list(net.parameters()))
             net(x).square().mean().backward()
             opt.step() if i == 0 else adam_step(opt)
-        if step == 0:
-            def no_fallback() -> None:
-                raise AssertionError("adam_step fell back to Optimizer.step")
-
-            opts[1].step = no_fallback  # type: ignore[method-assign]
     for a, b in zip(nets[0].parameters(), nets[1].parameters(), strict=True):
         assert torch.equal(a, b)
         sa, sb = opts[0].state[a], opts[1].state[b]
@@ -274,3 +273,37 @@ def test_reference_update_refuses_the_helper_process() -> None:
 
     with pytest.raises(UsageError, match="parallel-update"):
         TrainConfig(update_kernel="reference", parallel_update=True).validate()
+
+
+def test_skipping_the_dynamo_wrappers_keeps_adam_and_imports_no_dynamo() -> None:
+    """In a fresh process, ``skip_dynamo_wrappers`` lets the optimiser methods run without
+    importing ``torch._dynamo``, and an Adam step and its state round trip are unchanged."""
+    import subprocess
+    import sys
+
+    code = ("import sys, torch\n"
+            "from herrank.core.runtime import skip_dynamo_wrappers\n"
+            "assert skip_dynamo_wrappers() >= 4\n"
+            "torch.manual_seed(0)\n"
+            "m = torch.nn.Linear(3, 2)\n"
+            "opt = torch.optim.Adam(m.parameters(), lr=1e-2, fused=True)\n"
+            "from herrank.agent.fast.adam import adam_step\n"
+            "for _ in range(3):\n"
+            "    opt.zero_grad(); m(torch.ones(4, 3)).square().sum().backward(); adam_step(opt)\n"
+            "opt.load_state_dict(opt.state_dict())\n"
+            "from herrank.agent.ddpg import DDPG\n"
+            "from herrank.config import TrainConfig\n"
+            "from herrank.envs.make import EnvInfo\n"
+            "a = DDPG(EnvInfo(obs_dim=3, goal_dim=2, act_dim=2, max_u=1.0, horizon=10), TrainConfig(hidden=8), 0.9)\n"
+            "b = {'observation': torch.ones(4, 3).numpy(), 'next_observation': torch.ones(4, 3).numpy(),\n"
+            "     'desired_goal': torch.ones(4, 2).numpy(), 'action': torch.zeros(4, 2).numpy(), 'reward': -torch.ones(4).numpy()}\n"
+            "a.update(b); a.load_state_dict(a.state_dict()); a.update(b)\n"
+            "assert 'torch._dynamo' not in sys.modules\n"
+            "print(repr(m.weight.detach().sum().item()), repr(a.critic.state_dict()['net.0.weight'].sum().item()))\n")
+    skipped = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert skipped.returncode == 0, skipped.stderr
+    plain = subprocess.run([sys.executable, "-c", code.replace("assert skip_dynamo_wrappers() >= 4\n", "")
+                            .replace("assert 'torch._dynamo' not in sys.modules\n", "")],
+                           capture_output=True, text=True, timeout=120)
+    assert plain.returncode == 0, plain.stderr
+    assert skipped.stdout == plain.stdout

@@ -194,6 +194,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
             raise UsageError("--run-dir is required (or --resume RUN_DIR)")
         cfg = _new_config(args.preset, given)
         run_dir = args.run_dir
+    from herrank.core.runtime import skip_dynamo_wrappers
+
+    skip_dynamo_wrappers()  # this process never compiles: save importing torch._dynamo
     trainer = Trainer(cfg, run_dir, resume=args.resume is not None, force=args.force,
                       progress=not args.no_progress, tensorboard=not args.no_tensorboard)
     if line is not None:  # said once the run is set up, so that a bad flag still gives one line

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import sys
 from collections.abc import Iterator
 
 import torch
@@ -32,3 +33,28 @@ def headless_gl() -> None:
     MuJoCo picks its backend when it is first imported, so every path that renders calls this
     before importing mujoco (or anything that does)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+def skip_dynamo_wrappers() -> int:
+    """Let ``torch.optim.Optimizer``'s dynamo-disabled methods run without importing
+    ``torch._dynamo`` (a few seconds of a process's start-up, for a compiler herrank never uses).
+
+    torch wraps ``Optimizer.add_param_group``, ``zero_grad``, ``state_dict`` and
+    ``load_state_dict`` in ``torch._compile._disable_dynamo``, whose wrapper imports
+    ``torch._dynamo`` on its first call and caches ``torch._dynamo.disable(fn)`` as
+    ``fn.__dynamo_disable``. Caching ``fn`` itself there instead runs the same function.
+    Only for processes that will not ``torch.compile`` (``herrank train`` calls it); does nothing
+    once ``torch._dynamo`` is imported. Returns how many methods it set."""
+    if "torch._dynamo" in sys.modules:
+        return 0
+    import torch._compile
+
+    code = torch._compile._disable_dynamo(lambda: None).__code__
+    n = 0
+    for cls in (torch.optim.Optimizer, torch.optim.Adam):
+        for value in vars(cls).values():
+            fn = getattr(value, "__wrapped__", None)
+            if getattr(value, "__code__", None) is code and fn is not None and getattr(fn, "__dynamo_disable", None) is None:
+                fn.__dynamo_disable = fn
+                n += 1
+    return n

@@ -23,6 +23,18 @@ def zero_grad(params: Iterable[torch.Tensor]) -> None:
         p.grad = None
 
 
+def init_adam_state(opt: torch.optim.Adam) -> None:
+    """Create each parameter's missing Adam state as a fused, non-amsgrad ``Adam.step`` does
+    on its first call (``step`` a float32 zero, zero moments), without calling it."""
+    for group in opt.param_groups:
+        for p in group["params"]:
+            st = opt.state[p]
+            if not st:
+                st["step"] = torch.zeros((), dtype=torch.float32, device=p.device)
+                st["exp_avg"] = torch.zeros_like(p, memory_format=torch.preserve_format)
+                st["exp_avg_sq"] = torch.zeros_like(p, memory_format=torch.preserve_format)
+
+
 def adam_step(opt: torch.optim.Adam) -> None:
     """``opt.step()``, by the direct fused kernel where that is the same computation."""
     if len(opt.param_groups) != 1 or opt._optimizer_step_pre_hooks or opt._optimizer_step_post_hooks:
@@ -35,10 +47,9 @@ def adam_step(opt: torch.optim.Adam) -> None:
             or not isinstance(lr, float) or any(p.grad is None or p.grad.is_sparse for p in params)):
         opt.step()
         return
-    states = [opt.state.get(p) for p in params]
-    if any(not st for st in states):  # the first step creates the state
-        opt.step()
-        return
+    if any(not opt.state.get(p) for p in params):  # the first step creates the state
+        init_adam_state(opt)
+    states = [opt.state[p] for p in params]
     steps = [st["step"] for st in states]  # type: ignore[index]
     beta1, beta2 = group["betas"]
     torch._foreach_add_(steps, 1)

@@ -27,7 +27,7 @@ from typing import Any
 import torch
 import torch.multiprocessing as mp
 
-from herrank.agent.fast.adam import adam_step
+from herrank.agent.fast.adam import adam_step, init_adam_state
 from herrank.agent.fast.grads import actor_grad_from_pi, actor_grad_to_pi, mlp_layers, set_grads
 from herrank.agent.fast.precision import flush_denormal, matmul_precision
 from herrank.agent.networks import Actor, Critic
@@ -40,14 +40,10 @@ POLL_S = 1.0
 
 def share_adam_state(opt: torch.optim.Adam) -> None:
     """Create ``opt``'s per-parameter state now (as its first step would) in shared memory."""
+    init_adam_state(opt)
     for group in opt.param_groups:
         for p in group["params"]:
-            st = opt.state[p]
-            if not st:
-                st["step"] = torch.zeros((), dtype=torch.float32)
-                st["exp_avg"] = torch.zeros_like(p, memory_format=torch.preserve_format)
-                st["exp_avg_sq"] = torch.zeros_like(p, memory_format=torch.preserve_format)
-            for t in st.values():
+            for t in opt.state[p].values():
                 t.share_memory_()
 
 
