@@ -624,12 +624,13 @@ def ercnn_runsplit(task: str) -> str:
     rows = []
     for fit in sorted(root.glob("fit-runsplit*/eval_test.json")):
         ev = json.loads(fit.read_text())
-        meta_f = root / "data-runsplit" / "dataset.json"
+        meta_f = root / fit.parent.name.replace("fit-", "data-", 1) / "dataset.json"
         meta = json.loads(meta_f.read_text()) if meta_f.exists() else {}
         t = ev["test"]
         acc, maj, bal = accuracy_triple(t)
         pc = ", ".join(f"{a:.2f}" if a is not None else "-" for a in t["per_class_accuracy"])
-        rows.append(f"| {fit.parent.name} ({ev['fit'].get('optimizer')}, {ev['fit']['input_size']}px, {ev['epochs']} epochs) | "
+        rows.append(f"| {fit.parent.name} ({ev['fit'].get('optimizer')}, {ev['fit']['input_size']}px, {ev['epochs']} epochs, "
+                    f"{meta.get('render_quality', 'full')} render) | "
                     f"{', '.join(Path(r).name for r in meta.get('test_runs', []))} | {t['n']} | **{100 * bal:.1f} %** | "
                     f"{100 * acc:.1f} % | {100 * maj:.1f} % | {pc} |")
     if not rows:

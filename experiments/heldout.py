@@ -9,6 +9,7 @@ Every step skips what is already done, so the command can be re-run until it is 
     python -m experiments.heldout gate     # gated pushing: none, oracle, the episode-split detector
     python -m experiments.heldout logs --task fetchpush   # FetchPush seeds 0-1, 20 epochs
     python -m experiments.heldout rank --task fetchpush   # seed 1 held out
+    python -m experiments.heldout rank --render lean      # the same from lean renders (-lean folders)
 
 Runs live under ``runs/heldout``; data set statistics, manifests, fit reports and gate results are
 copied to ``benchmarks/results/ercnn/<task>/`` (``data-runsplit``, ``fit-runsplit``) and
@@ -90,20 +91,22 @@ def step_logs(task: str) -> int:
     return rc
 
 
-def step_rank(task: str) -> None:
-    """The ER-CNN data set with the last seed's run held out, and the fit."""
+def step_rank(task: str, render: str = "full") -> None:
+    """The ER-CNN data set with the last seed's run held out, and the fit; ``render`` is the
+    data set's render quality (``lean``: folders and results end in ``-lean``)."""
     t = TASKS[task]
-    data, fit = RUNS / f"{task}-rank-data", RUNS / f"{task}-rank-fit"
+    tag = "" if render == "full" else f"-{render}"
+    data, fit = RUNS / f"{task}-rank-data{tag}", RUNS / f"{task}-rank-fit{tag}"
     if not (data / "manifest.csv").exists():
         herrank("dataset", "--from-run", *(str(log_run(task, s)) for s in t.seeds), "--test-run",
-                str(log_run(task, t.seeds[-1])), "--out", str(data), "--no-progress", "--force")
+                str(log_run(task, t.seeds[-1])), "--out", str(data), "--render", render, "--no-progress", "--force")
     for f in ("manifest.csv", "dataset.json"):
-        copy(data / f, results(task) / "data-runsplit" / f)
+        copy(data / f, results(task) / f"data-runsplit{tag}" / f)
     if not (fit / "eval_test.json").exists():
         resume = ["--resume"] if (fit / "checkpoints" / "last.pt").exists() else list(t.fit)
         herrank("fit-cnn", "--data", str(data), "--task", "rank", "--out", str(fit), "--no-progress", *resume)
     for f in ("eval_test.json", "confusion_test.png", "progress.csv", "skipped.json"):
-        copy(fit / f, results(task) / "fit-runsplit" / f)
+        copy(fit / f, results(task) / f"fit-runsplit{tag}" / f)
 
 
 def step_handle() -> None:
@@ -139,12 +142,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("step", choices=("logs", "rank", "handle", "gate", "all"))
     ap.add_argument("--task", choices=sorted(TASKS), default="door", help="logs, rank: the ER-CNN task")
     ap.add_argument("--episodes", type=int, default=100, help="gate: seeded episodes per gate")
+    ap.add_argument("--render", choices=("full", "lean"), default="full", help="rank: the data set's render quality")
     args = ap.parse_args(argv)
     for s in (["logs", "rank", "handle", "gate"] if args.step == "all" else [args.step]):
         if s == "logs" and step_logs(args.task):
             return 1
         if s == "rank":
-            step_rank(args.task)
+            step_rank(args.task, args.render)
         elif s == "handle":
             step_handle()
         elif s == "gate":

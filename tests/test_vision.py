@@ -396,3 +396,47 @@ def test_crop_then_resize_is_the_same_in_loader_and_ranker(tmp_path) -> None:
         resize(img, 16, (40, 40, 32))
     with pytest.raises(UsageError):
         parse_crop("1,2")
+
+
+def test_full_render_is_the_door_camera_and_lean_is_recorded_and_reused(door_run, tmp_path) -> None:
+    """``full`` renders the door's scene camera as ``render_camera`` does, bit for bit; ``lean``
+    (no shadows, no multisampling) renders other pixels of the same scene; a lean data set
+    records its quality, its fitted model carries it, and the CNN ranker renders lean from it."""
+    from herrank.vision.ranker import CNNRanker
+    from herrank.vision.render import SceneRenderer
+
+    with np.load(door_run / "episodes" / "epoch_00001.npz") as z:
+        states = z["sim_state"][:3]
+    env = gym.make(DOOR)
+    env.reset(seed=0)
+    full, lean = SceneRenderer(DOOR, 48, "full"), SceneRenderer(DOOR, 48, "lean")
+    try:
+        for s in states:
+            set_sim_state(env, s)
+            reference = env.unwrapped.render_camera("scene_cam", 48, 48)  # type: ignore[attr-defined]
+            np.testing.assert_array_equal(full.render(s), reference)
+            other = lean.render(s)
+            assert other.shape == reference.shape and not np.array_equal(other, reference)
+    finally:
+        full.close()
+        lean.close()
+        env.close()
+    with pytest.raises(UsageError, match="render quality"):
+        SceneRenderer(DOOR, 48, "fancy")
+    out = tmp_path / "lean"
+    meta = build_rank_dataset([door_run], out, size=32, splits=(0.6, 0.2, 0.2), progress=False, quality="lean")
+    assert meta["render_quality"] == "lean"
+    fit_cnn(out, "rank", tmp_path / "fit", FitConfig(epochs=1, batch_size=8, samples_per_epoch=16, input_size=32),
+            progress=False, tensorboard=False)
+    ranker = CNNRanker(tmp_path / "fit" / "model.pt", DOOR)
+    try:
+        assert ranker.quality == "lean"
+        with np.load(door_run / "episodes" / "epoch_00001.npz") as z:
+            n = 4
+            episodes = Episodes(np.zeros((n, 2, 20)), np.zeros((n, 2, 3)), np.zeros((n, 1, 3)),
+                                np.zeros((n, 1, 4)), {"sim_state": z["sim_state"][:n]})
+        rows = {int(r["episode"]): r["file"] for r in read_rows(out / "manifest.csv")}
+        stored = np.stack([read_image(out / "images" / rows[i], ranker.input_size, ranker.crop) for i in range(n)])
+        np.testing.assert_array_equal(ranker.images(episodes), stored)
+    finally:
+        ranker.close()

@@ -56,6 +56,11 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--from-photos", type=Path, default=None, metavar="DIR",
                    help="handle: import a class-per-folder photo set instead of rendering")
     d.add_argument("--size", type=_positive, default=256, help="image size in pixels (default: 256)")
+    d.add_argument("--render", choices=("full", "lean"), default="full",
+                   help="rank: render quality. full: shadows and 4x multisampling, as the model file "
+                   "says (the committed data sets; default); lean: neither, several times cheaper on "
+                   "software OpenGL, so the CNN ranker that uses the fitted model costs less in RL "
+                   "(it renders as its data set did)")
     d.add_argument("--max-images", type=_positive, default=None,
                    help="render at most this many (stratified by group; default: every episode)")
     d.add_argument("--per-group", type=_positive, default=None,
@@ -158,7 +163,7 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
     meta = build_rank_dataset(args.from_run, args.out, size=args.size, max_images=args.max_images,
                               per_group=args.per_group, splits=args.splits, seed=args.seed,
                               progress=not args.no_progress, force=args.force,
-                              test_runs=args.test_run)
+                              test_runs=args.test_run, quality=args.render)
     print(f"{meta['n_images']} images of {meta['env_id']} in {args.out} "
           f"(edges {meta['edges']}; {len(meta['skipped'])} skipped)")
     print(format_histogram(meta))

@@ -139,14 +139,15 @@ def select_episodes(log: EpisodeLog, edges: Sequence[float], max_images: int | N
 def build_rank_dataset(runs: Sequence[Path], out: Path, size: int = 256, max_images: int | None = None,
                        per_group: int | None = None, splits: Sequence[float] = (0.7, 0.15, 0.15),
                        seed: int = 0, progress: bool = True, force: bool = False,
-                       test_runs: Sequence[Path] = ()) -> dict[str, Any]:
+                       test_runs: Sequence[Path] = (), quality: str = "full") -> dict[str, Any]:
     """Algorithm 2: render the logged final states, name them, group them by name, split them.
 
     Without ``test_runs`` every image gets a split by ``splits``, stratified by group (images of
     one run then share epochs across splits). With ``test_runs`` (some of ``runs``), every image of
     those runs is a test image and the other runs' images are split into train and val in the
     ratio of ``splits``' first two fractions: the test set is disjoint from training by episode
-    and by run (training seed).
+    and by run (training seed). ``quality`` is the render quality (``full`` or ``lean``,
+    :data:`herrank.vision.render.QUALITIES`), recorded so that a ranker renders as its data did.
 
     Returns the ``dataset.json`` content (histogram, split counts, skipped files, ...).
     """
@@ -172,7 +173,7 @@ def build_rank_dataset(runs: Sequence[Path], out: Path, size: int = 256, max_ima
         for p in image_dir.glob("*.png"):
             p.unlink()
     image_dir.mkdir(parents=True, exist_ok=True)
-    renderer = SceneRenderer(log.env_id, size)
+    renderer = SceneRenderer(log.env_id, size, quality)
     rows: dict[str, dict[str, Any]] = {}
     try:
         # Pass 1: replay the logs, render each episode's end, name it by distance (+ "O").
@@ -214,7 +215,7 @@ def build_rank_dataset(runs: Sequence[Path], out: Path, size: int = 256, max_ima
     garr = np.asarray(groups)
     meta = {
         "task": "rank", "env_id": log.env_id, "edges": list(edges), "image_size": size,
-        "opening": "hinge_angle_rad" if log.env_id.startswith("herrank/AuboDoor") else "object_displacement_m",
+        "render_quality": quality, "opening": "hinge_angle_rad" if log.env_id.startswith("herrank/AuboDoor") else "object_displacement_m",
         "n_images": len(files), "runs": [str(r) for r in runs],
         "histogram": [int(np.sum(garr == k)) for k in range(N_GROUPS)],
         "splits": {s: [int(np.sum((garr == k) & (split == s))) for k in range(N_GROUPS)]

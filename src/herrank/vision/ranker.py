@@ -29,8 +29,9 @@ class CNNRanker:
     """Ranks episodes from a rendered image of their final state with a fitted ER-CNN.
 
     The trainer collects each episode's sim state (``needs_sim_state``); the ranker restores it
-    into a private env, renders the scene camera at the data set's resolution, resizes to the
-    model's input exactly as the data set loader does, and takes the arg-max class.
+    into a private env, renders the scene camera at the data set's resolution and render
+    quality, resizes to the model's input exactly as the data set loader does, and takes the
+    arg-max class.
 
     Args:
         path: ``model.pt`` written by ``herrank fit-cnn --task rank``.
@@ -48,6 +49,8 @@ class CNNRanker:
             raise UsageError(f"CNN ranker {path} was fitted on {fitted_on}, not {env_id}")
         self.input_size = int(meta["input_size"])
         self.image_size = int(meta.get("image_size", self.input_size))
+        #: How its data set was rendered (models fitted before the option: ``full``).
+        self.quality = str(meta.get("render_quality", "full"))
         self.crop = parse_crop(str(meta.get("fit", {}).get("crop", "")))
         self.env_id = env_id
         self.batch = int(batch)
@@ -60,7 +63,7 @@ class CNNRanker:
         if self._renderer is None:
             from herrank.vision.render import SceneRenderer
 
-            self._renderer = SceneRenderer(self.env_id, self.image_size)
+            self._renderer = SceneRenderer(self.env_id, self.image_size, self.quality)
         states = np.asarray(episodes.final_info[SIM_STATE_KEY])
         return np.stack([resize(self._renderer.render(s), self.input_size, self.crop) for s in states])
 

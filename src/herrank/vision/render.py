@@ -25,6 +25,11 @@ from herrank.errors import UsageError  # noqa: E402
 FETCH_CAMERA = {"lookat": (1.3, 0.75, 0.42), "distance": 0.95, "azimuth": 180.0, "elevation": -60.0}
 #: RGBA of the marker drawn at the object's start position (Fetch).
 START_MARKER_RGBA = (0.1, 0.3, 1.0, 0.45)
+#: How a scene image is rendered. ``full``: as the model file says (shadows, 4x multisampling;
+#: the images of the committed data sets and the paper's look). ``lean``: no shadows and no
+#: multisampling: on software OpenGL (no GPU) both cost a fixed render pass whatever the image
+#: size, so a lean image costs a fraction of a full one (benchmarks/ercnn_cost.py).
+QUALITIES = ("full", "lean")
 
 
 class SceneRenderer:
@@ -33,12 +38,17 @@ class SceneRenderer:
     Args:
         env_id: a door or Fetch env id.
         size: image width and height (pixels).
+        quality: ``full`` or ``lean`` (:data:`QUALITIES`); a data set and the ranker that uses
+            its model must render alike.
     """
 
-    def __init__(self, env_id: str, size: int = 256) -> None:
+    def __init__(self, env_id: str, size: int = 256, quality: str = "full") -> None:
         headless_gl()
+        if quality not in QUALITIES:
+            raise UsageError(f"unknown render quality {quality!r}; choose from {', '.join(QUALITIES)}")
         self.env_id = env_id
         self.size = int(size)
+        self.quality = quality
         self.env = make_goal_env(env_id)
         if not supports_sim_state(self.env):
             self.env.close()
@@ -48,16 +58,18 @@ class SceneRenderer:
         self.env.reset(seed=0)
         u = self.env.unwrapped
         self._door = isinstance(u, AuboDoorEnv)
-        self._renderer: mujoco.Renderer | None = None
+        model = u.model  # type: ignore[attr-defined]  # this renderer's own env: its model may change
+        if self.size > min(model.vis.global_.offwidth, model.vis.global_.offheight):
+            raise UsageError(f"image size {self.size} exceeds the model's offscreen buffer")
+        if quality == "lean":
+            model.vis.quality.offsamples = 0  # read when the renderer's framebuffer is made
+        try:
+            self._renderer: mujoco.Renderer | None = mujoco.Renderer(model, height=self.size, width=self.size)
+        except mujoco.FatalError as exc:
+            raise UsageError(f"cannot create an OpenGL context (MUJOCO_GL="
+                             f"{os.environ.get('MUJOCO_GL')!r}): {exc}") from None
+        self._camera: mujoco.MjvCamera | str = "scene_cam"  # the door's fixed scene camera
         if not self._door:
-            model = u.model  # type: ignore[attr-defined]
-            if self.size > min(model.vis.global_.offwidth, model.vis.global_.offheight):
-                raise UsageError(f"image size {self.size} exceeds the model's offscreen buffer")
-            try:
-                self._renderer = mujoco.Renderer(model, height=self.size, width=self.size)
-            except mujoco.FatalError as exc:
-                raise UsageError(f"cannot create an OpenGL context (MUJOCO_GL="
-                                 f"{os.environ.get('MUJOCO_GL')!r}): {exc}") from None
             cam = mujoco.MjvCamera()
             cam.type = mujoco.mjtCamera.mjCAMERA_FREE
             cam.lookat[:] = FETCH_CAMERA["lookat"]
@@ -71,12 +83,12 @@ class SceneRenderer:
         """``(size, size, 3)`` uint8 image of ``state``."""
         start = set_sim_state(self.env, state)
         u = self.env.unwrapped
-        if self._door:
-            return u.render_camera("scene_cam", self.size, self.size)  # type: ignore[attr-defined, no-any-return]
         assert self._renderer is not None
         self._renderer.update_scene(u.data, camera=self._camera)  # type: ignore[attr-defined]
         scene = self._renderer.scene
-        if scene.ngeom < scene.maxgeom:
+        if self.quality == "lean":
+            scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        if not self._door and scene.ngeom < scene.maxgeom:
             geom = scene.geoms[scene.ngeom]
             h = self._object_size
             mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_BOX, np.array([h, h, h]),
