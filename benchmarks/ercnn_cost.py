@@ -8,6 +8,12 @@ an epoch is set against the median epoch wall-clock (train + test) of the commit
 of the same env. Result: ``benchmarks/results/ercnn/<task>/cost.json``.
 
     python benchmarks/ercnn_cost.py --task door
+    python benchmarks/ercnn_cost.py --task door --log-run runs/heldout/door/ddpg-her/seed2 \
+        --model runs/heldout/door-rank-fit/model.pt runs/heldout/door-rank-fit-lean/model.pt \
+        --out benchmarks/results/ercnn/door/cost_render.json   # full against lean renders
+
+With several ``--model`` files, each is timed in turn within every repetition (interleaved),
+and ``models`` in the JSON holds one entry per model (its render quality included).
 """
 
 from __future__ import annotations
@@ -56,9 +62,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--task", choices=sorted(TASKS), default="door")
     ap.add_argument("--reps", type=int, default=5)
+    ap.add_argument("--model", type=Path, nargs="+", default=None, help="model.pt files (default: the task's fit)")
+    ap.add_argument("--log-run", type=Path, default=None, help="a run with --log-episodes (default: the task's)")
+    ap.add_argument("--out", type=Path, default=None, help="default: RESULTS/<task>/cost.json")
     args = ap.parse_args()
     torch.set_num_threads(1)
     p = paths(args.task)
+    if args.model is not None:
+        return compare(args)
     log = read_episode_logs([p["log_run"]])
     states = log.sim_state[np.random.default_rng(0).choice(len(log.sim_state), 100, replace=False)]
     ranker = CNNRanker(p["fit"] / "model.pt", TASKS[args.task][0])
@@ -95,6 +106,45 @@ def main() -> None:
     (p["results"] / "cost.json").write_text(json.dumps(out, indent=2) + "\n")
     print(json.dumps(out, indent=2))
     ranker.close()
+
+
+def compare(args: argparse.Namespace) -> None:
+    """Time several models' rank calls interleaved: render, resize and inference per episode."""
+    env_id = TASKS[args.task][0]
+    log = read_episode_logs([args.log_run or paths(args.task)["log_run"]])
+    states = log.sim_state[np.random.default_rng(0).choice(len(log.sim_state), 100, replace=False)]
+    rankers = [CNNRanker(m, env_id) for m in args.model]
+    times: dict[int, dict[str, list[float]]] = {i: {} for i in range(len(rankers))}
+    for r in rankers:
+        r.rank(episodes_of(states[:2]))  # warm-up: renderer and GL context
+    for _ in range(args.reps):
+        for i, r in enumerate(rankers):
+            rend = r._renderer
+            assert rend is not None
+            imgs = np.stack([resize(rend.render(s), r.input_size, r.crop) for s in states[:10]])
+            t = times[i]
+            t.setdefault("render", []).append(median_ms(lambda rend=rend: [rend.render(s) for s in states[:10]], 1) / 10)
+            t.setdefault("render_resize", []).append(
+                median_ms(lambda r=r, rend=rend: [resize(rend.render(s), r.input_size, r.crop) for s in states[:10]], 1) / 10)
+            t.setdefault("inference_batch2", []).append(median_ms(lambda r=r, imgs=imgs: predict(r.model, imgs[:2]), 10) / 2)
+            t.setdefault("rank_call_batch2_total", []).append(
+                median_ms(lambda r=r: r.rank(episodes_of(states[:2])), 4) / 2)
+    models = []
+    for i, r in enumerate(rankers):
+        med = {k: statistics.median(v) for k, v in times[i].items()}
+        med["resize"] = med.pop("render_resize") - med["render"]
+        models.append({"model": str(args.model[i]), "render_quality": r.quality, "image_size": r.image_size,
+                       "input_size": r.input_size, "ms_per_episode": med,
+                       "rank_s_per_epoch_100_episodes": 100 * med["rank_call_batch2_total"] / 1e3})
+        r.close()
+    out = {"command": "python benchmarks/ercnn_cost.py --task " + args.task + " --log-run "
+           + str(args.log_run) + " --model " + " ".join(map(str, args.model)) + f" --out {args.out}",
+           "torch_threads": 1, "reps": args.reps, "models": models,
+           "load_avg_1min": os.getloadavg()[0], "note": "medians over reps; the models are timed in turn within each rep"}
+    dest = args.out or paths(args.task)["results"] / "cost_render.json"
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    dest.write_text(json.dumps(out, indent=2) + "\n")
+    print(json.dumps(out, indent=2))
 
 
 if __name__ == "__main__":

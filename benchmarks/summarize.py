@@ -624,7 +624,9 @@ def ercnn_runsplit(task: str) -> str:
     rows = []
     for fit in sorted(root.glob("fit-runsplit*/eval_test.json")):
         ev = json.loads(fit.read_text())
-        meta_f = root / fit.parent.name.replace("fit-", "data-", 1) / "dataset.json"
+        meta_f = fit.parent / "dataset.json"  # the data set it was fitted on (older fits: data-runsplit's)
+        if not meta_f.exists():
+            meta_f = root / "data-runsplit" / "dataset.json"
         meta = json.loads(meta_f.read_text()) if meta_f.exists() else {}
         t = ev["test"]
         acc, maj, bal = accuracy_triple(t)

@@ -91,22 +91,26 @@ def step_logs(task: str) -> int:
     return rc
 
 
-def step_rank(task: str, render: str = "full") -> None:
+def step_rank(task: str, render: str = "full", input_size: int | None = None) -> None:
     """The ER-CNN data set with the last seed's run held out, and the fit; ``render`` is the
-    data set's render quality (``lean``: folders and results end in ``-lean``)."""
+    data set's render quality (``lean``: folders and results end in ``-lean``), ``input_size``
+    the CNN's input if not the preset's (the fit's folders end in ``-<size>``)."""
     t = TASKS[task]
     tag = "" if render == "full" else f"-{render}"
-    data, fit = RUNS / f"{task}-rank-data{tag}", RUNS / f"{task}-rank-fit{tag}"
+    fit_tag = tag + (f"-{input_size}" if input_size else "")
+    data, fit = RUNS / f"{task}-rank-data{tag}", RUNS / f"{task}-rank-fit{fit_tag}"
     if not (data / "manifest.csv").exists():
         herrank("dataset", "--from-run", *(str(log_run(task, s)) for s in t.seeds), "--test-run",
                 str(log_run(task, t.seeds[-1])), "--out", str(data), "--render", render, "--no-progress", "--force")
     for f in ("manifest.csv", "dataset.json"):
         copy(data / f, results(task) / f"data-runsplit{tag}" / f)
     if not (fit / "eval_test.json").exists():
-        resume = ["--resume"] if (fit / "checkpoints" / "last.pt").exists() else list(t.fit)
+        size = ["--input-size", str(input_size)] if input_size else []
+        resume = ["--resume"] if (fit / "checkpoints" / "last.pt").exists() else [*t.fit, *size]
         herrank("fit-cnn", "--data", str(data), "--task", "rank", "--out", str(fit), "--no-progress", *resume)
     for f in ("eval_test.json", "confusion_test.png", "progress.csv", "skipped.json"):
-        copy(fit / f, results(task) / f"fit-runsplit{tag}" / f)
+        copy(fit / f, results(task) / f"fit-runsplit{fit_tag}" / f)
+    copy(data / "dataset.json", results(task) / f"fit-runsplit{fit_tag}" / "dataset.json")  # what it was fitted on
 
 
 def step_handle() -> None:
@@ -143,12 +147,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--task", choices=sorted(TASKS), default="door", help="logs, rank: the ER-CNN task")
     ap.add_argument("--episodes", type=int, default=100, help="gate: seeded episodes per gate")
     ap.add_argument("--render", choices=("full", "lean"), default="full", help="rank: the data set's render quality")
+    ap.add_argument("--input-size", type=int, default=None, help="rank: the CNN's input size (default: the preset's)")
     args = ap.parse_args(argv)
     for s in (["logs", "rank", "handle", "gate"] if args.step == "all" else [args.step]):
         if s == "logs" and step_logs(args.task):
             return 1
         if s == "rank":
-            step_rank(args.task, args.render)
+            step_rank(args.task, args.render, args.input_size)
         elif s == "handle":
             step_handle()
         elif s == "gate":
