@@ -162,11 +162,32 @@ def handle_rule150() -> str:
             f"cut by the frame edge (read off its per-frame predictions at the time, which were not kept).\n")
 
 
+def render_cost() -> str:
+    """Full against lean renders in the CNN ranker (``ercnn/door/cost_render.json``)."""
+    d = _json("ercnn/door/cost_render.json")
+    if d is None:
+        return ""
+    rows = ["| model | render | image | render (ms) | resize (ms) | inference, batch 2 (ms) | rank call per episode (ms) "
+            "| per 100-episode epoch (s) | share of a DDPG+HER epoch |", "|---|---|---|---|---|---|---|---|---|"]
+    for m in d["models"]:
+        t = m["ms_per_episode"]
+        share = f"{100 * m['share_of_epoch']:.1f} %" if m.get("share_of_epoch") is not None else "-"
+        rows.append(f"| `{m['model']}` | {m['render_quality']} | {m['image_size']} px -> {m['input_size']} | "
+                    f"{t['render']:.1f} | {t['resize']:.1f} | {t['inference_batch2']:.1f} | "
+                    f"{t['rank_call_batch2_total']:.1f} | {m['rank_s_per_epoch_100_episodes']:.2f} | {share} |")
+    epoch = d.get("epoch_wall_s_median_ddpg_her")
+    return (f"`{d['command']}` (one torch thread, medians of {d['reps']} interleaved repetitions; 1-minute load "
+            f"average {d['load_avg_1min']:.1f} when it ended: other runs shared the cores)"
+            + (f"; the share is against the median {epoch:.0f} s epoch of {d['epoch_runs']}" if epoch else "")
+            + ":\n\n" + "\n".join(rows) + "\n")
+
+
 #: (page, block tag, generator) of every generated narrative figure.
 BLOCKS = (("throughput.md", "denormal-figures", denormal_figures), ("throughput.md", "helper-placement", helper_placement),
           ("throughput.md", "env-step-figures", env_step_figures), ("throughput.md", "actor-rounding", actor_rounding),
           ("throughput.md", "bf16-figures", bf16_figures), ("throughput.md", "cost-breakdown", cost_breakdown),
-          ("ercnn.md", "fit-cost", fit_cost), ("handle.md", "handle-rule150", handle_rule150))
+          ("ercnn.md", "fit-cost", fit_cost), ("ercnn.md", "render-cost", render_cost),
+          ("handle.md", "handle-rule150", handle_rule150))
 
 
 def main() -> None:

@@ -137,9 +137,18 @@ def compare(args: argparse.Namespace) -> None:
                        "input_size": r.input_size, "ms_per_episode": med,
                        "rank_s_per_epoch_100_episodes": 100 * med["rank_call_batch2_total"] / 1e3})
         r.close()
+    walls = []
+    for run in sorted((paths(args.task)["results"] / "rl" / "ddpg-her").glob("seed*")):
+        rows = read_progress(run / "progress.csv")
+        walls += [float(r["time/train_s"]) + float(r.get("time/test_s", 0.0)) for r in rows]
+    epoch_s = statistics.median(walls) if walls else None
+    for m in models:
+        m["share_of_epoch"] = (m["rank_s_per_epoch_100_episodes"] / (epoch_s + m["rank_s_per_epoch_100_episodes"])
+                               if epoch_s else None)
     out = {"command": "python benchmarks/ercnn_cost.py --task " + args.task + " --log-run "
            + str(args.log_run) + " --model " + " ".join(map(str, args.model)) + f" --out {args.out}",
-           "torch_threads": 1, "reps": args.reps, "models": models,
+           "torch_threads": 1, "reps": args.reps, "models": models, "epoch_wall_s_median_ddpg_her": epoch_s,
+           "epoch_runs": "the committed DDPG+HER door runs of the ER-CNN RL comparison (rl/ddpg-her)",
            "load_avg_1min": os.getloadavg()[0], "note": "medians over reps; the models are timed in turn within each rep"}
     dest = args.out or paths(args.task)["results"] / "cost_render.json"
     dest.parent.mkdir(parents=True, exist_ok=True)
