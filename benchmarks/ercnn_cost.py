@@ -124,15 +124,14 @@ def compare(args: argparse.Namespace) -> None:
             imgs = np.stack([resize(rend.render(s), r.input_size, r.crop) for s in states[:10]])
             t = times[i]
             t.setdefault("render", []).append(median_ms(lambda rend=rend: [rend.render(s) for s in states[:10]], 1) / 10)
-            t.setdefault("render_resize", []).append(
-                median_ms(lambda r=r, rend=rend: [resize(rend.render(s), r.input_size, r.crop) for s in states[:10]], 1) / 10)
+            raw = [rend.render(s) for s in states[:10]]
+            t.setdefault("resize", []).append(median_ms(lambda r=r, raw=raw: [resize(x, r.input_size, r.crop) for x in raw], 1) / 10)
             t.setdefault("inference_batch2", []).append(median_ms(lambda r=r, imgs=imgs: predict(r.model, imgs[:2]), 10) / 2)
             t.setdefault("rank_call_batch2_total", []).append(
                 median_ms(lambda r=r: r.rank(episodes_of(states[:2])), 4) / 2)
     models = []
     for i, r in enumerate(rankers):
         med = {k: statistics.median(v) for k, v in times[i].items()}
-        med["resize"] = med.pop("render_resize") - med["render"]
         models.append({"model": str(args.model[i]), "render_quality": r.quality, "image_size": r.image_size,
                        "input_size": r.input_size, "ms_per_episode": med,
                        "rank_s_per_epoch_100_episodes": 100 * med["rank_call_batch2_total"] / 1e3})

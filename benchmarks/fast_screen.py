@@ -6,7 +6,8 @@ Screened runs come from ``herrank sweep specs/fast-screen-*.toml`` (each stops a
 ``benchmarks/results/screen/<screen>/FetchPush-v4/<variant>/seed<k>/``. The baselines
 reference is the ten committed baselines-faithful FetchPush seeds (episodes) and, for minutes,
 the seconds per epoch of a baselines run measured on this host beside a screened run
-(``screen/baselines-timing``), since the committed seeds ran on other hosts and loads.
+(``specs/fast-screen-timing.toml``, results in ``screen/timing``), since the committed seeds
+ran on other hosts and loads.
 
     python benchmarks/fast_screen.py                 # table, JSON, plot and docs/fast.md
     python benchmarks/fast_screen.py --measure-sb3   # first time the SB3 peer on this host
@@ -69,7 +70,7 @@ def reference() -> dict[str, Any]:
 
     runs = pooled_push()
     reach = [stats.first_reach(r, LEVEL) for r in runs]
-    timing = sorted(SCREEN.glob(f"baselines-timing/{ENV}/*/seed*"))
+    timing = sorted(SCREEN.glob(f"timing/{ENV}/baselines/seed*"))
     epoch_s = None
     if timing:
         walls = np.concatenate([np.diff(np.concatenate([[0.0], stats.load_run(d).wall_s])) for d in timing])
@@ -83,7 +84,7 @@ def screened(ref: dict[str, Any]) -> list[dict[str, Any]]:
     rows = []
     ref_ep = np.array(ref["episodes"], float)
     for vdir in sorted(SCREEN.glob(f"*/{ENV}/*")):
-        if vdir.parent.parent.name == "baselines-timing":
+        if vdir.parent.parent.name == "timing":
             continue
         dirs = seed_dirs(vdir)
         if not dirs:
