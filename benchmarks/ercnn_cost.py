@@ -145,7 +145,7 @@ def compare(args: argparse.Namespace) -> None:
         m["share_of_epoch"] = (m["rank_s_per_epoch_100_episodes"] / (epoch_s + m["rank_s_per_epoch_100_episodes"])
                                if epoch_s else None)
     out = {"command": "python benchmarks/ercnn_cost.py --task " + args.task + " --log-run "
-           + str(args.log_run) + " --model " + " ".join(map(str, args.model)) + f" --out {args.out}",
+           + str(args.log_run) + " --model " + " ".join(map(str, args.model)) + f" --out {args.out} --reps {args.reps}",
            "torch_threads": 1, "reps": args.reps, "models": models, "epoch_wall_s_median_ddpg_her": epoch_s,
            "epoch_runs": "the committed DDPG+HER door runs of the ER-CNN RL comparison (rl/ddpg-her)",
            "load_avg_1min": os.getloadavg()[0], "note": "medians over reps; the models are timed in turn within each rep"}
