@@ -218,7 +218,8 @@ def markdown(d: dict[str, Any]) -> str:
                      + (f"{mr.text('{:.2f}')}x" if mr else "-"))
         else:
             cells = "- | - | - | - | -"
-        lines.append(f"| `{row['variant']}` | `{row['changes']}` | {len(fin)} of {len(row['seeds'])} | {per} | {cells} |")
+        lines.append(f"| `{row['variant']}` | `{row['changes']}` | {len(fin)} of {len(row['seeds'])} (cap "
+                     f"{row['episodes_cap']:,}) | {per} | {cells} |")
     lines.append("\n\\* censored at the run's cap (never reached). ![screen](../benchmarks/results/screen/screen.png)\n")
     return "\n".join(lines) + "\n"
 
