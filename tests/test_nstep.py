@@ -101,3 +101,13 @@ def test_trainer_samples_n_step_batches(tmp_path) -> None:
     np.testing.assert_allclose(batch["discount"], trainer.gamma**steps, rtol=1e-6)
     rows = read_progress(tmp_path / "run" / "progress.csv")
     assert len(rows) == 2 and all(np.isfinite(r["train/critic_loss"]) for r in rows)
+
+
+def test_the_fast_preset_is_baselines_with_three_step_returns() -> None:
+    from herrank.cli import _new_config
+    from herrank.config import preset
+
+    assert preset("fast", "FetchPush-v4") == {**preset("baselines", "FetchPush-v4"), "n_step": 3}
+    cfg = _new_config("fast", {"env_id": "FetchPush-v4", "n_batches": 20})
+    assert cfg.n_step == 3 and cfg.n_batches == 20 and cfg.n_cycles == TrainConfig().n_cycles
+    assert _new_config("fast", {"env_id": "FetchReach-v4"}).n_cycles == 10

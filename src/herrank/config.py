@@ -267,17 +267,22 @@ def preset(name: str, env_id: str) -> dict[str, Any]:
     """Field overrides of a named preset for ``env_id``.
 
     * ``baselines``: OpenAI baselines HER defaults; FetchReach uses ``n_cycles=10`` as there.
+    * ``fast``: ``baselines`` with 3-step HER returns (``n_step=3``), the best configuration of
+      the FetchPush screen so far (docs/fast.md: fewer episodes to a test success of 0.5 at the
+      same cost per epoch; its confirmation to 0.9 is pending there).
     * ``smoke``: a tiny schedule for smoke tests and the tiny goal env (not for results).
     """
     if name == "baselines":
         return {"n_cycles": 10} if env_id.startswith("FetchReach") else {}
+    if name == "fast":
+        return {**preset("baselines", env_id), "n_step": 3}
     if name == "smoke":
         return {"n_cycles": 5, "n_batches": 10, "batch_size": 64, "hidden": 64,
                 "n_test_rollouts": 4, "buffer_size": 100_000}
     raise UsageError(f"unknown preset {name!r}; choose from {', '.join(PRESETS)}")
 
 
-PRESETS = ("baselines", "smoke")
+PRESETS = ("baselines", "fast", "smoke")
 #: The fields ``--resume`` may change: the schedule's length and pure resource settings (which
 #: give the same numbers: threads, the helper process, how the envs are stepped).
 RESUME_MAY_CHANGE = ("epochs", "target_success", "torch_threads", "parallel_update", "vector_mode", "fast_env")
