@@ -63,6 +63,15 @@ def seed_dirs(variant_dir: Path) -> list[Path]:
                   key=lambda d: int(d.name.removeprefix("seed")))
 
 
+def timed_epoch_s(variant: str) -> float | None:
+    """Median seconds per epoch of ``variant``'s timing run (specs/fast-screen-timing.toml)."""
+    dirs = sorted(SCREEN.glob(f"timing/{ENV}/{variant}/seed*"))
+    if not dirs:
+        return None
+    walls = np.concatenate([np.diff(np.concatenate([[0.0], stats.load_run(d).wall_s])) for d in dirs])
+    return float(np.median(walls))
+
+
 def reference() -> dict[str, Any]:
     """The baselines preset: the ten committed seeds' episodes to the level, and this host's
     measured seconds per epoch."""
@@ -71,10 +80,7 @@ def reference() -> dict[str, Any]:
     runs = pooled_push()
     reach = [stats.first_reach(r, LEVEL) for r in runs]
     timing = sorted(SCREEN.glob(f"timing/{ENV}/baselines/seed*"))
-    epoch_s = None
-    if timing:
-        walls = np.concatenate([np.diff(np.concatenate([[0.0], stats.load_run(d).wall_s])) for d in timing])
-        epoch_s = float(np.median(walls))
+    epoch_s = timed_epoch_s("baselines")
     return {"runs": len(runs), "episodes": [r.episodes for r in reach], "censored": [r.censored for r in reach],
             "epoch_s_here": epoch_s, "timing_runs": [d.relative_to(ROOT).as_posix() for d in timing]}
 
@@ -110,9 +116,13 @@ def screened(ref: dict[str, Any]) -> list[dict[str, Any]]:
             row["episodes_iqm"] = dataclasses.asdict(stats.iqm_ci(ep))
             row["minutes_iqm"] = dataclasses.asdict(stats.iqm_ci(mins))
             row["episode_ratio"] = dataclasses.asdict(stats.ratio_ci(ref_ep, ep))
-            if ref["epoch_s_here"]:
-                per_ep = ref["epoch_s_here"] / 100
-                row["minute_ratio"] = dataclasses.asdict(stats.ratio_ci(ref_ep * per_ep / 60, mins))
+            timed = timed_epoch_s(vdir.name)
+            if ref["epoch_s_here"] and timed:
+                # both sides' episodes at their epoch cost measured under the same load
+                row["timed_epoch_s"] = timed
+                row["timed_minutes_iqm"] = dataclasses.asdict(stats.iqm_ci(ep * timed / 100 / 60))
+                row["minute_ratio"] = dataclasses.asdict(
+                    stats.ratio_ci(ref_ep * ref["epoch_s_here"] / 100 / 60, ep * timed / 100 / 60))
         rows.append(row)
     return rows
 
@@ -186,21 +196,24 @@ def markdown(d: dict[str, Any]) -> str:
     epoch_s = ref["epoch_s_here"]
     lines.append(f"Episodes and minutes to a 5-epoch mean test success of {LEVEL} (`herrank.stats`: exact "
                  "trailing mean of the integer test successes, 10 test episodes per 100 training episodes). "
-                 "Screened runs ran two at a time, one core and one torch thread each; minutes are each run's "
-                 f"own wall-clock at the crossing. baselines: the {ref['runs']} committed seeds' episodes"
-                 + (f" and, for minutes, {epoch_s:.1f} s per epoch measured here the same way "
-                    f"({', '.join(f'`{t}`' for t in ref['timing_runs'])})" if epoch_s else "")
+                 "Screened runs ran two at a time, one core and one torch thread each; their own minutes are "
+                 "each run's wall-clock at the crossing, which also saw other work on the host at times. "
+                 "`specs/fast-screen-timing.toml` timed 5 epochs of each configuration one after the other beside "
+                 "the same other run, so the timed costs share one load; minutes at the timed cost and the minute "
+                 f"ratio use them. baselines: the {ref['runs']} committed seeds' episodes"
+                 + (f" at {epoch_s:.1f} s per epoch timed that way" if epoch_s else "")
                  + ". A censored seed (never reached within the cap) counts as the cap, so its ratio is an upper "
                  "bound. Ratio = IQM(baselines) / IQM(variant), above 1 is faster; 95 % stratified-bootstrap "
                  "intervals (rliable).\n")
     lines.append("| configuration | changes from baselines | seeds | episodes per seed | episodes: median (IQR); IQM [95 % CI] "
-                 "| minutes: median (IQR); IQM [95 % CI] | s per epoch | episode ratio [95 % CI] | minute ratio [95 % CI] |")
-    lines.append("|---|---|---|---|---|---|---|---|---|")
+                 "| own minutes: median (IQR); IQM [95 % CI] | s per epoch (own; timed) | minutes at the timed cost: IQM [95 % CI] "
+                 "| episode ratio [95 % CI] | minute ratio [95 % CI] |")
+    lines.append("|---|---|---|---|---|---|---|---|---|---|")
     ref_min = ref_ep * epoch_s / 100 / 60 if epoch_s else None
     per_ref = ", ".join(f"{int(e):,}" + ("*" if c else "") for e, c in zip(ref["episodes"], ref["censored"], strict=True))
-    minutes = (f"{np.median(ref_min):.1f}; {stats.iqm_ci(ref_min).text('{:.1f}')}" if ref_min is not None else "-")
+    minutes = stats.iqm_ci(ref_min).text('{:.1f}') if ref_min is not None else "-"
     lines.append(f"| baselines | (baselines) | {ref['runs']} | {per_ref} | {rq[0]:,.0f} ({rq[1]:,.0f}-{rq[2]:,.0f}); "
-                 f"{stats.iqm_ci(ref_ep).text()} | {minutes} | {f'{epoch_s:.1f}' if epoch_s else '-'} | 1 | 1 |")
+                 f"{stats.iqm_ci(ref_ep).text()} | - | {f'-; {epoch_s:.1f}' if epoch_s else '-'} | {minutes} | 1 | 1 |")
     for row in d["rows"]:
         fin = [s for s in row["seeds"] if s["finished"]]
         per = ", ".join((f"{s['episodes']:,}" + ("*" if s["censored"] else "")) if s["finished"]
@@ -213,11 +226,14 @@ def markdown(d: dict[str, Any]) -> str:
             m = stats.Estimate(**row["minutes_iqm"])
             er = stats.Estimate(**row["episode_ratio"])
             mr = stats.Estimate(**row["minute_ratio"]) if "minute_ratio" in row else None
+            tm = stats.Estimate(**row["timed_minutes_iqm"]) if "timed_minutes_iqm" in row else None
+            own_s = np.median([s["epoch_s"] for s in row["seeds"]])
+            timed_s = f"{row['timed_epoch_s']:.1f}" if "timed_epoch_s" in row else "-"
             cells = (f"{q[0]:,.0f} ({q[1]:,.0f}-{q[2]:,.0f}); {e.text()} | {qm[0]:.1f} ({qm[1]:.1f}-{qm[2]:.1f}); "
-                     f"{m.text('{:.1f}')} | {np.median([s['epoch_s'] for s in row['seeds']]):.1f} | {er.text('{:.2f}')}x | "
+                     f"{m.text('{:.1f}')} | {own_s:.1f}; {timed_s} | {tm.text('{:.1f}') if tm else '-'} | {er.text('{:.2f}')}x | "
                      + (f"{mr.text('{:.2f}')}x" if mr else "-"))
         else:
-            cells = "- | - | - | - | -"
+            cells = "- | - | - | - | - | -"
         lines.append(f"| `{row['variant']}` | `{row['changes']}` | {len(fin)} of {len(row['seeds'])} (cap "
                      f"{row['episodes_cap']:,}) | {per} | {cells} |")
     lines.append("\n\\* censored at the run's cap (never reached). ![screen](../benchmarks/results/screen/screen.png)\n")

@@ -884,6 +884,14 @@ def headline() -> str:
         rows.append(f"| FetchPush-v4 DDPG+HER (baselines, one worker): episodes to 0.9 | {len(rs)} | "
                     f"{stats.iqm_ci(x).text()} ({sum(r.censored for r in reach)} seeds censored at {min(int(r.episodes[-1]) for r in rs):,}); "
                     f"median curve {mc.text()} | [results](docs/results.md#fetchpush-v4-baselines-single-worker-schedule-50-cycles-x-2-episodes-40-updates-of-256) |")
+    screen = result("screen", "screen.json")
+    for row in (screen or {}).get("rows", []):
+        if row["variant"] == "nstep3" and "episode_ratio" in row:
+            e = stats.Estimate(**row["episode_ratio"])
+            n = sum(s["finished"] for s in row["seeds"])
+            rows.append(f"| FetchPush-v4 `--preset fast` (3-step HER returns) vs baselines: episode ratio at 0.5 (a screen; "
+                        f"0.9 not yet confirmed) | {n} vs {screen['reference']['runs']} | {e.text('{:.2f}')}x, interval "
+                        f"{'excludes' if e.excludes(1.0) else 'includes'} 1.0x | [fast](docs/fast.md) |")
     for task, env_id, level, anchor in (("fetchpush", "FetchPush-v4", 0.9, "experience-ranking-on-fetchpush-v4"),
                                         ("fetchpickandplace", "FetchPickAndPlace-v4", 0.5,
                                          "experience-ranking-on-fetchpickandplace-v4")):

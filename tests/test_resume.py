@@ -53,3 +53,30 @@ def test_resume_after_sigkill_matches_uninterrupted(tmp_path) -> None:
     for a, b in zip(rows, ref_rows, strict=True):
         for k in ("test/success_rate", "train/critic_loss", "train/actor_loss", "train/q_mean"):
             assert a[k] == pytest.approx(b[k], rel=1e-4, abs=1e-6), (a["epoch"], k)
+
+
+def test_a_run_directory_being_trained_elsewhere_is_refused(tmp_path) -> None:
+    """While another process holds a run directory's lock, ``herrank train`` on it (resume or
+    --force) stops with one line before touching a file; once that process is gone, it runs."""
+    from tests.cli_helpers import herrank_cli, one_error_line
+
+    run = tmp_path / "run"
+    base = ["train", "--env", "herrank/PointGoal-v0", "--preset", "smoke", "--epochs", "1",
+            "--no-progress", "--no-tensorboard", "--torch-threads", "1"]
+    assert herrank_cli(*base, "--run-dir", str(run)).returncode == 0
+    before = (run / "progress.csv").read_text()
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time\nfrom herrank.checkpoint import RunStore\n"
+                               f"RunStore({str(run)!r}).lock()\nprint('locked', flush=True)\ntime.sleep(60)\n"],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout is not None and holder.stdout.readline().strip() == "locked"
+        for extra in (["--resume", str(run), "--epochs", "2"], ["--run-dir", str(run), "--force"]):
+            r = herrank_cli(*(base if extra[0] != "--resume" else base[:1]), *extra,
+                            *(["--no-progress", "--no-tensorboard"] if extra[0] == "--resume" else []))
+            one_error_line(r, "being trained by another process")
+            assert (run / "progress.csv").read_text() == before
+    finally:
+        holder.kill()
+        holder.wait()
+    assert herrank_cli("train", "--resume", str(run), "--epochs", "2", "--no-progress", "--no-tensorboard").returncode == 0
+    assert len(read_progress(run / "progress.csv")) == 2

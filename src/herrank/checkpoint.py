@@ -3,6 +3,7 @@ of a finished run."""
 
 from __future__ import annotations
 
+import os
 import shutil
 from pathlib import Path
 from typing import Any
@@ -107,8 +108,12 @@ class RunStore:
     #: What marks a directory as holding a run (``tb/`` goes with them on ``--force``).
     MARKERS = ("config.json", "progress.csv", "checkpoints", "episodes")
 
+    #: The lock file a training process holds in its run directory.
+    LOCK = ".lock"
+
     def __init__(self, root: str | Path) -> None:
         self.root = Path(root)
+        self._lock_fd: int | None = None
         self.checkpoints = self.root / "checkpoints"
         self.chunks = self.checkpoints / "buffer"
         self.episode_logs = self.root / "episodes"
@@ -136,6 +141,31 @@ class RunStore:
                 elif path.exists():
                     path.unlink()
         self.root.mkdir(parents=True, exist_ok=True)
+
+    def lock(self) -> None:
+        """Hold ``RUN_DIR/.lock`` for this process, so that a second process training the same
+        directory (the same command started twice, two sweeps over one ``RUNS``) stops with a
+        one-line error before it touches a file. A POSIX record lock: the kernel drops it when
+        the process ends, however it ends, and forked helpers do not inherit it."""
+        import fcntl
+
+        if self._lock_fd is not None:
+            return
+        self.root.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self.root / self.LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.lockf(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            raise UsageError(f"{self.root} is being trained by another process; wait for it, or stop "
+                             "it and resume") from None
+        self._lock_fd = fd  # (the file stays empty: taking the lock changes no file)
+
+    def unlock(self) -> None:
+        """Release :meth:`lock` (closing the file drops the lock)."""
+        if self._lock_fd is not None:
+            os.close(self._lock_fd)
+            self._lock_fd = None
 
     def load_state(self) -> dict[str, Any] | None:
         """``state.pt``, or None before the first epoch ended."""

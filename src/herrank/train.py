@@ -72,6 +72,8 @@ class Trainer:
         self.progress = progress
         reward_env = make_goal_env(cfg.env_id)  # validates the id before any file is touched
         self.store = RunStore(self.run_dir)
+        if self.run_dir.is_dir() and (resume or force):  # about to read or replace a run: nobody
+            self.store.lock()                             # else may be training it
         resume_state = saved = None
         if resume:
             self.store.prepare(resume=True, force=False)
@@ -116,6 +118,7 @@ class Trainer:
                 raise UsageError(f"--handle-detector: {exc}") from None
         if not resume:
             self.store.prepare(resume=False, force=force)
+            self.store.lock()  # (a no-op if taken above)
         self.cfg = cfg
         self.dt = float(getattr(reward_env.unwrapped, "dt", 1.0))
         self._rank_stats: defaultdict[str, float] = defaultdict(float)
@@ -429,3 +432,4 @@ class Trainer:
             close_ranker()
         self.agent.close()
         self.logger.close()
+        self.store.unlock()
