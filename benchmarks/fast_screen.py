@@ -110,19 +110,22 @@ def screened(ref: dict[str, Any]) -> list[dict[str, Any]]:
         fin = [s for s in seeds if s["finished"]]
         row: dict[str, Any] = {"screen": vdir.parent.parent.name, "variant": vdir.name, "changes": changes(cfg),
                                "episodes_cap": cap, "seeds": seeds}
-        if len(fin) >= 2:
+        if len(fin) >= 2 and not all(x["censored"] for x in fin):  # all at the cap: nothing to compare
             ep = np.array([s["episodes"] for s in fin], float)
             mins = np.array([s["minutes"] for s in fin], float)
             row["episodes_iqm"] = dataclasses.asdict(stats.iqm_ci(ep))
             row["minutes_iqm"] = dataclasses.asdict(stats.iqm_ci(mins))
-            row["episode_ratio"] = dataclasses.asdict(stats.ratio_ci(ref_ep, ep))
+            # one horizon for both sides (herrank.stats' rule): the baselines seeds censored at this cap
+            ref_cap = np.minimum(ref_ep, cap)
+            row["baselines_at_cap_iqm"] = dataclasses.asdict(stats.iqm_ci(ref_cap))
+            row["episode_ratio"] = dataclasses.asdict(stats.ratio_ci(ref_cap, ep))
             timed = timed_epoch_s(vdir.name)
             if ref["epoch_s_here"] and timed:
                 # both sides' episodes at their epoch cost measured under the same load
                 row["timed_epoch_s"] = timed
                 row["timed_minutes_iqm"] = dataclasses.asdict(stats.iqm_ci(ep * timed / 100 / 60))
                 row["minute_ratio"] = dataclasses.asdict(
-                    stats.ratio_ci(ref_ep * ref["epoch_s_here"] / 100 / 60, ep * timed / 100 / 60))
+                    stats.ratio_ci(ref_cap * ref["epoch_s_here"] / 100 / 60, ep * timed / 100 / 60))
         rows.append(row)
     return rows
 
@@ -202,9 +205,10 @@ def markdown(d: dict[str, Any]) -> str:
                  "the same other run, so the timed costs share one load; minutes at the timed cost and the minute "
                  f"ratio use them. baselines: the {ref['runs']} committed seeds' episodes"
                  + (f" at {epoch_s:.1f} s per epoch timed that way" if epoch_s else "")
-                 + ". A censored seed (never reached within the cap) counts as the cap, so its ratio is an upper "
-                 "bound. Ratio = IQM(baselines) / IQM(variant), above 1 is faster; 95 % stratified-bootstrap "
-                 "intervals (rliable).\n")
+                 + ". A censored seed (never reached within the cap) counts as the cap, and the ratios put both sides "
+                 "on one horizon (`herrank.stats`' rule): the baselines seeds are censored at the row's cap too, "
+                 "so a row whose seeds all hit the cap has ratio 1. Ratio = IQM(baselines) / IQM(variant), above 1 "
+                 "is faster; 95 % stratified-bootstrap intervals (rliable).\n")
     lines.append("| configuration | changes from baselines | seeds | episodes per seed | episodes: median (IQR); IQM [95 % CI] "
                  "| own minutes: median (IQR); IQM [95 % CI] | s per epoch (own; timed) | minutes at the timed cost: IQM [95 % CI] "
                  "| episode ratio [95 % CI] | minute ratio [95 % CI] |")

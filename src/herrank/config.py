@@ -267,9 +267,8 @@ def preset(name: str, env_id: str) -> dict[str, Any]:
     """Field overrides of a named preset for ``env_id``.
 
     * ``baselines``: OpenAI baselines HER defaults; FetchReach uses ``n_cycles=10`` as there.
-    * ``fast``: ``baselines`` with 3-step HER returns (``n_step=3``), the best configuration of
-      the FetchPush screen so far (docs/fast.md: fewer episodes to a test success of 0.5 at the
-      same cost per epoch; its confirmation to 0.9 is pending there).
+    * ``fast``: ``baselines`` with 3-step HER returns (``n_step=3``), the best candidate of the
+      FetchPush screen so far (docs/fast.md; provisional until confirmed to 0.9 there).
     * ``smoke``: a tiny schedule for smoke tests and the tiny goal env (not for results).
     """
     if name == "baselines":
