@@ -182,11 +182,24 @@ def render_cost() -> str:
             + ":\n\n" + "\n".join(rows) + "\n")
 
 
+def startup() -> str:
+    """The learner's set-up with and without the dynamo wrappers (``startup.json``)."""
+    d = _json("startup.json")
+    if d is None:
+        return ""
+    m = d["median_s"]
+    return (f"`herrank train` skips the optimiser's dynamo wrappers, which import `torch._dynamo` on first use "
+            f"(`herrank.core.runtime.skip_dynamo_wrappers`; the first Adam step creates its state directly): building "
+            f"a FetchPush learner, one update and a state round trip take {m['skip']:.2f} s against {m['plain']:.2f} s "
+            f"in a fresh process ({d['saved_s']:.1f} s saved per run; medians of {len(d['seconds']['skip'])} alternating "
+            f"pairs, `{d['command']}`, `benchmarks/results/startup.json`, 1-minute load {d['load_avg_1min']:.1f}).\n")
+
+
 #: (page, block tag, generator) of every generated narrative figure.
 BLOCKS = (("throughput.md", "denormal-figures", denormal_figures), ("throughput.md", "helper-placement", helper_placement),
           ("throughput.md", "env-step-figures", env_step_figures), ("throughput.md", "actor-rounding", actor_rounding),
           ("throughput.md", "bf16-figures", bf16_figures), ("throughput.md", "cost-breakdown", cost_breakdown),
-          ("ercnn.md", "fit-cost", fit_cost), ("ercnn.md", "render-cost", render_cost),
+          ("throughput.md", "startup", startup), ("ercnn.md", "fit-cost", fit_cost), ("ercnn.md", "render-cost", render_cost),
           ("handle.md", "handle-rule150", handle_rule150))
 
 
