@@ -144,7 +144,8 @@ def measure_sb3(cycles: int) -> dict[str, Any]:
 
 def plot(rows: list[dict[str, Any]], ref: dict[str, Any], out: Path) -> None:
     """Median and IQR of the smoothed success of each screened variant, per episode and per
-    minute, beside the baselines seeds (their minutes at this host's measured epoch time)."""
+    minute (epochs x each configuration's epoch cost timed under one load), beside the baselines
+    seeds."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -172,8 +173,9 @@ def plot(rows: list[dict[str, Any]], ref: dict[str, Any], out: Path) -> None:
          ref["epoch_s_here"] / 60 if ref["epoch_s_here"] else None)
     for row in rows:
         dirs = [SCREEN / row["screen"] / ENV / row["variant"] / s["seed"] for s in row["seeds"]]
-        band([stats.load_run(d) for d in dirs], f"{row['variant']} ({len(dirs)} seeds)", None)
-    for ax, xl in zip(axes, ("training episodes", "minutes (this host, one core per run)"), strict=True):
+        timed = timed_epoch_s(row["variant"])
+        band([stats.load_run(d) for d in dirs], f"{row['variant']} ({len(dirs)} seeds)", timed / 60 if timed else None)
+    for ax, xl in zip(axes, ("training episodes", "minutes at the timed epoch cost (one core per run)"), strict=True):
         ax.axhline(LEVEL, color="grey", lw=0.8, ls=":")
         ax.set_xlabel(xl)
         ax.set_ylabel("test success, 5-epoch mean (median, IQR)")
