@@ -58,7 +58,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--size", type=_positive, default=256, help="image size in pixels (default: 256)")
     d.add_argument("--render", choices=("full", "lean"), default="full",
                    help="rank: render quality. full: shadows and 4x multisampling, as the model file "
-                   "says (the committed data sets; default); lean: neither, several times cheaper on "
+                   "says (the committed data sets; default); lean: neither, much cheaper on "
                    "software OpenGL, so the CNN ranker that uses the fitted model costs less in RL "
                    "(it renders as its data set did)")
     d.add_argument("--max-images", type=_positive, default=None,

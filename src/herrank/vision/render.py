@@ -27,8 +27,8 @@ FETCH_CAMERA = {"lookat": (1.3, 0.75, 0.42), "distance": 0.95, "azimuth": 180.0,
 START_MARKER_RGBA = (0.1, 0.3, 1.0, 0.45)
 #: How a scene image is rendered. ``full``: as the model file says (shadows, 4x multisampling;
 #: the images of the committed data sets and the paper's look). ``lean``: no shadows and no
-#: multisampling: on software OpenGL (no GPU) both cost a fixed render pass whatever the image
-#: size, so a lean image costs a fraction of a full one (benchmarks/ercnn_cost.py).
+#: multisampling, which on software OpenGL (no GPU) are most of a render's cost
+#: (benchmarks/ercnn_cost.py).
 QUALITIES = ("full", "lean")
 
 
