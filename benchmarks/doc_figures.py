@@ -10,7 +10,6 @@ benchmarks/summarize.py`` calls :func:`main`; it also runs on its own:
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -20,8 +19,10 @@ DOCS = ROOT / "docs"
 
 
 def _json(name: str) -> dict[str, Any] | None:
-    path = RES / name
-    return json.loads(path.read_text()) if path.exists() else None
+    """``summarize.result`` of a path under benchmarks/results (None if not produced)."""
+    from summarize import result
+
+    return result(*name.split("/"))
 
 
 def _frac(pair: list[int]) -> str:

@@ -47,6 +47,15 @@ def episodes_of(states: np.ndarray) -> Episodes:
                     {"sim_state": states})
 
 
+def epoch_walls(variant_dir: Path) -> list[float]:
+    """Every epoch's wall-clock (train + test) of the seed runs under ``variant_dir``."""
+    walls = []
+    for run in sorted(variant_dir.glob("seed*")):
+        rows = read_progress(run / "progress.csv")
+        walls += [float(r["time/train_s"]) + float(r.get("time/test_s", 0.0)) for r in rows]
+    return walls
+
+
 def median_ms(fn, reps: int) -> float:  # noqa: ANN001 - any callable
     """Median wall ms of ``fn()`` over ``reps`` calls."""
     out = []
@@ -84,11 +93,7 @@ def main() -> None:
     infer_100 = median_ms(lambda: predict(ranker.model, imgs), args.reps) / 100
     call_2 = median_ms(lambda: ranker.rank(episodes_of(states[:2])), args.reps * 4) / 2
     per_epoch_s = 100 * call_2 / 1e3
-    base = p["runs"] / "ddpg-her"
-    walls = []
-    for run in sorted(base.glob("seed*")):
-        rows = read_progress(run / "progress.csv")
-        walls += [float(r["time/train_s"]) + float(r.get("time/test_s", 0.0)) for r in rows]
+    walls = epoch_walls(p["runs"] / "ddpg-her")
     epoch_s = statistics.median(walls) if walls else float("nan")
     out = {
         "command": f"python benchmarks/ercnn_cost.py --task {args.task}",
@@ -136,10 +141,7 @@ def compare(args: argparse.Namespace) -> None:
                        "input_size": r.input_size, "ms_per_episode": med,
                        "rank_s_per_epoch_100_episodes": 100 * med["rank_call_batch2_total"] / 1e3})
         r.close()
-    walls = []
-    for run in sorted((paths(args.task)["results"] / "rl" / "ddpg-her").glob("seed*")):
-        rows = read_progress(run / "progress.csv")
-        walls += [float(r["time/train_s"]) + float(r.get("time/test_s", 0.0)) for r in rows]
+    walls = epoch_walls(paths(args.task)["results"] / "rl" / "ddpg-her")
     epoch_s = statistics.median(walls) if walls else None
     for m in models:
         m["share_of_epoch"] = (m["rank_s_per_epoch_100_episodes"] / (epoch_s + m["rank_s_per_epoch_100_episodes"])
