@@ -85,3 +85,99 @@ def test_custom_ranker_plugs_in(tmp_path) -> None:
         tr.close()
     assert row["rank/group_4"] == 1.0 and row["rank/filtered_frac"] == 1.0
     assert row["rank/relabelled_frac"] == 0.0  # nothing passes, so nothing is relabelled
+
+
+class FailingRanker:
+    """A ranker that raises: its error must reach the trainer's process."""
+
+    name = "failing"
+
+    def rank(self, episodes):  # noqa: ANN001, ANN201
+        raise ValueError("no groups today")
+
+
+def test_background_ranker_returns_groups_in_order_and_reports_errors() -> None:
+    """``BackgroundRanker`` ranks in a child process exactly as the ranker does here, batch by
+    batch in submission order; a ranker's exception becomes a RuntimeError with its traceback."""
+    import pytest
+
+    from herrank.core.episode import Episodes
+    from herrank.ranking import make_ranker
+    from herrank.ranking.background import BackgroundRanker
+
+    rng = np.random.default_rng(0)
+    oracle = make_ranker("oracle", "herrank/PointPush-v0")
+    assert oracle is not None
+
+    def batch(n: int) -> Episodes:
+        T = 5
+        return Episodes(rng.normal(size=(n, T + 1, 6)).astype(np.float32),
+                        rng.uniform(-1, 1, size=(n, T + 1, 2)).astype(np.float32),
+                        rng.uniform(-1, 1, size=(n, T, 2)).astype(np.float32),
+                        rng.normal(size=(n, T, 2)).astype(np.float32),
+                        {"is_success": rng.integers(0, 2, n).astype(np.float64)})
+
+    batches = [batch(n) for n in (3, 1, 4)]
+    bg = BackgroundRanker(oracle)
+    try:
+        for b in batches:
+            bg.submit(b)
+        assert bg.pending == 3
+        got = bg.take()
+        assert bg.pending == 0
+        assert len(got) == 3
+        for b, g in zip(batches, got, strict=True):
+            np.testing.assert_array_equal(g, oracle.rank(b))
+        np.testing.assert_array_equal(bg.rank(batches[0]), oracle.rank(batches[0]))
+    finally:
+        bg.close()
+    bad = BackgroundRanker(FailingRanker())
+    try:
+        bad.submit(batches[0])
+        with pytest.raises(RuntimeError, match="no groups today"):
+            bad.take()
+    finally:
+        bad.close()
+
+
+def test_rank_async_groups_arrive_one_cycle_late(tmp_path) -> None:
+    """--rank-async: a cycle's episodes are unranked (-1) through their own cycle and carry the
+    ranker's groups from the next store on; at an epoch's end every stored episode is ranked,
+    with the groups the ranker gives in this process."""
+    from herrank.config import TrainConfig
+
+    cfg = TrainConfig(env_id="herrank/PointPush-v0", n_cycles=3, n_batches=2, batch_size=32, hidden=16,
+                      n_test_rollouts=2, buffer_size=10_000, epochs=1, ranker="oracle", rank_async=True)
+    tr = Trainer(cfg, tmp_path / "r", progress=False, tensorboard=False)
+    try:
+        assert tr.background is not None and tr.oracle is not None
+        first, _ = tr.worker.generate(tr.agent, True, tr.rng)
+        tr._store(first)
+        n = first.n
+        assert (tr.buffer.rank[:n] == -1).all()  # pending during its own cycle
+        assert not tr.sampler.relabel_mask[:n].any() if tr.sampler.relabel_mask is not None else True
+        second, _ = tr.worker.generate(tr.agent, True, tr.rng)
+        tr._store(second)
+        np.testing.assert_array_equal(tr.buffer.rank[:n], tr.oracle.rank(first))
+        assert (tr.buffer.rank[n:2 * n] == -1).all()
+        tr._take_ranks()
+        np.testing.assert_array_equal(tr.buffer.rank[n:2 * n], tr.oracle.rank(second))
+        row = tr.train_epoch()
+        size = tr.buffer.size
+        np.testing.assert_array_equal(tr.buffer.rank[:size], tr.oracle.rank(tr.buffer.get(np.arange(size))))
+        assert abs(sum(row[f"rank/group_{g}"] for g in range(5)) - 1.0) < 1e-9
+        assert row["time/rank_wait_s"] >= 0.0
+    finally:
+        tr.close()
+
+
+def test_rank_async_is_reproducible(tmp_path) -> None:
+    """The lag is one cycle whatever the host's speed: two async runs log the same numbers."""
+    logs = []
+    for name in ("a", "b"):
+        run = tmp_path / name
+        assert main(["train", "--env", "herrank/PointPush-v0", "--preset", "smoke", "--no-progress",
+                     "--no-tensorboard", "--epochs", "2", "--ranker", "oracle", "--rank-async",
+                     "--rank-threshold", "0", "--run-dir", str(run)]) == 0
+        logs.append([{k: v for k, v in r.items() if not k.startswith(("time/", "sys/"))} for r in rows(run)])
+    assert logs[0] == logs[1]

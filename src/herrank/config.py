@@ -87,6 +87,12 @@ class TrainConfig:
                              "episodes get hindsight transitions; passing episodes are sampled 1+k "
                              "times as often and relabelled, failing ones never relabelled (3 drops "
                              "group 4; 4 drops none)")
+    rank_async: bool = _f(False, "rank in a forked process while the learner updates, so a costly "
+                          "ranker (cnn:PATH: render and inference) leaves the critical path; it "
+                          "needs a free core. Each cycle's episodes get their groups before the "
+                          "next cycle's updates and count as unranked (no hindsight under the "
+                          "filter, the worst weight under soft) during their own cycle's: a lag "
+                          "of one cycle on every host, so runs stay reproducible")
     priority: str = _f("uniform", "episode sampling apart from ranks: 'uniform' or 'energy' (EBP, "
                        "Zhao & Tresp 2018; with --rank-mode filter or soft the rank weights multiply it)")
     rank_edges: str = _f("", "three comma-separated distance bin edges (m) of groups 1-4 for the "

@@ -6,6 +6,7 @@ epoch -> n_cycles x (rollout_batch_size episodes, store, n_batches updates, targ
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import random
@@ -31,6 +32,7 @@ from herrank.envs.state import SIM_STATE_KEY, supports_sim_state
 from herrank.errors import UsageError
 from herrank.logger import RunLogger, timed
 from herrank.ranking import N_GROUPS, Ranker, make_ranker
+from herrank.ranking.background import BackgroundRanker
 from herrank.replay.buffer import EpisodeBuffer
 from herrank.replay.her import GoalStrategy
 from herrank.replay.priority import trajectory_energy
@@ -164,6 +166,11 @@ class Trainer:
 
             wrappers.append(functools.partial(HandleFrames, every=cfg.detector_every,
                                               input_size=self.detector.input_size))
+        # --rank-async: forked before the rollout workers, with the ranker as built above
+        self.background: BackgroundRanker | None = None
+        self._pending: list[tuple[int, Episodes]] = []  # (first global index, episodes) unranked
+        if cfg.rank_async and self.ranker is not None:
+            self.background = BackgroundRanker(self.ranker)
         env_kw: dict[str, Any] = {"sim_state": self.sim_state, "wrappers": wrappers, "fast": cfg.fast_env}
         n_envs = cfg.rollout_batch_size
         self.worker: Rollouts
@@ -180,7 +187,9 @@ class Trainer:
             f"HER {self.strategy.value}, replay_k {cfg.replay_k}",
             f"ranker {cfg.ranker}, priority {cfg.priority}"
             + (f", filter keeps groups 0..{cfg.rank_threshold}" if self.scheme.mode == "filter" else "")
-            + (", soft rank weights " + cfg.rank_weights if self.scheme.mode == "soft" else ""),
+            + (", soft rank weights " + cfg.rank_weights if self.scheme.mode == "soft" else "")
+            + (", ranked in a background process (groups apply one cycle later)"
+               if self.background is not None else ""),
         ]
         if cfg.matmul_precision == "bf16" and not self.agent.bf16_active:
             self.messages.append("warning: --matmul-precision bf16 has no effect on this CPU "
@@ -188,9 +197,54 @@ class Trainer:
 
     # ------------------------------------------------------------- the loop
     def _store(self, episodes: Episodes) -> None:
+        self._take_ranks(refresh=False)  # --rank-async: the previous cycle's groups (refreshed below)
         with timed(self.timers, "rank"):
-            rank = self.monitor.rank(episodes) if self.monitor is not None else None
             energy = trajectory_energy(episodes.achieved_goal, self.dt, self.cfg.energy_clip)
+            rank = None
+            if self.background is None and self.monitor is not None:
+                rank = self.monitor.rank(episodes)
+        start = self.buffer.total_stored
+        self.buffer.store(episodes, rank=rank, priority=energy)
+        self._rank_stats["energy"] += float(energy.sum())
+        if self.background is not None:  # unranked (-1) until the next cycle's store
+            with timed(self.timers, "rank"):
+                self.background.submit(self._rankable(episodes))
+                self.sampler.refresh()
+            self._pending.append((start, episodes))
+            return
+        self._ranked(episodes, rank)
+
+    def _rankable(self, episodes: Episodes) -> Episodes:
+        """``episodes`` without the handle detector's frames, which no ranker reads."""
+        if self.detector is None:
+            return episodes
+        from herrank.vision.online import FRAMES_KEY
+
+        info = {k: v for k, v in episodes.final_info.items() if k != FRAMES_KEY}
+        return Episodes(episodes.observation, episodes.achieved_goal, episodes.desired_goal,
+                        episodes.action, info)
+
+    def _take_ranks(self, refresh: bool = True) -> None:
+        """Apply the background ranker's groups to the episodes still waiting for them (and,
+        with ``refresh``, recompute the sampling weights)."""
+        if self.background is None or not self._pending:
+            return
+        tic = time.perf_counter()
+        ranks = self.background.take()
+        wait = time.perf_counter() - tic
+        self.timers["rank_wait"] += wait  # part of time/rank_s
+        self.timers["rank"] += wait
+        for (start, episodes), rank in zip(self._pending, ranks, strict=True):
+            with contextlib.suppress(ValueError):  # already overwritten (a buffer smaller than a cycle)
+                self.buffer.rank[self.buffer.stored_range(start, start + episodes.n)] = rank
+            self._ranked(episodes, rank, refresh=False)
+        self._pending.clear()
+        if refresh:
+            with timed(self.timers, "rank"):
+                self.sampler.refresh()
+
+    def _ranked(self, episodes: Episodes, rank: np.ndarray | None, refresh: bool = True) -> None:
+        """What follows an episode batch's groups: rank logs, normalisers, sampling weights."""
         st = self._rank_stats
         oracle_rank = rank if self.monitor is self.oracle else None
         # The oracle's second opinion (agreement logs, episode logs) is instrumentation, not the
@@ -199,11 +253,12 @@ class Trainer:
             oracle_rank = self.oracle.rank(episodes) if oracle_rank is None else oracle_rank
         if self.compare and rank is not None and oracle_rank is not None:
             st["agree"] += int(np.sum(rank == oracle_rank))
+            for g in range(N_GROUPS):  # per-group recall against the oracle
+                st[f"oracle_{g}"] += int(np.sum(oracle_rank == g))
+                st[f"hit_{g}"] += int(np.sum((oracle_rank == g) & (rank == g)))
         if self.cfg.log_episodes:
             self._log_episodes(episodes, rank, oracle_rank)
-        self.buffer.store(episodes, rank=rank, priority=energy)
         st["episodes"] += episodes.n
-        st["energy"] += float(energy.sum())
         if rank is not None:
             for g in range(N_GROUPS):
                 st[f"group_{g}"] += int(np.sum(rank == g))
@@ -212,8 +267,9 @@ class Trainer:
         # (with the filter, only passing episodes have hindsight copies to sample).
         tr = self.sampler.normalizer_batch(episodes, rank, self.rng)
         self.agent.update_normalizers(tr["observation"], tr["desired_goal"])
-        with timed(self.timers, "rank"):
-            self.sampler.refresh()
+        if refresh:
+            with timed(self.timers, "rank"):
+                self.sampler.refresh()
 
     def _log_episodes(self, episodes: Episodes, rank: np.ndarray | None,
                       oracle_rank: np.ndarray | None) -> None:
@@ -240,7 +296,11 @@ class Trainer:
             if self.ranker is not None:
                 row["rank/filtered_frac"] = st["filtered"] / n
         if self.compare:
-            row[f"rank/{getattr(self.ranker, 'name', 'ranker')}_oracle_agreement"] = st["agree"] / n
+            name = getattr(self.ranker, "name", "ranker")
+            row[f"rank/{name}_oracle_agreement"] = st["agree"] / n
+            # mean per-group recall against the oracle's groups (groups the oracle gave this epoch)
+            recalls = [st[f"hit_{g}"] / st[f"oracle_{g}"] for g in range(N_GROUPS) if st[f"oracle_{g}"]]
+            row[f"rank/{name}_oracle_balanced_agreement"] = float(np.mean(recalls)) if recalls else float("nan")
         sampled, relabelled, dropped = self.sampler.take_counts()
         row["rank/relabelled_frac"] = relabelled / max(sampled, 1.0)
         if self.cfg.transition_filter or self.cfg.goal_filter:
@@ -284,6 +344,7 @@ class Trainer:
                 self.agent.update_target()
             if self.bar is not None:
                 self.bar.update(1)
+        self._take_ranks()  # the last cycle's groups: every stored episode is ranked at epoch end
         train_s = time.perf_counter() - tic
         with torch_threads(1), timed(timers, "test"):
             test = self.worker.evaluate(self.agent, cfg.n_test_rollouts, self.rng)
@@ -309,7 +370,7 @@ class Trainer:
         row["buffer/episodes"] = self.buffer.size
         row["time/env_steps_per_s"] = steps / train_s
         row["time/updates_per_s"] = n_upd / max(timers["update"], 1e-9)
-        for k in ("env", "inference", "store", "rank", "sample", "update", "test"):
+        for k in ("env", "inference", "store", "rank", "rank_wait", "sample", "update", "test"):
             row[f"time/{k}_s"] = timers[k]
         row["time/train_s"] = train_s
         # part of time/update_s: the learner waiting for the --parallel-update helper (0 without)
@@ -427,6 +488,8 @@ class Trainer:
         """Close envs and logs."""
         self.worker.close()
         self._reward_env.close()
+        if self.background is not None:
+            self.background.close()
         close_ranker = getattr(self.ranker, "close", None)
         if callable(close_ranker):
             close_ranker()

@@ -1,0 +1,120 @@
+"""Rank episodes in a forked process, so a costly ranker (the ER-CNN's render and inference)
+runs beside the learner instead of on its critical path."""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing as mp
+import os
+import traceback
+from multiprocessing.connection import Connection
+from typing import Any
+
+import numpy as np
+
+from herrank.core.episode import Episodes
+from herrank.core.runtime import set_torch_threads
+from herrank.ranking.base import Ranker
+
+#: Seconds between the child's checks that its parent is still alive.
+POLL_S = 1.0
+
+
+def _serve(conn: Connection, ranker: Ranker, threads: int, parent: int) -> None:
+    """The forked process: ranks each batch it receives, in order, until told to stop."""
+    set_torch_threads(threads)
+    try:
+        while True:
+            while not conn.poll(POLL_S):
+                if os.getppid() != parent:  # the trainer died without closing us
+                    return
+            try:
+                cmd, episodes = conn.recv()
+            except EOFError:
+                return
+            if cmd != "rank":
+                return
+            try:
+                conn.send(("ok", np.asarray(ranker.rank(episodes), dtype=np.int64)))
+            except Exception:  # noqa: BLE001 - reported to the parent, which raises
+                conn.send(("error", traceback.format_exc()))
+    finally:
+        close = getattr(ranker, "close", None)
+        if callable(close):
+            close()
+        conn.close()
+
+
+class BackgroundRanker:
+    """Runs ``ranker.rank`` in a forked process.
+
+    :meth:`submit` sends a batch of episodes and returns at once; :meth:`take` returns the groups
+    of every submitted batch, in submission order, waiting for those not done yet. The process
+    is forked when this object is built and holds the ranker as it is then (a CNN ranker's
+    model; its renderer and OpenGL context are created in the child, on first use).
+
+    Args:
+        ranker: any :class:`~herrank.ranking.base.Ranker` (forked with the process, never
+            pickled); later changes to it in the parent are not seen by the child.
+        threads: torch threads of the child.
+    """
+
+    def __init__(self, ranker: Ranker, threads: int = 1) -> None:
+        self.name = ranker.name
+        self.ranker = ranker
+        ctx = mp.get_context("fork")
+        self._conn, child = ctx.Pipe()
+        self._proc: Any = ctx.Process(target=_serve, args=(child, ranker, threads, os.getpid()),
+                                      daemon=True, name="herrank-ranker")
+        self._proc.start()
+        child.close()
+        self._pending = 0
+
+    @property
+    def pending(self) -> int:
+        """Batches submitted and not yet taken."""
+        return self._pending
+
+    def submit(self, episodes: Episodes) -> None:
+        """Send ``episodes`` to be ranked (returns at once)."""
+        try:
+            self._conn.send(("rank", episodes))
+        except OSError:  # BrokenPipeError: the child is gone
+            raise RuntimeError(f"the ranker process died (exit code {self._proc.exitcode})") from None
+        self._pending += 1
+
+    def take(self) -> list[np.ndarray]:
+        """The ``int64`` groups of every pending batch, in submission order (waits for them)."""
+        out = []
+        while self._pending:
+            while not self._conn.poll(POLL_S):
+                if not self._proc.is_alive():
+                    raise RuntimeError(f"the ranker process died (exit code {self._proc.exitcode})")
+            try:
+                status, payload = self._conn.recv()
+            except EOFError:
+                raise RuntimeError(f"the ranker process died (exit code {self._proc.exitcode})") from None
+            self._pending -= 1
+            if status != "ok":
+                raise RuntimeError(f"the ranker process failed:\n{payload}")
+            out.append(payload)
+        return out
+
+    def rank(self, episodes: Episodes) -> np.ndarray:
+        """Rank ``episodes`` now (submit and wait): the :class:`Ranker` protocol."""
+        if self._pending:
+            raise RuntimeError("take() the pending batches before ranking synchronously")
+        self.submit(episodes)
+        return self.take()[0]
+
+    def close(self) -> None:
+        """Stop the process (pending batches are dropped)."""
+        if self._proc.is_alive():
+            with contextlib.suppress(BrokenPipeError, OSError):
+                self._conn.send(("close", None))
+            self._proc.join(timeout=10)
+        if self._proc.is_alive():
+            self._proc.terminate()
+            self._proc.join()
+        self._conn.close()
+        self._pending = 0
