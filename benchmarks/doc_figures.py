@@ -183,6 +183,33 @@ def render_cost() -> str:
             + ":\n\n" + "\n".join(rows) + "\n")
 
 
+def rl_cost() -> str:
+    """The CNN ranker's added epoch wall-clock measured in RL (``ercnn/<task>/cost_rl.json``)."""
+    rows = ["| task | model | setting | epoch (s), median [IQR] | ranking on the learner's path (s / epoch) "
+            "| share of a DDPG+HER epoch on the path | added epoch wall-clock, IQM ratio - 1 [95 % CI] "
+            "| in-loop agreement / balanced |", "|---|---|---|---|---|---|---|---|"]
+    notes = []
+    for task in ("door", "fetchpush"):
+        d = _json(f"ercnn/{task}/cost_rl.json")
+        if d is None:
+            continue
+        notes.append(f"`{d['command']}` ({d['epochs_counted_per_setting']} epochs per setting after each run's first, "
+                     f"1-minute load {d['load_1min_after']:.1f} at the end)")
+        for s, e in d["summary"].items():
+            add = e.get("added_share")
+            added = f"{100 * add['value']:+.1f} % [{100 * add['low']:+.1f}, {100 * add['high']:+.1f}]" if add else "-"
+            agree = (f"{100 * e['agreement_median']:.0f} % / {100 * e['balanced_agreement_median']:.0f} %"
+                     if e.get("agreement_median") is not None else "-")
+            q1, q3 = e["epoch_s_iqr"]
+            rows.append(f"| {task} | `{Path(d['model']).parent.name}` | {s} | {e['epoch_s_median']:.1f} [{q1:.1f}, {q3:.1f}] "
+                        f"| {e['rank_s_median']:.3f} | {100 * e['critical_path_share']:.2f} % | {added} | {agree} |")
+    if not notes:
+        return ""
+    return ("Measured by " + "; ".join(notes) + ". Each setting's runs are fresh processes taking turns on an "
+            "otherwise idle host, seed 0, the default (`baselines`) schedule; `none` is DDPG+HER (the oracle ranks for "
+            "the logs only), `sync` ranks in the learner's process, `async` is `--rank-async`:\n\n" + "\n".join(rows) + "\n")
+
+
 def startup() -> str:
     """The learner's set-up with and without the dynamo wrappers (``startup.json``)."""
     d = _json("startup.json")
@@ -201,6 +228,7 @@ BLOCKS = (("throughput.md", "denormal-figures", denormal_figures), ("throughput.
           ("throughput.md", "env-step-figures", env_step_figures), ("throughput.md", "actor-rounding", actor_rounding),
           ("throughput.md", "bf16-figures", bf16_figures), ("throughput.md", "cost-breakdown", cost_breakdown),
           ("throughput.md", "startup", startup), ("ercnn.md", "fit-cost", fit_cost), ("ercnn.md", "render-cost", render_cost),
+          ("ercnn.md", "rl-cost", rl_cost),
           ("handle.md", "handle-rule150", handle_rule150))
 
 

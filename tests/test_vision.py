@@ -440,3 +440,57 @@ def test_full_render_is_the_door_camera_and_lean_is_recorded_and_reused(door_run
         np.testing.assert_array_equal(ranker.images(episodes), stored)
     finally:
         ranker.close()
+
+
+def test_side_top_view_is_two_door_cameras_and_travels_to_the_ranker(door_run, tmp_path) -> None:
+    """``side+top`` renders ``side_cam`` and ``top_cam`` side by side, each bit for bit as
+    ``render_camera``; a data set records its view, the fitted model carries it, the CNN ranker
+    renders both views and feeds the pixels the loader read; views are resized one by one, and
+    a crop or a Fetch env is refused."""
+    from herrank.vision.dataset import resize
+    from herrank.vision.ranker import CNNRanker
+    from herrank.vision.render import SceneRenderer
+
+    with np.load(door_run / "episodes" / "epoch_00001.npz") as z:
+        states = z["sim_state"][:2]
+    env = gym.make(DOOR)
+    env.reset(seed=0)
+    two = SceneRenderer(DOOR, 40, "full", "side+top")
+    try:
+        for s in states:
+            set_sim_state(env, s)
+            image = two.render(s)
+            assert image.shape == (40, 80, 3)
+            np.testing.assert_array_equal(image[:, :40], env.unwrapped.render_camera("side_cam", 40, 40))  # type: ignore[attr-defined]
+            np.testing.assert_array_equal(image[:, 40:], env.unwrapped.render_camera("top_cam", 40, 40))  # type: ignore[attr-defined]
+        small = resize(image, 20)
+        assert small.shape == (20, 40, 3)
+        np.testing.assert_array_equal(small[:, 20:], resize(np.ascontiguousarray(image[:, 40:]), 20))
+        with pytest.raises(UsageError, match="single-view"):
+            resize(image, 20, (0, 0, 30))
+    finally:
+        two.close()
+        env.close()
+    with pytest.raises(UsageError, match="door env only"):
+        SceneRenderer("FetchPush-v4", 40, "full", "side+top")
+    with pytest.raises(UsageError, match="unknown view"):
+        SceneRenderer(DOOR, 40, "full", "front")
+    out = tmp_path / "views"
+    meta = build_rank_dataset([door_run], out, size=32, splits=(0.6, 0.2, 0.2), progress=False, view="side+top")
+    assert meta["view"] == "side+top"
+    fit_cnn(out, "rank", tmp_path / "fit", FitConfig(epochs=1, batch_size=8, samples_per_epoch=16, input_size=32),
+            progress=False, tensorboard=False)
+    ranker = CNNRanker(tmp_path / "fit" / "model.pt", DOOR)
+    try:
+        assert ranker.view == "side+top"
+        with np.load(door_run / "episodes" / "epoch_00001.npz") as z:
+            n = 3
+            episodes = Episodes(np.zeros((n, 2, 20)), np.zeros((n, 2, 3)), np.zeros((n, 1, 3)),
+                                np.zeros((n, 1, 4)), {"sim_state": z["sim_state"][:n]})
+        rows = {int(r["episode"]): r["file"] for r in read_rows(out / "manifest.csv")}
+        stored = np.stack([read_image(out / "images" / rows[i], ranker.input_size, ranker.crop) for i in range(n)])
+        assert stored.shape == (n, 32, 64, 3)
+        np.testing.assert_array_equal(ranker.images(episodes), stored)
+        assert ranker.rank(episodes).shape == (n,)
+    finally:
+        ranker.close()

@@ -57,7 +57,7 @@ JOINT_SPEED_LIMITS = np.array([3.14, 3.14, 3.14, 2.6, 2.6, 2.6])
 #: The IK commands at most this fraction of the speed limits, leaving headroom for the servo.
 SPEED_MARGIN = 0.9
 #: Names of the cameras defined in the model.
-CAMERAS = ("scene_cam", "ee_cam")
+CAMERAS = ("scene_cam", "ee_cam", "side_cam", "top_cam")
 #: The joint servo's position reference is advanced this many times per control step.
 SERVO_CHUNKS = 4
 #: Largest end-effector displacement per step (m), as Fetch.

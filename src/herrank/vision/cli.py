@@ -61,6 +61,11 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                    "says (the committed data sets; default); lean: neither, much cheaper on "
                    "software OpenGL, so the CNN ranker that uses the fitted model costs less in RL "
                    "(it renders as its data set did)")
+    d.add_argument("--view", choices=("scene", "side+top"), default="scene",
+                   help="rank: what the image shows. scene: the fixed scene camera (the paper's "
+                   "view; default); side+top (door): the reach from the side and from above, side "
+                   "by side in one size x 2 size image, so the end-effector-to-handle distance is "
+                   "visible along every axis (the CNN ranker renders as its data set did)")
     d.add_argument("--max-images", type=_positive, default=None,
                    help="render at most this many (stratified by group; default: every episode)")
     d.add_argument("--per-group", type=_positive, default=None,
@@ -163,7 +168,7 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
     meta = build_rank_dataset(args.from_run, args.out, size=args.size, max_images=args.max_images,
                               per_group=args.per_group, splits=args.splits, seed=args.seed,
                               progress=not args.no_progress, force=args.force,
-                              test_runs=args.test_run, quality=args.render)
+                              test_runs=args.test_run, quality=args.render, view=args.view)
     print(f"{meta['n_images']} images of {meta['env_id']} in {args.out} "
           f"(edges {meta['edges']}; {len(meta['skipped'])} skipped)")
     print(format_histogram(meta))

@@ -139,7 +139,8 @@ def select_episodes(log: EpisodeLog, edges: Sequence[float], max_images: int | N
 def build_rank_dataset(runs: Sequence[Path], out: Path, size: int = 256, max_images: int | None = None,
                        per_group: int | None = None, splits: Sequence[float] = (0.7, 0.15, 0.15),
                        seed: int = 0, progress: bool = True, force: bool = False,
-                       test_runs: Sequence[Path] = (), quality: str = "full") -> dict[str, Any]:
+                       test_runs: Sequence[Path] = (), quality: str = "full",
+                       view: str = "scene") -> dict[str, Any]:
     """Algorithm 2: render the logged final states, name them, group them by name, split them.
 
     Without ``test_runs`` every image gets a split by ``splits``, stratified by group (images of
@@ -173,7 +174,7 @@ def build_rank_dataset(runs: Sequence[Path], out: Path, size: int = 256, max_ima
         for p in image_dir.glob("*.png"):
             p.unlink()
     image_dir.mkdir(parents=True, exist_ok=True)
-    renderer = SceneRenderer(log.env_id, size, quality)
+    renderer = SceneRenderer(log.env_id, size, quality, view)
     rows: dict[str, dict[str, Any]] = {}
     try:
         # Pass 1: replay the logs, render each episode's end, name it by distance (+ "O").
@@ -215,7 +216,7 @@ def build_rank_dataset(runs: Sequence[Path], out: Path, size: int = 256, max_ima
     garr = np.asarray(groups)
     meta = {
         "task": "rank", "env_id": log.env_id, "edges": list(edges), "image_size": size,
-        "render_quality": quality, "opening": "hinge_angle_rad" if log.env_id.startswith("herrank/AuboDoor") else "object_displacement_m",
+        "render_quality": quality, "view": view, "opening": "hinge_angle_rad" if log.env_id.startswith("herrank/AuboDoor") else "object_displacement_m",
         "n_images": len(files), "runs": [str(r) for r in runs],
         "histogram": [int(np.sum(garr == k)) for k in range(N_GROUPS)],
         "splits": {s: [int(np.sum((garr == k) & (split == s))) for k in range(N_GROUPS)]
@@ -307,7 +308,14 @@ def parse_crop(text: str) -> tuple[int, int, int] | None:
 def resize(image: np.ndarray, size: int, crop: tuple[int, int, int] | None = None) -> np.ndarray:
     """Crop the square ``crop = (top, left, side)`` (if given), then area-average (PIL ``BOX``)
     resize an ``(H, W, 3)`` uint8 image to ``size``; the data set loader and the CNN ranker both
-    use it, so training and ranking see the same pixels."""
+    use it, so training and ranking see the same pixels. An image of ``k`` square views side by
+    side (``W = k H``, :data:`herrank.vision.render.VIEWS`) becomes ``(size, k size, 3)``, each
+    view resized on its own (a crop is for a single view)."""
+    h, w = image.shape[:2]
+    if w != h and w % h == 0:
+        if crop is not None:
+            raise UsageError("--crop applies to a single-view image, not to several views side by side")
+        return np.concatenate([resize(image[:, i * h:(i + 1) * h], size) for i in range(w // h)], axis=1)
     if crop is not None:
         top, left, side = crop
         if top + side > image.shape[0] or left + side > image.shape[1]:

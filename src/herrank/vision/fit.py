@@ -202,7 +202,7 @@ def model_payload(model: PaperCNN, cfg: FitConfig, task: str, meta: dict[str, An
     return {"format": CNN_FORMAT, "kind": "herrank-cnn", "task": task, "n_classes": model.n_classes,
             "batch_norm": model.batch_norm, "input_size": cfg.input_size,
             "image_size": int(meta.get("image_size", cfg.input_size)), "env_id": meta.get("env_id"),
-            "render_quality": meta.get("render_quality", "full"),
+            "render_quality": meta.get("render_quality", "full"), "view": meta.get("view", "scene"),
             "edges": meta.get("edges"), "state_dict": model.state_dict(), "val_accuracy": val_acc,
             "epoch": epoch, "fit": dataclasses.asdict(cfg)}
 

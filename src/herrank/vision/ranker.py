@@ -51,6 +51,8 @@ class CNNRanker:
         self.image_size = int(meta.get("image_size", self.input_size))
         #: How its data set was rendered (models fitted before the option: ``full``).
         self.quality = str(meta.get("render_quality", "full"))
+        #: The cameras of its data set (models fitted before the option: ``scene``).
+        self.view = str(meta.get("view", "scene"))
         self.crop = parse_crop(str(meta.get("fit", {}).get("crop", "")))
         self.env_id = env_id
         self.batch = int(batch)
@@ -63,7 +65,7 @@ class CNNRanker:
         if self._renderer is None:
             from herrank.vision.render import SceneRenderer
 
-            self._renderer = SceneRenderer(self.env_id, self.image_size, self.quality)
+            self._renderer = SceneRenderer(self.env_id, self.image_size, self.quality, self.view)
         states = np.asarray(episodes.final_info[SIM_STATE_KEY])
         return np.stack([resize(self._renderer.render(s), self.input_size, self.crop) for s in states])
 

@@ -30,6 +30,13 @@ START_MARKER_RGBA = (0.1, 0.3, 1.0, 0.45)
 #: multisampling, which on software OpenGL (no GPU) are most of a render's cost
 #: (benchmarks/ercnn_cost.py).
 QUALITIES = ("full", "lean")
+#: What the image shows. ``scene``: one fixed scene camera (the door's ``scene_cam``, the paper's
+#: view; for Fetch :data:`FETCH_CAMERA`). ``side+top`` (door): the reach seen from the side
+#: (``side_cam``, along +y) and from above (``top_cam``), side by side in one ``size x 2 size``
+#: image, so that the end-effector-to-handle distance is visible in all three axes.
+VIEWS = ("scene", "side+top")
+#: The door cameras of each view.
+DOOR_VIEWS = {"scene": ("scene_cam",), "side+top": ("side_cam", "top_cam")}
 
 
 class SceneRenderer:
@@ -40,15 +47,20 @@ class SceneRenderer:
         size: image width and height (pixels).
         quality: ``full`` or ``lean`` (:data:`QUALITIES`); a data set and the ranker that uses
             its model must render alike.
+        view: ``scene`` or ``side+top`` (:data:`VIEWS`; door only). A view of ``k`` cameras
+            renders each at ``size x size`` and returns them side by side, ``(size, k size, 3)``.
     """
 
-    def __init__(self, env_id: str, size: int = 256, quality: str = "full") -> None:
+    def __init__(self, env_id: str, size: int = 256, quality: str = "full", view: str = "scene") -> None:
         headless_gl()
         if quality not in QUALITIES:
             raise UsageError(f"unknown render quality {quality!r}; choose from {', '.join(QUALITIES)}")
+        if view not in VIEWS:
+            raise UsageError(f"unknown view {view!r}; choose from {', '.join(VIEWS)}")
         self.env_id = env_id
         self.size = int(size)
         self.quality = quality
+        self.view = view
         self.env = make_goal_env(env_id)
         if not supports_sim_state(self.env):
             self.env.close()
@@ -68,7 +80,10 @@ class SceneRenderer:
         except mujoco.FatalError as exc:
             raise UsageError(f"cannot create an OpenGL context (MUJOCO_GL="
                              f"{os.environ.get('MUJOCO_GL')!r}): {exc}") from None
-        self._camera: mujoco.MjvCamera | str = "scene_cam"  # the door's fixed scene camera
+        if view != "scene" and not self._door:
+            self.close()
+            raise UsageError(f"view {view!r} is defined for the door env only")
+        self._cameras: tuple[mujoco.MjvCamera | str, ...] = DOOR_VIEWS[view]
         if not self._door:
             cam = mujoco.MjvCamera()
             cam.type = mujoco.mjtCamera.mjCAMERA_FREE
@@ -76,15 +91,19 @@ class SceneRenderer:
             cam.distance = FETCH_CAMERA["distance"]
             cam.azimuth = FETCH_CAMERA["azimuth"]
             cam.elevation = FETCH_CAMERA["elevation"]
-            self._camera = cam
+            self._cameras = (cam,)
             self._object_size = 0.025
 
     def render(self, state: np.ndarray) -> np.ndarray:
-        """``(size, size, 3)`` uint8 image of ``state``."""
+        """``(size, k size, 3)`` uint8 image of ``state`` (``k`` cameras of the view; 1 for ``scene``)."""
         start = set_sim_state(self.env, state)
+        images = [self._render_camera(camera, start) for camera in self._cameras]
+        return images[0] if len(images) == 1 else np.concatenate(images, axis=1)
+
+    def _render_camera(self, camera: mujoco.MjvCamera | str, start: np.ndarray) -> np.ndarray:
         u = self.env.unwrapped
         assert self._renderer is not None
-        self._renderer.update_scene(u.data, camera=self._camera)  # type: ignore[attr-defined]
+        self._renderer.update_scene(u.data, camera=camera)  # type: ignore[attr-defined]
         scene = self._renderer.scene
         if self.quality == "lean":
             scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
@@ -98,9 +117,9 @@ class SceneRenderer:
         return self._renderer.render().copy()
 
     def render_many(self, states: Sequence[np.ndarray] | np.ndarray) -> np.ndarray:
-        """``(n, size, size, 3)`` uint8 images."""
+        """``(n, size, k size, 3)`` uint8 images."""
         return np.stack([self.render(s) for s in states]) if len(states) else np.zeros(
-            (0, self.size, self.size, 3), np.uint8)
+            (0, self.size, self.size * len(self._cameras), 3), np.uint8)
 
     def close(self) -> None:
         """Free the renderer and env."""

@@ -156,6 +156,10 @@
 
     <camera name="scene_cam" pos="0.15 -1.75 1.3" xyaxes="0.9883 -0.1525 0 0.0547 0.3543 0.9335"
             fovy="55"/>
+    <!-- The ER-CNN's two views of the reach (the arm's tool and every handle position the 30 cm
+         cube allows): from the side, looking along +y, and from above, looking down. -->
+    <camera name="side_cam" pos="0.53 -1.45 0.72" xyaxes="1 0 0 0 0 1" fovy="40"/>
+    <camera name="top_cam" pos="0.55 0.05 2.1" xyaxes="1 0 0 0 1 0" fovy="40"/>
   </worldbody>
 
   <keyframe>
