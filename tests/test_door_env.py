@@ -396,7 +396,7 @@ def test_record_writes_gif(tmp_path):
 @pytest.mark.parametrize(
     ("extra", "message"),
     [
-        (["--camera", "top_cam"], "unknown camera"),
+        (["--camera", "back_cam"], "unknown camera"),
         (["--policy", "clever"], "unknown policy"),
         (["--episodes", "0"], "--episodes"),
         (["--env", "herrank/Nope-v0"], "unknown env"),

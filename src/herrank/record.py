@@ -32,7 +32,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "(its best policy) (default: %(default)s)",
     )
     p.add_argument("--out", required=True, help="output GIF path")
-    p.add_argument("--camera", default="scene_cam", help="camera: scene_cam or ee_cam")
+    p.add_argument("--camera", default="scene_cam", help="camera: scene_cam, ee_cam, side_cam or top_cam")
     p.add_argument("--seed", type=int, default=0, help="seed of the first episode")
     p.add_argument("--episodes", type=int, default=1, help="episodes to record, back to back")
     p.add_argument("--size", type=int, default=256, help="frame width and height in pixels")

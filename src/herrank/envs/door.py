@@ -234,7 +234,7 @@ class AuboDoorEnv(GoalEnv):
         return self.render_camera(self.camera, self.width, self.height)
 
     def render_camera(self, name: str, width: int = 256, height: int = 256) -> np.ndarray:
-        """Render camera ``name`` (``"scene_cam"`` or ``"ee_cam"``) headless, ``(h, w, 3)`` uint8."""
+        """Render camera ``name`` (one of :data:`CAMERAS`) headless, ``(h, w, 3)`` uint8."""
         if name not in CAMERAS:
             raise ValueError(f"unknown camera {name!r}; choose from {', '.join(CAMERAS)}")
         vis = self.model.vis.global_
