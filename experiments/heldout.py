@@ -10,7 +10,8 @@ Every step skips what is already done, so the command can be re-run until it is 
     python -m experiments.heldout logs --task fetchpush   # FetchPush seeds 0-1, 20 epochs
     python -m experiments.heldout rank --task fetchpush   # seed 1 held out
     python -m experiments.heldout rank --render lean      # the same from lean renders (-lean folders)
-    python -m experiments.heldout rank --view side+top    # two door views (-sidetop folders)
+    python -m experiments.heldout rank --view side+top    # two views (-sidetop folders)
+    python -m experiments.heldout rank --view side+top --render lean --fit-preset small  # cheap in RL
 
 Runs live under ``runs/heldout``; data set statistics, manifests, fit reports and gate results are
 copied to ``benchmarks/results/ercnn/<task>/`` (``data-runsplit``, ``fit-runsplit``) and
@@ -48,8 +49,6 @@ TASKS = {
     "door": Task(DOOR, (0, 1, 2), 12, ("--preset", "cpu", "--epochs", "30", "--crop", "32,32,216")),
     "fetchpush": Task("FetchPush-v4", (0, 1), 20, ("--preset", "cpu")),  # the preset's 12 epochs
 }
-#: Pixels of each camera of a multi-view data set (``--view side+top``): the cpu preset's input.
-VIEW_SIZE = 128
 #: The handle detector fit: the cpu preset, 20 epochs (as ``experiments.handle``).
 HANDLE_FIT = ["--preset", "cpu", "--epochs", "20"]
 HANDLE_RESULTS = Path("benchmarks/results/handle")
@@ -94,17 +93,25 @@ def step_logs(task: str) -> int:
     return rc
 
 
-def step_rank(task: str, render: str = "full", input_size: int | None = None, view: str = "scene") -> None:
+def step_rank(task: str, render: str = "full", input_size: int | None = None, view: str = "scene",
+              preset: str = "cpu") -> None:
     """The ER-CNN data set with the last seed's run held out, and the fit; ``render`` is the
     data set's render quality (``lean``: folders and results end in ``-lean``), ``input_size``
     the CNN's input if not the preset's (the fit's folders end in ``-<size>``), ``view`` its
-    cameras (``side+top``: folders end in ``-sidetop``; each view is rendered at
-    :data:`VIEW_SIZE`, the preset's input, and fitted without the scene camera's crop)."""
+    cameras (``side+top``: folders end in ``-sidetop``; each view is rendered at the fit's input
+    size, so the ranker renders no pixel it throws away, and fitted without the scene camera's
+    crop), ``preset`` the fit preset (``small``: folders end in ``-small``; its own settings)."""
+    from herrank.vision.fit import PRESETS
+
     t = TASKS[task]
     tag = ("" if render == "full" else f"-{render}") + ("" if view == "scene" else "-" + view.replace("+", ""))
-    view_args = [] if view == "scene" else ["--view", view, "--size", str(VIEW_SIZE)]
-    fit_flags = list(t.fit) if view == "scene" else without_crop(t.fit)
-    fit_tag = tag + (f"-{input_size}" if input_size else "")
+    fit_flags = list(t.fit) if preset == "cpu" else ["--preset", preset]
+    if view != "scene":
+        fit_flags = without_crop(tuple(fit_flags))
+        tag += ("" if preset == "cpu" else f"-{preset}") + (f"-{input_size}" if input_size else "")
+    size = input_size or PRESETS[preset].input_size
+    view_args = [] if view == "scene" else ["--view", view, "--size", str(size)]
+    fit_tag = tag + (f"-{input_size}" if input_size and view == "scene" else "")
     data, fit = RUNS / f"{task}-rank-data{tag}", RUNS / f"{task}-rank-fit{fit_tag}"
     if not (data / "manifest.csv").exists():
         herrank("dataset", "--from-run", *(str(log_run(task, s)) for s in t.seeds), "--test-run",
@@ -113,8 +120,8 @@ def step_rank(task: str, render: str = "full", input_size: int | None = None, vi
     for f in ("manifest.csv", "dataset.json"):
         copy(data / f, results(task) / f"data-runsplit{tag}" / f)
     if not (fit / "eval_test.json").exists():
-        size = ["--input-size", str(input_size)] if input_size else []
-        resume = ["--resume"] if (fit / "checkpoints" / "last.pt").exists() else [*fit_flags, *size]
+        size_flag = ["--input-size", str(input_size)] if input_size else []
+        resume = ["--resume"] if (fit / "checkpoints" / "last.pt").exists() else [*fit_flags, *size_flag]
         herrank("fit-cnn", "--data", str(data), "--task", "rank", "--out", str(fit), "--no-progress", *resume)
     for f in ("eval_test.json", "confusion_test.png", "progress.csv", "skipped.json"):
         copy(fit / f, results(task) / f"fit-runsplit{fit_tag}" / f)
@@ -167,16 +174,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("step", choices=("logs", "rank", "handle", "gate", "all"))
     ap.add_argument("--task", choices=sorted(TASKS), default="door", help="logs, rank: the ER-CNN task")
     ap.add_argument("--episodes", type=int, default=100, help="gate: seeded episodes per gate")
-    ap.add_argument("--render", choices=("full", "lean"), default="full", help="rank: the data set's render quality")
+    ap.add_argument("--render", choices=("full", "lean", "flat"), default="full", help="rank: the data set's render quality")
     ap.add_argument("--input-size", type=int, default=None, help="rank: the CNN's input size (default: the preset's)")
     ap.add_argument("--view", choices=("scene", "side+top"), default="scene",
-                    help="rank: the data set's cameras (side+top: door only)")
+                    help="rank: the data set's cameras")
+    ap.add_argument("--fit-preset", choices=("cpu", "small"), default="cpu",
+                    help="rank: the fit preset (small: the small CNN at 64 px per view)")
     args = ap.parse_args(argv)
     for s in (["logs", "rank", "handle", "gate"] if args.step == "all" else [args.step]):
         if s == "logs" and step_logs(args.task):
             return 1
         if s == "rank":
-            step_rank(args.task, args.render, args.input_size, args.view)
+            step_rank(args.task, args.render, args.input_size, args.view, args.fit_preset)
         elif s == "handle":
             step_handle()
         elif s == "gate":

@@ -78,6 +78,31 @@ def test_paper_cnn_shapes() -> None:
     assert torch.allclose(p.sum(-1), torch.ones(1))
 
 
+def test_small_cnn_shapes_and_its_model_file_round_trip(door_data, tmp_path) -> None:
+    """The small CNN is built for one input shape (wide for two views) and refuses others; a fit
+    with ``arch="small"`` writes its shape into model.pt, and load_cnn rebuilds the same model."""
+    from herrank.vision import SmallCNN
+
+    assert SmallCNN(5, (64, 128))(torch.zeros(2, 3, 64, 128)).shape == (2, 5)
+    with pytest.raises(ValueError, match="built for"):
+        SmallCNN(5, (64, 128))(torch.zeros(1, 3, 64, 64))
+    small_params = sum(m.weight.numel() for m in SmallCNN(5, (64, 64)).modules() if isinstance(m, torch.nn.Conv2d))
+    paper_params = sum(m.weight.numel() for m in PaperCNN(5).modules() if isinstance(m, torch.nn.Conv2d))
+    assert small_params < paper_params / 10
+    fit_cnn(door_data, "rank", tmp_path / "fit", FitConfig(epochs=1, batch_size=8, samples_per_epoch=16,
+                                                           input_size=32, arch="small", batch_norm=True),
+            progress=False, tensorboard=False)
+    model, meta = load_cnn(tmp_path / "fit" / "model.pt", task="rank")
+    assert isinstance(model, SmallCNN) and meta["arch"] == "small" and tuple(meta["input_hw"]) == (32, 32)
+    x = torch.zeros(1, 3, 32, 32)
+    saved = torch.load(tmp_path / "fit" / "model.pt", weights_only=False)["state_dict"]
+    for k, v in model.state_dict().items():
+        torch.testing.assert_close(v, saved[k])
+    assert model(x).shape == (1, 5)
+    with pytest.raises(UsageError, match="--arch"):
+        fit_cnn(door_data, "rank", tmp_path / "bad", FitConfig(arch="huge"), progress=False, tensorboard=False)
+
+
 def test_one_training_step_lowers_the_loss() -> None:
     torch.manual_seed(0)
     rng = np.random.default_rng(0)
@@ -446,7 +471,7 @@ def test_side_top_view_is_two_door_cameras_and_travels_to_the_ranker(door_run, t
     """``side+top`` renders ``side_cam`` and ``top_cam`` side by side, each bit for bit as
     ``render_camera``; a data set records its view, the fitted model carries it, the CNN ranker
     renders both views and feeds the pixels the loader read; views are resized one by one, and
-    a crop or a Fetch env is refused."""
+    a crop of several views is refused."""
     from herrank.vision.dataset import resize
     from herrank.vision.ranker import CNNRanker
     from herrank.vision.render import SceneRenderer
@@ -471,8 +496,6 @@ def test_side_top_view_is_two_door_cameras_and_travels_to_the_ranker(door_run, t
     finally:
         two.close()
         env.close()
-    with pytest.raises(UsageError, match="door env only"):
-        SceneRenderer("FetchPush-v4", 40, "full", "side+top")
     with pytest.raises(UsageError, match="unknown view"):
         SceneRenderer(DOOR, 40, "full", "front")
     out = tmp_path / "views"

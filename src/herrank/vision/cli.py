@@ -56,14 +56,15 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--from-photos", type=Path, default=None, metavar="DIR",
                    help="handle: import a class-per-folder photo set instead of rendering")
     d.add_argument("--size", type=_positive, default=256, help="image size in pixels (default: 256)")
-    d.add_argument("--render", choices=("full", "lean"), default="full",
+    d.add_argument("--render", choices=("full", "lean", "flat"), default="full",
                    help="rank: render quality. full: shadows and 4x multisampling, as the model file "
                    "says (the committed data sets; default); lean: neither, much cheaper on "
                    "software OpenGL, so the CNN ranker that uses the fitted model costs less in RL "
-                   "(it renders as its data set did)")
+                   "(it renders as its data set did); flat: lean without reflections, skybox or "
+                   "floor, with coarser round geoms, cheaper again")
     d.add_argument("--view", choices=("scene", "side+top"), default="scene",
                    help="rank: what the image shows. scene: the fixed scene camera (the paper's "
-                   "view; default); side+top (door): the reach from the side and from above, side "
+                   "view; default); side+top: the reach from the side and from above, side "
                    "by side in one size x 2 size image, so the end-effector-to-handle distance is "
                    "visible along every axis (the CNN ranker renders as its data set did)")
     d.add_argument("--max-images", type=_positive, default=None,
@@ -104,7 +105,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                    help="handle: also evaluate on a folder of real photos (DIR/handle/, "
                    "DIR/no_handle/), reported as eval:real")
     f.add_argument("--out", type=Path, default=None, metavar="DIR", help="default: DATA/fit-<preset>")
-    f.add_argument("--preset", choices=tuple(PRESETS), default="cpu", help="default: cpu")
+    f.add_argument("--preset", choices=tuple(PRESETS), default="cpu",
+                   help="paper: the paper's table and training; cpu: minutes on a CPU (default); small: "
+                   "the small CNN at 64 pixels per view, cheap inside RL")
     f.add_argument("--resume", action="store_true", help="continue OUT's last checkpoint")
     f.add_argument("--force", action="store_true", help="replace a model already in OUT")
     f.add_argument("--no-progress", action="store_true")
@@ -120,12 +123,14 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
              "augment": "augmentation: auto (paper for handle, none for rank), none, paper, or "
              "overrides like 'paper,rotation=10' (keys flip rotation translate brightness "
              "contrast saturation hue color_p)",
-             "seed": "seed of sampling and initialisation"}
+             "seed": "seed of sampling and initialisation",
+             "arch": "CNN: paper (the paper's table, any input size) or small (four stride-2 convs, 5x5 then 3x3, "
+             "and a linear layer, for one input shape; cheap inside RL)"}
     for field in dataclasses.fields(FitConfig):
         kind = {"int": int, "float": float, "str": str, "bool": None}[str(field.type)]
         flag = "--" + field.name.replace("_", "-")
-        text = (f"{helps.get(field.name, field.name)} (paper {getattr(PRESETS['paper'], field.name)}, "
-                f"cpu {getattr(PRESETS['cpu'], field.name)})")
+        text = (f"{helps.get(field.name, field.name)} ("
+                + ", ".join(f"{name} {getattr(preset, field.name)}" for name, preset in PRESETS.items()) + ")")
         if kind is None:
             f.add_argument(flag, dest=field.name, action=argparse.BooleanOptionalAction,
                            default=argparse.SUPPRESS, help=text)

@@ -28,7 +28,7 @@ from herrank.errors import UsageError
 from herrank.logger import RunLogger
 from herrank.vision.augment import augment_batch, make_augmenter, parse_augment, sample_grid
 from herrank.vision.dataset import META, ImageSet, load_split, parse_crop
-from herrank.vision.model import PaperCNN, to_input
+from herrank.vision.model import ARCHS, CNN, make_cnn, to_input
 
 #: Output width of each task's CNN.
 TASK_CLASSES = {"rank": 5, "handle": 2}
@@ -56,15 +56,20 @@ class FitConfig:
     augment: str = "auto"
     threads: int = 1
     seed: int = 0
+    arch: str = "paper"
 
 
 #: ``paper``: the paper's table (batch 16, SGD at 0.001, 1000 samples per epoch, 500 epochs,
 #: 256x256). ``cpu``: what reaches its accuracy in minutes on this 2-core CPU: 128x128 input (the
 #: CNN is fully convolutional; 4x fewer pixels), BatchNorm, Adam, class-balanced sampling.
+#: ``small``: the cpu preset's training with :class:`~herrank.vision.model.SmallCNN` at 64 pixels
+#: per view, cheap enough to rank every episode inside RL.
 PRESETS: dict[str, FitConfig] = {
     "paper": FitConfig(),
     "cpu": FitConfig(epochs=12, batch_size=32, lr=1e-3, optimizer="adam", input_size=128,
                      batch_norm=True, balanced=True, weight_decay=1e-4),
+    "small": FitConfig(epochs=30, batch_size=32, lr=1e-3, optimizer="adam", input_size=64,
+                       batch_norm=True, balanced=True, weight_decay=1e-4, arch="small"),
 }
 
 
@@ -94,6 +99,8 @@ def validate(cfg: FitConfig) -> None:
         raise UsageError(f"--input-size must be at least 32, got {cfg.input_size}")
     if cfg.lr <= 0:
         raise UsageError(f"--lr must be positive, got {cfg.lr}")
+    if cfg.arch not in ARCHS:
+        raise UsageError(f"unknown --arch {cfg.arch!r}; choose from {', '.join(ARCHS)}")
     if cfg.optimizer not in ("sgd", "adam"):
         raise UsageError(f"unknown optimizer {cfg.optimizer!r}; choose sgd or adam")
     if cfg.lr_schedule not in ("constant", "cosine"):
@@ -196,18 +203,19 @@ def plot_confusion(m: np.ndarray, path: Path, title: str) -> None:
     plt.close(fig)
 
 
-def model_payload(model: PaperCNN, cfg: FitConfig, task: str, meta: dict[str, Any],
+def model_payload(model: CNN, cfg: FitConfig, task: str, meta: dict[str, Any],
                   val_acc: float, epoch: int) -> dict[str, Any]:
     """What ``model.pt`` holds: weights plus everything a ranker needs to use them."""
     return {"format": CNN_FORMAT, "kind": "herrank-cnn", "task": task, "n_classes": model.n_classes,
-            "batch_norm": model.batch_norm, "input_size": cfg.input_size,
+            "batch_norm": model.batch_norm, "input_size": cfg.input_size, "arch": cfg.arch,
+            "input_hw": list(getattr(model, "input_hw", (cfg.input_size, cfg.input_size))),
             "image_size": int(meta.get("image_size", cfg.input_size)), "env_id": meta.get("env_id"),
             "render_quality": meta.get("render_quality", "full"), "view": meta.get("view", "scene"),
             "edges": meta.get("edges"), "state_dict": model.state_dict(), "val_accuracy": val_acc,
             "epoch": epoch, "fit": dataclasses.asdict(cfg)}
 
 
-def load_cnn(path: str | Path, task: str | None = None) -> tuple[PaperCNN, dict[str, Any]]:
+def load_cnn(path: str | Path, task: str | None = None) -> tuple[CNN, dict[str, Any]]:
     """A fitted model from ``model.pt``; corrupt files and task mismatches are one-line errors."""
     path = Path(path)
     state = safe_load(path)
@@ -216,12 +224,18 @@ def load_cnn(path: str | Path, task: str | None = None) -> tuple[PaperCNN, dict[
     n = int(state.get("n_classes", -1))
     if task is not None and n != TASK_CLASSES[task]:
         raise UsageError(f"{path} has {n} outputs; the {task} task needs {TASK_CLASSES[task]}")
-    model = PaperCNN(n, bool(state.get("batch_norm", False)))
+    size = int(state.get("input_size", 256))
+    hw = state.get("input_hw", (size, size))
+    try:
+        model = make_cnn(str(state.get("arch", "paper")), n, bool(state.get("batch_norm", False)),
+                         (int(hw[0]), int(hw[1])))
+    except ValueError as exc:
+        raise UsageError(f"{path}: {exc}") from None
     try:
         model.load_state_dict(state["state_dict"])
     except (KeyError, RuntimeError) as exc:
         first = str(exc).strip().splitlines()[0][:200]
-        raise UsageError(f"{path}: weights do not match the paper CNN: {first}") from None
+        raise UsageError(f"{path}: weights do not match the {state.get('arch', 'paper')} CNN: {first}") from None
     model.eval()
     return model, state
 
@@ -285,7 +299,10 @@ def fit_cnn(data_dir: Path, task: str, out: Path, cfg: FitConfig, resume: bool =
     torch.manual_seed(cfg.seed)
     random.seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
-    model = PaperCNN(n_classes, cfg.batch_norm)
+    try:
+        model = make_cnn(cfg.arch, n_classes, cfg.batch_norm, tuple(train.images.shape[1:3]))  # type: ignore[arg-type]
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     opt = make_optimizer(cfg, model.parameters())
     epoch, best = 0, -1.0
     if state is not None:

@@ -73,6 +73,67 @@ class PaperCNN(nn.Module):
         return torch.softmax(self.forward(x), dim=-1)
 
 
+#: (kernel, channels out) of :class:`SmallCNN`'s stride-2 convs.
+SMALL_CONVS = ((5, 16), (3, 32), (3, 64), (3, 64))
+
+
+class SmallCNN(nn.Module):
+    """A small ER-CNN for ranking inside RL on a CPU: four stride-2 convs (5x5/16, 3x3/32,
+    3x3/64, 3x3/64, each with BatchNorm and ReLU) and a linear layer over the flattened last map.
+
+    The flatten keeps where things are in the image (the groups are distances), so the model is
+    built for one input shape ``input_hw`` (a ``side+top`` image is twice as wide as it is high).
+    At 64x128 it is about 9 M multiply-adds per image, against about 100 M for
+    :class:`PaperCNN` at 64x64.
+    """
+
+    def __init__(self, n_classes: int, input_hw: tuple[int, int], batch_norm: bool = True,
+                 in_channels: int = 3) -> None:
+        super().__init__()
+        if n_classes < 2:
+            raise ValueError(f"n_classes must be >= 2, got {n_classes}")
+        self.n_classes = int(n_classes)
+        self.batch_norm = bool(batch_norm)
+        self.input_hw = (int(input_hw[0]), int(input_hw[1]))
+        layers: list[nn.Module] = []
+        c, (h, w) = in_channels, self.input_hw
+        for k, out in SMALL_CONVS:
+            layers += [nn.Conv2d(c, out, k, stride=2, padding=(k - 1) // 2, bias=not batch_norm)]
+            if batch_norm:
+                layers.append(nn.BatchNorm2d(out))
+            layers.append(nn.ReLU(inplace=True))
+            c, h, w = out, conv_out(h, k, 2, (k - 1) // 2), conv_out(w, k, 2, (k - 1) // 2)
+        if h < 1 or w < 1:
+            raise ValueError(f"input {self.input_hw} is too small for {len(SMALL_CONVS)} stride-2 convs")
+        layers += [nn.Flatten(), nn.Linear(c * h * w, n_classes)]
+        self.net = nn.Sequential(*layers)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Logits ``(N, n_classes)``."""
+        if tuple(x.shape[2:]) != self.input_hw:
+            raise ValueError(f"SmallCNN built for {self.input_hw} inputs, got {tuple(x.shape[2:])}")
+        return self.net(x)  # type: ignore[no-any-return]
+
+    @torch.no_grad()
+    def predict_proba(self, x: torch.Tensor) -> torch.Tensor:
+        """Softmax probabilities."""
+        return torch.softmax(self.forward(x), dim=-1)
+
+
+#: Architectures by name (``FitConfig.arch``).
+ARCHS = ("paper", "small")
+CNN = PaperCNN | SmallCNN
+
+
+def make_cnn(arch: str, n_classes: int, batch_norm: bool, input_hw: tuple[int, int]) -> CNN:
+    """The CNN ``arch`` names (``paper`` ignores ``input_hw``: it takes any size)."""
+    if arch == "paper":
+        return PaperCNN(n_classes, batch_norm)
+    if arch == "small":
+        return SmallCNN(n_classes, input_hw, batch_norm)
+    raise ValueError(f"unknown CNN architecture {arch!r}; choose from {', '.join(ARCHS)}")
+
+
 def feature_sizes(size: int) -> list[int]:
     """Spatial size after each stage for a square ``size`` input (conv1, pool1, ..., conv4)."""
     out = []

@@ -28,15 +28,38 @@ START_MARKER_RGBA = (0.1, 0.3, 1.0, 0.45)
 #: How a scene image is rendered. ``full``: as the model file says (shadows, 4x multisampling;
 #: the images of the committed data sets and the paper's look). ``lean``: no shadows and no
 #: multisampling, which on software OpenGL (no GPU) are most of a render's cost
-#: (benchmarks/ercnn_cost.py).
-QUALITIES = ("full", "lean")
+#: (benchmarks/ercnn_cost.py). ``flat``: lean, and no reflections, no skybox, no floor (plane
+#: geoms are made transparent) and coarser round geoms (:data:`FLAT_TESSELLATION`): what the
+#: groups need (the tool, the door and its handle, the object) at a fraction of lean's cost.
+QUALITIES = ("full", "lean", "flat")
+#: (slices, stacks) of spheres, capsules and cylinders in a ``flat`` render (MuJoCo: 28, 16).
+FLAT_TESSELLATION = (8, 4)
 #: What the image shows. ``scene``: one fixed scene camera (the door's ``scene_cam``, the paper's
-#: view; for Fetch :data:`FETCH_CAMERA`). ``side+top`` (door): the reach seen from the side
-#: (``side_cam``, along +y) and from above (``top_cam``), side by side in one ``size x 2 size``
-#: image, so that the end-effector-to-handle distance is visible in all three axes.
+#: view; for Fetch :data:`FETCH_CAMERA`). ``side+top``: the reach seen from the side (door
+#: ``side_cam``, along +y) and from above (``top_cam``; Fetch: :data:`FETCH_VIEWS`), side by side
+#: in one ``size x 2 size`` image, so that the distance the groups bin is visible in all three
+#: axes.
 VIEWS = ("scene", "side+top")
 #: The door cameras of each view.
 DOOR_VIEWS = {"scene": ("scene_cam",), "side+top": ("side_cam", "top_cam")}
+#: The Fetch free cameras of each view: over the table from the far side; from the robot's
+#: left, nearly level; straight down.
+FETCH_VIEWS = {
+    "scene": (FETCH_CAMERA,),
+    "side+top": ({"lookat": (1.3, 0.75, 0.5), "distance": 1.0, "azimuth": 90.0, "elevation": -10.0},
+                 {"lookat": (1.3, 0.75, 0.42), "distance": 0.85, "azimuth": 180.0, "elevation": -90.0}),
+}
+
+
+def _free_camera(spec: dict) -> mujoco.MjvCamera:
+    """A free MuJoCo camera from ``lookat``, ``distance``, ``azimuth`` and ``elevation``."""
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.lookat[:] = spec["lookat"]
+    cam.distance = spec["distance"]
+    cam.azimuth = spec["azimuth"]
+    cam.elevation = spec["elevation"]
+    return cam
 
 
 class SceneRenderer:
@@ -47,7 +70,7 @@ class SceneRenderer:
         size: image width and height (pixels).
         quality: ``full`` or ``lean`` (:data:`QUALITIES`); a data set and the ranker that uses
             its model must render alike.
-        view: ``scene`` or ``side+top`` (:data:`VIEWS`; door only). A view of ``k`` cameras
+        view: ``scene`` or ``side+top`` (:data:`VIEWS`). A view of ``k`` cameras
             renders each at ``size x size`` and returns them side by side, ``(size, k size, 3)``.
     """
 
@@ -73,25 +96,19 @@ class SceneRenderer:
         model = u.model  # type: ignore[attr-defined]  # this renderer's own env: its model may change
         if self.size > min(model.vis.global_.offwidth, model.vis.global_.offheight):
             raise UsageError(f"image size {self.size} exceeds the model's offscreen buffer")
-        if quality == "lean":
+        if quality != "full":
             model.vis.quality.offsamples = 0  # read when the renderer's framebuffer is made
+        if quality == "flat":  # read when the renderer's context builds its geom buffers
+            model.vis.quality.numslices, model.vis.quality.numstacks = FLAT_TESSELLATION
+            model.geom_rgba[model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE, 3] = 0.0
         try:
             self._renderer: mujoco.Renderer | None = mujoco.Renderer(model, height=self.size, width=self.size)
         except mujoco.FatalError as exc:
             raise UsageError(f"cannot create an OpenGL context (MUJOCO_GL="
                              f"{os.environ.get('MUJOCO_GL')!r}): {exc}") from None
-        if view != "scene" and not self._door:
-            self.close()
-            raise UsageError(f"view {view!r} is defined for the door env only")
         self._cameras: tuple[mujoco.MjvCamera | str, ...] = DOOR_VIEWS[view]
         if not self._door:
-            cam = mujoco.MjvCamera()
-            cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-            cam.lookat[:] = FETCH_CAMERA["lookat"]
-            cam.distance = FETCH_CAMERA["distance"]
-            cam.azimuth = FETCH_CAMERA["azimuth"]
-            cam.elevation = FETCH_CAMERA["elevation"]
-            self._cameras = (cam,)
+            self._cameras = tuple(_free_camera(c) for c in FETCH_VIEWS[view])
             self._object_size = 0.025
 
     def render(self, state: np.ndarray) -> np.ndarray:
@@ -105,8 +122,11 @@ class SceneRenderer:
         assert self._renderer is not None
         self._renderer.update_scene(u.data, camera=camera)  # type: ignore[attr-defined]
         scene = self._renderer.scene
-        if self.quality == "lean":
+        if self.quality != "full":
             scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        if self.quality == "flat":
+            scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+            scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = 0
         if not self._door and scene.ngeom < scene.maxgeom:
             geom = scene.geoms[scene.ngeom]
             h = self._object_size
