@@ -4,6 +4,7 @@ unseen episodes, and the gated push with that detector.
 Every step skips what is already done, so the command can be re-run until it is complete::
 
     python -m experiments.heldout logs     # door DDPG+HER seeds 0-2 with --log-episodes (12 epochs)
+    python -m experiments.heldout logs --more   # and training-only seeds 3-8
     python -m experiments.heldout rank     # ER-CNN data set (the last seed held out for test) and fit
     python -m experiments.heldout handle   # handle data set split by episode, and its fit
     python -m experiments.heldout gate     # gated pushing: none, oracle, the episode-split detector
@@ -11,7 +12,7 @@ Every step skips what is already done, so the command can be re-run until it is 
     python -m experiments.heldout rank --task fetchpush   # seed 1 held out
     python -m experiments.heldout rank --render lean      # the same from lean renders (-lean folders)
     python -m experiments.heldout rank --view side+top    # two views (-sidetop folders)
-    python -m experiments.heldout rank --view side+top --render lean --fit-preset small  # cheap in RL
+    python -m experiments.heldout rank --view side+top --render flat --fit-preset keypoint --more
 
 Runs live under ``runs/heldout``; data set statistics, manifests, fit reports and gate results are
 copied to ``benchmarks/results/ercnn/<task>/`` (``data-runsplit``, ``fit-runsplit``) and
@@ -43,12 +44,18 @@ class Task:
     seeds: tuple[int, ...]
     epochs: int
     fit: tuple[str, ...]
+    #: Training-only logging seeds that ``--more`` adds (the test run stays ``seeds[-1]``).
+    more_seeds: tuple[int, ...] = ()
 
 
 TASKS = {
-    "door": Task(DOOR, (0, 1, 2), 12, ("--preset", "cpu", "--epochs", "30", "--crop", "32,32,216")),
+    "door": Task(DOOR, (0, 1, 2), 12, ("--preset", "cpu", "--epochs", "30", "--crop", "32,32,216"),
+                 more_seeds=(3, 4, 5, 6, 7, 8)),
     "fetchpush": Task("FetchPush-v4", (0, 1), 20, ("--preset", "cpu")),  # the preset's 12 epochs
 }
+#: Pixels of each camera of a multi-view data set (``--view side+top``); a 64-pixel fit input is
+#: an area average of 2x2 rendered pixels (flat renders cost about the same at 64 or 128).
+VIEW_SIZE = 128
 #: The handle detector fit: the cpu preset, 20 epochs (as ``experiments.handle``).
 HANDLE_FIT = ["--preset", "cpu", "--epochs", "20"]
 HANDLE_RESULTS = Path("benchmarks/results/handle")
@@ -78,15 +85,17 @@ def results(task: str) -> Path:
     return Path("benchmarks/results/ercnn") / task
 
 
-def step_logs(task: str) -> int:
-    """DDPG+HER runs whose episode logs become the ER-CNN data (door seed 0: the handle policy)."""
+def step_logs(task: str, more: bool = False) -> int:
+    """DDPG+HER runs whose episode logs become the ER-CNN data (door seed 0: the handle policy);
+    ``more``: the task's extra training seeds too."""
     t = TASKS[task]
+    seeds = (*t.seeds, *t.more_seeds) if more else t.seeds
     # The sweep's own results folder sits under runs/: a committed CSV must not stand in for the
     # episode logs, which only the run directory holds.
     local = RUNS / task / "results"
-    rc = sweep.main(["--env", t.env_id, "--epochs", str(t.epochs), "--seeds", *map(str, t.seeds),
+    rc = sweep.main(["--env", t.env_id, "--epochs", str(t.epochs), "--seeds", *map(str, seeds),
                      "--runs", str(RUNS / task), "--results", str(local),
-                     "--parallel", "1", "--variant", "ddpg-her=--log-episodes"])
+                     "--parallel", "2" if more else "1", "--variant", "ddpg-her=--log-episodes"])
     for f in local.rglob("*"):
         if f.is_file():
             copy(f, results(task) / "logs" / f.relative_to(local))
@@ -94,27 +103,27 @@ def step_logs(task: str) -> int:
 
 
 def step_rank(task: str, render: str = "full", input_size: int | None = None, view: str = "scene",
-              preset: str = "cpu") -> None:
+              preset: str = "cpu", more: bool = False) -> None:
     """The ER-CNN data set with the last seed's run held out, and the fit; ``render`` is the
     data set's render quality (``lean``: folders and results end in ``-lean``), ``input_size``
     the CNN's input if not the preset's (the fit's folders end in ``-<size>``), ``view`` its
-    cameras (``side+top``: folders end in ``-sidetop``; each view is rendered at the fit's input
-    size, so the ranker renders no pixel it throws away, and fitted without the scene camera's
-    crop), ``preset`` the fit preset (``small``: folders end in ``-small``; its own settings)."""
-    from herrank.vision.fit import PRESETS
-
+    cameras (``side+top``: folders end in ``-sidetop``; each view rendered at :data:`VIEW_SIZE`
+    and fitted without the scene camera's crop), ``preset`` the fit preset (``keypoint``:
+    folders end in ``-keypoint``; its own settings),
+    ``more``: the extra training runs of ``logs --more`` join the training runs (``-more``)."""
     t = TASKS[task]
     tag = ("" if render == "full" else f"-{render}") + ("" if view == "scene" else "-" + view.replace("+", ""))
     fit_flags = list(t.fit) if preset == "cpu" else ["--preset", preset]
     if view != "scene":
         fit_flags = without_crop(tuple(fit_flags))
         tag += ("" if preset == "cpu" else f"-{preset}") + (f"-{input_size}" if input_size else "")
-    size = input_size or PRESETS[preset].input_size
-    view_args = [] if view == "scene" else ["--view", view, "--size", str(size)]
+    view_args = [] if view == "scene" else ["--view", view, "--size", str(VIEW_SIZE)]
+    seeds = (*t.seeds, *t.more_seeds) if more else t.seeds
+    tag += "-more" if more else ""
     fit_tag = tag + (f"-{input_size}" if input_size and view == "scene" else "")
     data, fit = RUNS / f"{task}-rank-data{tag}", RUNS / f"{task}-rank-fit{fit_tag}"
     if not (data / "manifest.csv").exists():
-        herrank("dataset", "--from-run", *(str(log_run(task, s)) for s in t.seeds), "--test-run",
+        herrank("dataset", "--from-run", *(str(log_run(task, s)) for s in seeds), "--test-run",
                 str(log_run(task, t.seeds[-1])), "--out", str(data), "--render", render, *view_args,
                 "--no-progress", "--force")
     for f in ("manifest.csv", "dataset.json"):
@@ -178,14 +187,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--input-size", type=int, default=None, help="rank: the CNN's input size (default: the preset's)")
     ap.add_argument("--view", choices=("scene", "side+top"), default="scene",
                     help="rank: the data set's cameras")
-    ap.add_argument("--fit-preset", choices=("cpu", "small"), default="cpu",
-                    help="rank: the fit preset (small: the small CNN at 64 px per view)")
+    ap.add_argument("--more", action="store_true",
+                    help="logs: also log the task's extra training seeds; rank: train on them too")
+    ap.add_argument("--fit-preset", choices=("cpu", "keypoint"), default="cpu",
+                    help="rank: the fit preset (keypoint: the keypoint CNN with the distance head)")
     args = ap.parse_args(argv)
     for s in (["logs", "rank", "handle", "gate"] if args.step == "all" else [args.step]):
-        if s == "logs" and step_logs(args.task):
+        if s == "logs" and step_logs(args.task, args.more):
             return 1
         if s == "rank":
-            step_rank(args.task, args.render, args.input_size, args.view, args.fit_preset)
+            step_rank(args.task, args.render, args.input_size, args.view, args.fit_preset, args.more)
         elif s == "handle":
             step_handle()
         elif s == "gate":

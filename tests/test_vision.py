@@ -78,29 +78,66 @@ def test_paper_cnn_shapes() -> None:
     assert torch.allclose(p.sum(-1), torch.ones(1))
 
 
-def test_small_cnn_shapes_and_its_model_file_round_trip(door_data, tmp_path) -> None:
-    """The small CNN is built for one input shape (wide for two views) and refuses others; a fit
-    with ``arch="small"`` writes its shape into model.pt, and load_cnn rebuilds the same model."""
-    from herrank.vision import SmallCNN
+def test_keypoint_cnn_reads_each_view_and_its_model_file_round_trips(door_data, tmp_path) -> None:
+    """The keypoint CNN is built for one input shape of square views side by side, gives every
+    keypoint coordinates in [-1, 1] per view (a bright spot moves its keypoint with it), refuses
+    other shapes; a fit with ``arch="keypoint"`` writes its shape into model.pt and load_cnn
+    rebuilds the same model."""
+    from herrank.vision import KeypointCNN
 
-    assert SmallCNN(5, (64, 128))(torch.zeros(2, 3, 64, 128)).shape == (2, 5)
+    torch.manual_seed(0)
+    net = KeypointCNN(5, (32, 64)).eval()
+    assert net(torch.zeros(2, 3, 32, 64)).shape == (2, 5)
     with pytest.raises(ValueError, match="built for"):
-        SmallCNN(5, (64, 128))(torch.zeros(1, 3, 64, 64))
-    small_params = sum(m.weight.numel() for m in SmallCNN(5, (64, 64)).modules() if isinstance(m, torch.nn.Conv2d))
-    paper_params = sum(m.weight.numel() for m in PaperCNN(5).modules() if isinstance(m, torch.nn.Conv2d))
-    assert small_params < paper_params / 10
+        net(torch.zeros(1, 3, 32, 32))
+    with pytest.raises(ValueError, match="square views"):
+        KeypointCNN(5, (32, 48))
+    x = torch.full((1, 3, 32, 64), -0.5)
+    coords = net.coordinates(x)
+    assert coords.shape == (1, 2, net.keypoints, 2) and coords.abs().max() <= 1.0
+    spot = x.clone()
+    spot[:, :, 20:26, 32 + 20:32 + 26] = 0.5  # a bright spot in the second view only
+    moved = net.coordinates(spot)
+    torch.testing.assert_close(moved[:, 0], coords[:, 0])  # the first view's keypoints stay put
+    assert not torch.allclose(moved[:, 1], coords[:, 1])
     fit_cnn(door_data, "rank", tmp_path / "fit", FitConfig(epochs=1, batch_size=8, samples_per_epoch=16,
-                                                           input_size=32, arch="small", batch_norm=True),
+                                                           input_size=32, arch="keypoint", batch_norm=True),
             progress=False, tensorboard=False)
     model, meta = load_cnn(tmp_path / "fit" / "model.pt", task="rank")
-    assert isinstance(model, SmallCNN) and meta["arch"] == "small" and tuple(meta["input_hw"]) == (32, 32)
-    x = torch.zeros(1, 3, 32, 32)
+    assert isinstance(model, KeypointCNN) and meta["arch"] == "keypoint" and tuple(meta["input_hw"]) == (32, 32)
     saved = torch.load(tmp_path / "fit" / "model.pt", weights_only=False)["state_dict"]
     for k, v in model.state_dict().items():
         torch.testing.assert_close(v, saved[k])
-    assert model(x).shape == (1, 5)
     with pytest.raises(UsageError, match="--arch"):
         fit_cnn(door_data, "rank", tmp_path / "bad", FitConfig(arch="huge"), progress=False, tensorboard=False)
+
+
+def test_distance_head_is_a_distribution_over_the_groups(door_data, tmp_path) -> None:
+    """The distance head's outputs are group log-probabilities: they sum to 1, a confident
+    'opened' is group 0, a confident distance falls in its bin; a fit with it round-trips."""
+    from herrank.vision.model import DistanceGroups, make_cnn
+
+    head = make_cnn("keypoint", 5, True, (32, 32), "distance", (0.28, 0.36, 0.44))
+    assert isinstance(head, DistanceGroups)
+    logit = torch.tensor([8.0, -8.0, -8.0, -8.0, -8.0])
+    mu = torch.tensor([0.1, 0.1, 0.30, 0.40, 0.60])
+    logp = head.group_log_probs(logit, mu, torch.full((5,), 0.005))
+    torch.testing.assert_close(logp.exp().sum(-1), torch.ones(5))
+    assert logp.argmax(-1).tolist() == [0, 1, 2, 3, 4]
+    x = torch.zeros(2, 3, 32, 32)
+    _, loss = head.distance_loss(x, torch.tensor([0.3, 0.5]))
+    assert torch.isfinite(loss)
+    with pytest.raises(ValueError, match="edges"):
+        make_cnn("keypoint", 5, True, (32, 32), "distance", (0.3,))
+    fit_cnn(door_data, "rank", tmp_path / "fit", FitConfig(epochs=1, batch_size=8, samples_per_epoch=16,
+                                                           input_size=32, arch="keypoint", head="distance"),
+            progress=False, tensorboard=False)
+    model, meta = load_cnn(tmp_path / "fit" / "model.pt", task="rank")
+    assert isinstance(model, DistanceGroups) and meta["head"] == "distance"
+    assert predict(model, np.zeros((3, 32, 32, 3), np.uint8)).shape == (3,)
+    with pytest.raises(UsageError, match="rank task"):
+        fit_cnn(door_data, "handle", tmp_path / "h", FitConfig(epochs=1, input_size=32, head="distance"),
+                progress=False, tensorboard=False)
 
 
 def test_one_training_step_lowers_the_loss() -> None:

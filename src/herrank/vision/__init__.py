@@ -8,6 +8,6 @@ with it inside RL; ``--handle-detector PATH --detector-online`` fine-tunes a det
 ``herrank run --gate`` pushes only once the detector sees the handle.
 """
 
-from herrank.vision.model import PaperCNN, SmallCNN, feature_sizes
+from herrank.vision.model import DistanceGroups, KeypointCNN, PaperCNN, feature_sizes
 
-__all__ = ["PaperCNN", "SmallCNN", "feature_sizes"]
+__all__ = ["DistanceGroups", "KeypointCNN", "PaperCNN", "feature_sizes"]

@@ -106,8 +106,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                    "DIR/no_handle/), reported as eval:real")
     f.add_argument("--out", type=Path, default=None, metavar="DIR", help="default: DATA/fit-<preset>")
     f.add_argument("--preset", choices=tuple(PRESETS), default="cpu",
-                   help="paper: the paper's table and training; cpu: minutes on a CPU (default); small: "
-                   "the small CNN at 64 pixels per view, cheap inside RL")
+                   help="paper: the paper's table and training; cpu: minutes on a CPU (default); "
+                   "keypoint: the keypoint CNN with the distance head at 64 pixels per view, "
+                   "cheap inside RL")
     f.add_argument("--resume", action="store_true", help="continue OUT's last checkpoint")
     f.add_argument("--force", action="store_true", help="replace a model already in OUT")
     f.add_argument("--no-progress", action="store_true")
@@ -124,8 +125,14 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
              "overrides like 'paper,rotation=10' (keys flip rotation translate brightness "
              "contrast saturation hue color_p)",
              "seed": "seed of sampling and initialisation",
-             "arch": "CNN: paper (the paper's table, any input size) or small (four stride-2 convs, 5x5 then 3x3, "
-             "and a linear layer, for one input shape; cheap inside RL)"}
+             "select": "which validation score picks the kept epoch: accuracy, or balanced (mean "
+             "per-class recall)",
+             "head": "rank: classes (5 logits, the paper) or distance (the groups read off a predicted "
+             "'opened' probability and distance distribution; neighbouring groups cost less)",
+             "distance_weight": "distance head: weight of the distance's regression (Huber) loss",
+             "arch": "CNN: paper (the paper's table, any input size) or keypoint (four convs, a "
+             "spatial soft-argmax per map and view, an MLP on the keypoint coordinates; for one "
+             "input shape, cheap inside RL)"}
     for field in dataclasses.fields(FitConfig):
         kind = {"int": int, "float": float, "str": str, "bool": None}[str(field.type)]
         flag = "--" + field.name.replace("_", "-")

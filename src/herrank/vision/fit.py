@@ -27,8 +27,8 @@ from herrank.core.runtime import set_torch_threads
 from herrank.errors import UsageError
 from herrank.logger import RunLogger
 from herrank.vision.augment import augment_batch, make_augmenter, parse_augment, sample_grid
-from herrank.vision.dataset import META, ImageSet, load_split, parse_crop
-from herrank.vision.model import ARCHS, CNN, make_cnn, to_input
+from herrank.vision.dataset import META, ImageSet, load_split, parse_crop, parse_name
+from herrank.vision.model import ARCHS, CNN, HEADS, DistanceGroups, make_cnn, to_input
 
 #: Output width of each task's CNN.
 TASK_CLASSES = {"rank": 5, "handle": 2}
@@ -57,19 +57,27 @@ class FitConfig:
     threads: int = 1
     seed: int = 0
     arch: str = "paper"
+    select: str = "accuracy"
+    head: str = "classes"
+    distance_weight: float = 1.0
 
 
 #: ``paper``: the paper's table (batch 16, SGD at 0.001, 1000 samples per epoch, 500 epochs,
 #: 256x256). ``cpu``: what reaches its accuracy in minutes on this 2-core CPU: 128x128 input (the
 #: CNN is fully convolutional; 4x fewer pixels), BatchNorm, Adam, class-balanced sampling.
-#: ``small``: the cpu preset's training with :class:`~herrank.vision.model.SmallCNN` at 64 pixels
-#: per view, cheap enough to rank every episode inside RL.
+#: ``keypoint``: the ER-CNN for ranking inside RL: :class:`~herrank.vision.model.KeypointCNN`
+#: (spatial soft-argmax keypoints) with the distance head at 64 pixels per view, the cpu preset's
+#: optimiser, small random shifts (a shift keeps every distance in the image; flips and colour
+#: changes are left out) and the kept epoch chosen by balanced validation accuracy.
 PRESETS: dict[str, FitConfig] = {
     "paper": FitConfig(),
     "cpu": FitConfig(epochs=12, batch_size=32, lr=1e-3, optimizer="adam", input_size=128,
                      batch_norm=True, balanced=True, weight_decay=1e-4),
-    "small": FitConfig(epochs=30, batch_size=32, lr=1e-3, optimizer="adam", input_size=64,
-                       batch_norm=True, balanced=True, weight_decay=1e-4, arch="small"),
+    "keypoint": FitConfig(epochs=60, batch_size=32, lr=1e-3, optimizer="adam", input_size=64,
+                          batch_norm=True, balanced=True, weight_decay=1e-4, arch="keypoint",
+                          head="distance", select="balanced",
+                          augment="flip=0,rotation=0,translate=0.06,brightness=0,contrast=0,"
+                                  "saturation=0,hue=0,color_p=0"),
 }
 
 
@@ -90,6 +98,12 @@ def lr_at(cfg: FitConfig, epoch: int) -> float:
     return cfg.lr
 
 
+def balanced_accuracy(labels: np.ndarray, pred: np.ndarray, n_classes: int) -> float:
+    """Mean per-class recall over the classes present in ``labels``."""
+    recalls = [float(np.mean(pred[labels == k] == k)) for k in range(n_classes) if np.any(labels == k)]
+    return float(np.mean(recalls)) if recalls else float("nan")
+
+
 def validate(cfg: FitConfig) -> None:
     """One-line errors for out-of-range settings."""
     for name in ("epochs", "batch_size", "samples_per_epoch", "input_size", "threads"):
@@ -99,6 +113,12 @@ def validate(cfg: FitConfig) -> None:
         raise UsageError(f"--input-size must be at least 32, got {cfg.input_size}")
     if cfg.lr <= 0:
         raise UsageError(f"--lr must be positive, got {cfg.lr}")
+    if cfg.select not in ("accuracy", "balanced"):
+        raise UsageError(f"unknown --select {cfg.select!r}; choose accuracy or balanced")
+    if cfg.head not in HEADS:
+        raise UsageError(f"unknown --head {cfg.head!r}; choose from {', '.join(HEADS)}")
+    if cfg.distance_weight < 0:
+        raise UsageError(f"--distance-weight must be >= 0, got {cfg.distance_weight}")
     if cfg.arch not in ARCHS:
         raise UsageError(f"unknown --arch {cfg.arch!r}; choose from {', '.join(ARCHS)}")
     if cfg.optimizer not in ("sgd", "adam"):
@@ -208,6 +228,7 @@ def model_payload(model: CNN, cfg: FitConfig, task: str, meta: dict[str, Any],
     """What ``model.pt`` holds: weights plus everything a ranker needs to use them."""
     return {"format": CNN_FORMAT, "kind": "herrank-cnn", "task": task, "n_classes": model.n_classes,
             "batch_norm": model.batch_norm, "input_size": cfg.input_size, "arch": cfg.arch,
+            "head": cfg.head,
             "input_hw": list(getattr(model, "input_hw", (cfg.input_size, cfg.input_size))),
             "image_size": int(meta.get("image_size", cfg.input_size)), "env_id": meta.get("env_id"),
             "render_quality": meta.get("render_quality", "full"), "view": meta.get("view", "scene"),
@@ -227,8 +248,10 @@ def load_cnn(path: str | Path, task: str | None = None) -> tuple[CNN, dict[str, 
     size = int(state.get("input_size", 256))
     hw = state.get("input_hw", (size, size))
     try:
+        edges = state.get("edges")
         model = make_cnn(str(state.get("arch", "paper")), n, bool(state.get("batch_norm", False)),
-                         (int(hw[0]), int(hw[1])))
+                         (int(hw[0]), int(hw[1])), str(state.get("head", "classes")),
+                         tuple(edges) if edges is not None else None)
     except ValueError as exc:
         raise UsageError(f"{path}: {exc}") from None
     try:
@@ -257,6 +280,8 @@ def fit_cnn(data_dir: Path, task: str, out: Path, cfg: FitConfig, resume: bool =
         raise UsageError(f"unknown task {task!r}; choose {', '.join(TASK_CLASSES)}")
     validate(cfg)
     n_classes = TASK_CLASSES[task]
+    if cfg.head == "distance" and task != "rank":
+        raise UsageError("--head distance is for the rank task (its groups are distance bins)")
     data_dir, out = Path(data_dir), Path(out)
     meta_path = data_dir / META
     if not meta_path.is_file():
@@ -300,7 +325,9 @@ def fit_cnn(data_dir: Path, task: str, out: Path, cfg: FitConfig, resume: bool =
     random.seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     try:
-        model = make_cnn(cfg.arch, n_classes, cfg.batch_norm, tuple(train.images.shape[1:3]))  # type: ignore[arg-type]
+        edges = meta.get("edges")
+        model = make_cnn(cfg.arch, n_classes, cfg.batch_norm, tuple(train.images.shape[1:3]),  # type: ignore[arg-type]
+                         cfg.head, tuple(edges) if edges is not None else None)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     opt = make_optimizer(cfg, model.parameters())
@@ -314,6 +341,8 @@ def fit_cnn(data_dir: Path, task: str, out: Path, cfg: FitConfig, resume: bool =
             torch.set_rng_state(state["torch_rng"])
         except (KeyError, RuntimeError, ValueError) as exc:
             raise UsageError(f"{last_path} does not match this model: {type(exc).__name__}: {exc}") from None
+    train_distance = np.array([parse_name(f)[0] if cfg.head == "distance" else 0.0 for f in train.files],
+                              np.float32)
     counts = np.bincount(train.labels, minlength=n_classes).astype(np.float64)
     p = (1.0 / counts[train.labels]) if cfg.balanced else np.ones(len(train.labels))
     p /= p.sum()
@@ -341,8 +370,12 @@ def fit_cnn(data_dir: Path, task: str, out: Path, cfg: FitConfig, resume: bool =
                 x = (augment_batch(augmenter, train.images[idx]) if augmenter is not None
                      else to_input(torch.from_numpy(train.images[idx])))
                 y = torch.from_numpy(train.labels[idx])
-                logits = model(x)
-                loss = loss_fn(logits, y)
+                if isinstance(model, DistanceGroups):  # the file name's distance as a second target
+                    logits, dist_loss = model.distance_loss(x, torch.from_numpy(train_distance[idx]))
+                    loss = loss_fn(logits, y) + cfg.distance_weight * dist_loss
+                else:
+                    logits = model(x)
+                    loss = loss_fn(logits, y)
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
                 opt.step()
@@ -353,10 +386,13 @@ def fit_cnn(data_dir: Path, task: str, out: Path, cfg: FitConfig, resume: bool =
             epoch += 1
             val_pred = predict(model, val.images)
             val_acc = float(np.mean(val_pred == val.labels))
+            val_bal = balanced_accuracy(val.labels, val_pred, n_classes)
             row = {"epoch": epoch, "train/loss": float(np.mean(losses)), "train/accuracy": correct / seen,
-                   "val/accuracy": val_acc, "train/lr": lr, "time/epoch_s": time.perf_counter() - tic}
-            if val_acc > best:
-                best = val_acc
+                   "val/accuracy": val_acc, "val/balanced_accuracy": val_bal, "train/lr": lr,
+                   "time/epoch_s": time.perf_counter() - tic}
+            score = val_bal if cfg.select == "balanced" else val_acc
+            if score > best:
+                best = score
                 atomic_torch_save(model_payload(model, cfg, task, meta, val_acc, epoch), out / MODEL_FILE)
             row["val/best_accuracy"] = best
             logger.log(row)
@@ -371,7 +407,7 @@ def fit_cnn(data_dir: Path, task: str, out: Path, cfg: FitConfig, resume: bool =
     best_model, _ = load_cnn(out / MODEL_FILE, task)
     report: dict[str, Any] = {"task": task, "data": str(data_dir), "env_id": meta.get("env_id"),
                               "fit": dataclasses.asdict(cfg), "epochs": epoch,
-                              "best_val_accuracy": best, "skipped": len(skipped),
+                              "best_val_accuracy": best, "select": cfg.select, "skipped": len(skipped),
                               "augment": resolve_augment(cfg, task)}
     for name, ds in (("val", val), ("test", test)):
         report[name] = metrics(ds.labels, predict(best_model, ds.images), n_classes)

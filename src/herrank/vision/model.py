@@ -73,46 +73,64 @@ class PaperCNN(nn.Module):
         return torch.softmax(self.forward(x), dim=-1)
 
 
-#: (kernel, channels out) of :class:`SmallCNN`'s stride-2 convs.
-SMALL_CONVS = ((5, 16), (3, 32), (3, 64), (3, 64))
+#: (kernel, channels out, stride) of :class:`KeypointCNN`'s convs; the last one's channels are
+#: the keypoints.
+KEYPOINT_CONVS = ((5, 16, 2), (3, 32, 1), (3, 32, 2), (3, 16, 1))
 
 
-class SmallCNN(nn.Module):
-    """A small ER-CNN for ranking inside RL on a CPU: four stride-2 convs (5x5/16, 3x3/32,
-    3x3/64, 3x3/64, each with BatchNorm and ReLU) and a linear layer over the flattened last map.
+class KeypointCNN(nn.Module):
+    """Convs, then a spatial soft-argmax per feature map and view, then a small MLP.
 
-    The flatten keeps where things are in the image (the groups are distances), so the model is
-    built for one input shape ``input_hw`` (a ``side+top`` image is twice as wide as it is high).
-    At 64x128 it is about 9 M multiply-adds per image, against about 100 M for
-    :class:`PaperCNN` at 64x64.
+    The spatial soft-argmax (Levine et al. 2016, "End-to-End Training of Deep Visuomotor
+    Policies") turns each of the last conv's maps into the expected image coordinates of its
+    softmax, a learned keypoint such as the tool tip or the handle, with sub-pixel precision. An
+    image of ``k`` square views side by side is split into its views first, so every keypoint
+    has coordinates in each view. The MLP reads the ``2 x keypoints x k`` coordinates: positions,
+    which is what the groups (distances) are about, from few parameters.
     """
 
     def __init__(self, n_classes: int, input_hw: tuple[int, int], batch_norm: bool = True,
-                 in_channels: int = 3) -> None:
+                 in_channels: int = 3, hidden: int = 64) -> None:
         super().__init__()
         if n_classes < 2:
             raise ValueError(f"n_classes must be >= 2, got {n_classes}")
+        h, w = int(input_hw[0]), int(input_hw[1])
+        if w % h:
+            raise ValueError(f"input {input_hw}: the width must be a whole number of square views")
         self.n_classes = int(n_classes)
         self.batch_norm = bool(batch_norm)
-        self.input_hw = (int(input_hw[0]), int(input_hw[1]))
+        self.input_hw = (h, w)
+        self.views = w // h
         layers: list[nn.Module] = []
-        c, (h, w) = in_channels, self.input_hw
-        for k, out in SMALL_CONVS:
-            layers += [nn.Conv2d(c, out, k, stride=2, padding=(k - 1) // 2, bias=not batch_norm)]
+        c = in_channels
+        for k, out, s in KEYPOINT_CONVS:
+            layers.append(nn.Conv2d(c, out, k, stride=s, padding=(k - 1) // 2, bias=not batch_norm))
             if batch_norm:
                 layers.append(nn.BatchNorm2d(out))
             layers.append(nn.ReLU(inplace=True))
-            c, h, w = out, conv_out(h, k, 2, (k - 1) // 2), conv_out(w, k, 2, (k - 1) // 2)
-        if h < 1 or w < 1:
-            raise ValueError(f"input {self.input_hw} is too small for {len(SMALL_CONVS)} stride-2 convs")
-        layers += [nn.Flatten(), nn.Linear(c * h * w, n_classes)]
-        self.net = nn.Sequential(*layers)
+            c = out
+        self.convs = nn.Sequential(*layers[:-1])  # no ReLU before the softmax
+        self.keypoints = c
+        self.head = nn.Sequential(nn.Linear(2 * c * self.views, hidden), nn.ReLU(inplace=True),
+                                  nn.Linear(hidden, hidden), nn.ReLU(inplace=True), nn.Linear(hidden, n_classes))
+
+    def coordinates(self, x: torch.Tensor) -> torch.Tensor:
+        """``(N, views, keypoints, 2)`` expected (x, y) in [-1, 1] of each map's softmax, per view."""
+        if tuple(x.shape[2:]) != self.input_hw:
+            raise ValueError(f"KeypointCNN built for {self.input_hw} inputs, got {tuple(x.shape[2:])}")
+        h = x.shape[2]
+        views = torch.cat([x[..., i * h:(i + 1) * h] for i in range(self.views)], dim=0)
+        f = self.convs(views)
+        n, c, fh, fw = f.shape
+        p = torch.softmax(f.reshape(n, c, fh * fw), dim=-1).reshape(n, c, fh, fw)
+        ys = torch.linspace(-1.0, 1.0, fh, device=x.device)
+        xs = torch.linspace(-1.0, 1.0, fw, device=x.device)
+        coords = torch.stack([(p.sum(2) * xs).sum(-1), (p.sum(3) * ys).sum(-1)], dim=-1)  # (n, c, 2)
+        return coords.reshape(self.views, -1, c, 2).transpose(0, 1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Logits ``(N, n_classes)``."""
-        if tuple(x.shape[2:]) != self.input_hw:
-            raise ValueError(f"SmallCNN built for {self.input_hw} inputs, got {tuple(x.shape[2:])}")
-        return self.net(x)  # type: ignore[no-any-return]
+        return self.head(self.coordinates(x).flatten(1))  # type: ignore[no-any-return]
 
     @torch.no_grad()
     def predict_proba(self, x: torch.Tensor) -> torch.Tensor:
@@ -120,18 +138,87 @@ class SmallCNN(nn.Module):
         return torch.softmax(self.forward(x), dim=-1)
 
 
-#: Architectures by name (``FitConfig.arch``).
-ARCHS = ("paper", "small")
-CNN = PaperCNN | SmallCNN
+#: Unit of the distance head's regression loss (m): a 2 cm error costs about as much as a group.
+DISTANCE_SCALE = 0.02
 
 
-def make_cnn(arch: str, n_classes: int, batch_norm: bool, input_hw: tuple[int, int]) -> CNN:
-    """The CNN ``arch`` names (``paper`` ignores ``input_hw``: it takes any size)."""
+class DistanceGroups(nn.Module):
+    """A rank head that reads the groups off a predicted distance (``FitConfig.head="distance"``).
+
+    The groups are not five unrelated classes: group 0 is "opened" (or "moved"), and groups 1-4
+    are bins of one distance between three ``edges``. The backbone (a CNN with 3 outputs)
+    predicts the logit of "opened" and a Normal distribution over the distance (mean ``mu`` in
+    metres, scale ``sigma = softplus(.) + 1 mm``). The output is the log-probability of each
+    group: ``p(0) = sigmoid(logit)``, ``p(k) = (1 - p(0)) P(edge_{k-1} <= d < edge_k)``, so the
+    arg-max, the softmax and a cross-entropy loss all work as for a plain 5-class CNN, while a
+    neighbouring group costs less than a far one. :meth:`distance_loss` adds the distance itself
+    as a dense target.
+    """
+
+    def __init__(self, backbone: nn.Module, edges: tuple[float, ...]) -> None:
+        super().__init__()
+        self.backbone = backbone
+        self.n_classes = len(edges) + 2
+        self.batch_norm = bool(getattr(backbone, "batch_norm", False))
+        if hasattr(backbone, "input_hw"):
+            self.input_hw = backbone.input_hw
+        self.edges: torch.Tensor
+        self.register_buffer("edges", torch.tensor(edges, dtype=torch.float32))
+
+    def params(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(opened logit, mu, sigma), each ``(N,)``."""
+        out = self.backbone(x)
+        return out[:, 0], out[:, 1], nn.functional.softplus(out[:, 2]) + 1e-3
+
+    def group_log_probs(self, logit: torch.Tensor, mu: torch.Tensor, sigma: torch.Tensor) -> torch.Tensor:
+        """``(N, n_classes)`` log-probabilities of the groups."""
+        cdf = torch.special.ndtr((self.edges[None, :] - mu[:, None]) / sigma[:, None])
+        zeros, ones = torch.zeros_like(mu)[:, None], torch.ones_like(mu)[:, None]
+        bins = torch.diff(torch.cat([zeros, cdf, ones], dim=1), dim=1).clamp_min(1e-12)
+        closed = nn.functional.logsigmoid(-logit)[:, None]
+        return torch.cat([nn.functional.logsigmoid(logit)[:, None], closed + bins.log()], dim=1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Log-probabilities ``(N, n_classes)`` (used as logits)."""
+        return self.group_log_probs(*self.params(x))
+
+    def distance_loss(self, x: torch.Tensor, distance: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(group log-probabilities, mean Huber loss of ``mu`` against ``distance`` in units of
+        :data:`DISTANCE_SCALE`). The scale ``sigma`` learns from the group loss alone."""
+        logit, mu, sigma = self.params(x)
+        loss = nn.functional.smooth_l1_loss(mu / DISTANCE_SCALE, distance / DISTANCE_SCALE)
+        return self.group_log_probs(logit, mu, sigma), loss
+
+    @torch.no_grad()
+    def predict_proba(self, x: torch.Tensor) -> torch.Tensor:
+        """Group probabilities."""
+        return self.forward(x).exp()
+
+
+#: Architectures by name (``FitConfig.arch``) and heads (``FitConfig.head``).
+ARCHS = ("paper", "keypoint")
+HEADS = ("classes", "distance")
+CNN = PaperCNN | KeypointCNN | DistanceGroups
+
+
+def make_cnn(arch: str, n_classes: int, batch_norm: bool, input_hw: tuple[int, int],
+             head: str = "classes", edges: tuple[float, ...] | None = None) -> CNN:
+    """The CNN ``arch`` names (``paper`` ignores ``input_hw``: it takes any size), with a plain
+    class head or, for ``head="distance"``, :class:`DistanceGroups` over ``edges``."""
+    if head not in HEADS:
+        raise ValueError(f"unknown head {head!r}; choose from {', '.join(HEADS)}")
+    outputs = n_classes
+    if head == "distance":
+        if edges is None or len(edges) + 2 != n_classes:
+            raise ValueError(f"the distance head needs {n_classes - 2} bin edges, got {edges}")
+        outputs = 3
     if arch == "paper":
-        return PaperCNN(n_classes, batch_norm)
-    if arch == "small":
-        return SmallCNN(n_classes, input_hw, batch_norm)
-    raise ValueError(f"unknown CNN architecture {arch!r}; choose from {', '.join(ARCHS)}")
+        backbone: PaperCNN | KeypointCNN = PaperCNN(outputs, batch_norm)
+    elif arch == "keypoint":
+        backbone = KeypointCNN(outputs, input_hw, batch_norm)
+    else:
+        raise ValueError(f"unknown CNN architecture {arch!r}; choose from {', '.join(ARCHS)}")
+    return backbone if head == "classes" else DistanceGroups(backbone, tuple(float(e) for e in edges or ()))
 
 
 def feature_sizes(size: int) -> list[int]:
