@@ -6,6 +6,7 @@ Every step skips what is already done, so the command can be re-run until it is 
     python -m experiments.ercnn data --task door            # herrank dataset (Algorithm 2)
     python -m experiments.ercnn fit --task door             # herrank fit-cnn --preset cpu
     python -m experiments.ercnn rl --task door --seeds 0 1 2 3 4   # HER vs oracle vs ER-CNN
+    python -m experiments.ercnn rl --task door --variants ddpg-her-ercnn-keypoint --parallel 2
 
 ``--task fetchpush`` does the same for FetchPush-v4 (a 20-epoch logging run, data and fit; the RL
 comparison on FetchPush is experiments.ranking's). Runs live under ``runs/<task>-er`` and ``runs/ercnn/<task>``; the manifest, data set
@@ -32,6 +33,9 @@ TASKS = {
 #: position the 30 cm cube allows (1.2x finer pixels at 128x128 input than the whole frame).
 FIT_ARGS = {"door": ["--epochs", "30", "--crop", "32,32,216"], "fetchpush": ["--epochs", "30"]}
 RUNS = Path("runs/ercnn")
+#: The keypoint ER-CNN of each task, fitted on unseen-run splits by ``python -m experiments.heldout
+#: rank --view side+top --render flat --fit-preset keypoint --more`` (the door).
+KEYPOINT_MODELS = {"door": Path("runs/heldout/door-rank-fit-flat-sidetop-keypoint-more/model.pt")}
 RESULTS = Path("benchmarks/results/ercnn")
 
 
@@ -89,10 +93,13 @@ def step_rl(task: str, seeds: list[int], parallel: int, variants: list[str]) -> 
     p = paths(task)
     model = p["fit"] / "model.pt"
     table = {"ddpg-her": "--log-episodes", "ddpg-her-rank": "--ranker oracle",
-             "ddpg-her-ercnn": f"--ranker cnn:{model}"}
-    if "ddpg-her-ercnn" in variants and not model.exists():
-        print(f"[ercnn] no fitted model at {model}; run the fit step first", file=sys.stderr)
-        return 2
+             "ddpg-her-ercnn": f"--ranker cnn:{model}",
+             "ddpg-her-ercnn-keypoint": f"--ranker cnn:{KEYPOINT_MODELS.get(task)}"}
+    needed = {"ddpg-her-ercnn": model, "ddpg-her-ercnn-keypoint": KEYPOINT_MODELS.get(task)}
+    for v, path in needed.items():
+        if v in variants and (path is None or not path.exists()):
+            print(f"[ercnn] no fitted model at {path} for {v}; fit it first", file=sys.stderr)
+            return 2
     cmd = ["--env", env, "--epochs", str(epochs), "--seeds", *map(str, seeds), "--runs",
            str(p["runs"]), "--results", str(p["results"] / "rl"), "--parallel", str(parallel),
            "--seed-major"]
@@ -108,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--task", choices=sorted(TASKS), default="door")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     ap.add_argument("--variants", nargs="+", default=["ddpg-her", "ddpg-her-rank", "ddpg-her-ercnn"],
-                    choices=["ddpg-her", "ddpg-her-rank", "ddpg-her-ercnn"])
+                    choices=["ddpg-her", "ddpg-her-rank", "ddpg-her-ercnn", "ddpg-her-ercnn-keypoint"])
     ap.add_argument("--parallel", type=int, default=1, help="runs at a time (one per core)")
     args, extra = ap.parse_known_args(argv)
     if args.step == "logs":

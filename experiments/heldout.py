@@ -4,7 +4,7 @@ unseen episodes, and the gated push with that detector.
 Every step skips what is already done, so the command can be re-run until it is complete::
 
     python -m experiments.heldout logs     # door DDPG+HER seeds 0-2 with --log-episodes (12 epochs)
-    python -m experiments.heldout logs --more   # and training-only seeds 3-8
+    python -m experiments.heldout logs --more   # and training-only seeds 3-6
     python -m experiments.heldout rank     # ER-CNN data set (the last seed held out for test) and fit
     python -m experiments.heldout handle   # handle data set split by episode, and its fit
     python -m experiments.heldout gate     # gated pushing: none, oracle, the episode-split detector
@@ -50,7 +50,7 @@ class Task:
 
 TASKS = {
     "door": Task(DOOR, (0, 1, 2), 12, ("--preset", "cpu", "--epochs", "30", "--crop", "32,32,216"),
-                 more_seeds=(3, 4, 5, 6, 7, 8)),
+                 more_seeds=(3, 4, 5, 6)),
     "fetchpush": Task("FetchPush-v4", (0, 1), 20, ("--preset", "cpu")),  # the preset's 12 epochs
 }
 #: Pixels of each camera of a multi-view data set (``--view side+top``); a 64-pixel fit input is
