@@ -173,7 +173,8 @@ def render_cost() -> str:
     for m in d["models"]:
         t = m["ms_per_episode"]
         share = f"{100 * m['share_of_epoch']:.1f} %" if m.get("share_of_epoch") is not None else "-"
-        rows.append(f"| `{m['model']}` | {m['render_quality']} | {m['image_size']} px -> {m['input_size']} | "
+        views = "" if m.get("view", "scene") == "scene" else f", {m['view']}"
+        rows.append(f"| `{m['model']}` | {m['render_quality']}{views} | {m['image_size']} px -> {m['input_size']} | "
                     f"{t['render']:.1f} | {t['resize']:.1f} | {t['inference_batch2']:.1f} | "
                     f"{t['rank_call_batch2_total']:.1f} | {m['rank_s_per_epoch_100_episodes']:.2f} | {share} |")
     epoch = d.get("epoch_wall_s_median_ddpg_her")
@@ -189,8 +190,9 @@ def rl_cost() -> str:
             "| share of a DDPG+HER epoch on the path | added epoch wall-clock, IQM ratio - 1 [95 % CI] "
             "| in-loop agreement / balanced |", "|---|---|---|---|---|---|---|---|"]
     notes = []
-    for task in ("door", "fetchpush"):
-        d = _json(f"ercnn/{task}/cost_rl.json")
+    for task, name in (("door", "cost_rl.json"), ("door", "cost_rl_keypoint.json"),
+                       ("fetchpush", "cost_rl.json"), ("fetchpush", "cost_rl_keypoint.json")):
+        d = _json(f"ercnn/{task}/{name}")
         if d is None:
             continue
         notes.append(f"`{d['command']}` ({d['epochs_counted_per_setting']} epochs per setting after each run's first, "

@@ -137,7 +137,8 @@ def compare(args: argparse.Namespace) -> None:
     models = []
     for i, r in enumerate(rankers):
         med = {k: statistics.median(v) for k, v in times[i].items()}
-        models.append({"model": str(args.model[i]), "render_quality": r.quality, "image_size": r.image_size,
+        models.append({"model": str(args.model[i]), "render_quality": r.quality, "view": r.view,
+                       "image_size": r.image_size,
                        "input_size": r.input_size, "ms_per_episode": med,
                        "rank_s_per_epoch_100_episodes": 100 * med["rank_call_batch2_total"] / 1e3})
         r.close()

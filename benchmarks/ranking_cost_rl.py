@@ -15,8 +15,10 @@ background process). The added share of each CNN setting is IQM(its epochs) / IQ
 epochs) - 1, with a 95 % stratified-bootstrap interval (``herrank.stats.ratio_ci``), and its
 critical-path share is its median ``rank_s`` over none's median epoch.
 
-    python benchmarks/ranking_cost_rl.py --task door --model runs/heldout/door-rank-fit-lean/model.pt
-    python benchmarks/ranking_cost_rl.py --task fetchpush --model runs/heldout/fetchpush-rank-fit/model.pt
+    python benchmarks/ranking_cost_rl.py --task door --model runs/heldout/door-rank-fit/model.pt
+    python benchmarks/ranking_cost_rl.py --task door --reps 4 \
+        --model runs/heldout/door-rank-fit-flat-sidetop-keypoint-more/model.pt \
+        --out benchmarks/results/ercnn/door/cost_rl_keypoint.json
 
 Result: ``benchmarks/results/ercnn/<task>/cost_rl.json`` (``--out``).
 """
@@ -109,7 +111,8 @@ def main(argv: list[str] | None = None) -> int:
               "n_cycles": args.n_cycles or 50,
               "reps": args.reps, "seed": args.seed, "epochs_counted_per_setting": len(none),
               "load_1min_after": os.getloadavg()[0], "per_epoch": per, "summary": summary,
-              "command": "python benchmarks/ranking_cost_rl.py " + " ".join(argv if argv is not None else sys.argv[1:])}
+              "command": "python benchmarks/ranking_cost_rl.py " + " ".join(argv if argv is not None else sys.argv[1:])
+              + ("" if args.out else f" --out {out}")}
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=1) + "\n")
     for s, e in summary.items():

@@ -944,8 +944,12 @@ def headline() -> str:
         rows.append(f"| FetchPush-v4 env steps/s against RL-Zoo's tuned TQC+HER, one core each | "
                     f"{len(tqc['ratio_per_rep'])} repetitions | {tqc['ratio_median']:.0f}x median ({sps:.2f} steps/s: its "
                     f"1e6-step recipe would take {1e6 / sps / 86400:.1f} days here) | [throughput](docs/throughput.md) |")
-    for name, what in (("door", "door"), ("fetchpush", "FetchPush")):
-        ev = RES / "ercnn" / name / "fit-runsplit" / "eval_test.json"
+    for name, what, fit in (("door", "door, the paper's CNN on the scene camera", "fit-runsplit"),
+                            ("door", "door, keypoint CNN on the side and top views", "fit-runsplit-flat-sidetop-keypoint-more"),
+                            ("fetchpush", "FetchPush, the paper's CNN", "fit-runsplit"),
+                            ("fetchpush", "FetchPush, keypoint CNN on the side and top views",
+                             "fit-runsplit-flat-sidetop-keypoint")):
+        ev = RES / "ercnn" / name / fit / "eval_test.json"
         if ev.exists():
             t = json.loads(ev.read_text())["test"]
             rows.append(f"| ER-CNN ({what}), test runs unseen in training: balanced accuracy | 1 fit | "

@@ -6,7 +6,7 @@ Every step skips what is already done, so the command can be re-run until it is 
     python -m experiments.ercnn data --task door            # herrank dataset (Algorithm 2)
     python -m experiments.ercnn fit --task door             # herrank fit-cnn --preset cpu
     python -m experiments.ercnn rl --task door --seeds 0 1 2 3 4   # HER vs oracle vs ER-CNN
-    python -m experiments.ercnn rl --task door --variants ddpg-her-ercnn-keypoint --parallel 2
+    python -m experiments.ercnn rl --task door --variants ddpg-her-ercnn-keypoint   # one run at a time
 
 ``--task fetchpush`` does the same for FetchPush-v4 (a 20-epoch logging run, data and fit; the RL
 comparison on FetchPush is experiments.ranking's). Runs live under ``runs/<task>-er`` and ``runs/ercnn/<task>``; the manifest, data set
@@ -94,7 +94,10 @@ def step_rl(task: str, seeds: list[int], parallel: int, variants: list[str]) -> 
     model = p["fit"] / "model.pt"
     table = {"ddpg-her": "--log-episodes", "ddpg-her-rank": "--ranker oracle",
              "ddpg-her-ercnn": f"--ranker cnn:{model}",
-             "ddpg-her-ercnn-keypoint": f"--ranker cnn:{KEYPOINT_MODELS.get(task)}"}
+             # one run at a time on both cores: the helper process and the episode worker give
+             # the same numbers as the sync runs beside it (tests/test_parallel.py), sooner
+             "ddpg-her-ercnn-keypoint": f"--ranker cnn:{KEYPOINT_MODELS.get(task)} --parallel-update "
+                                        "--vector-mode episodes"}
     needed = {"ddpg-her-ercnn": model, "ddpg-her-ercnn-keypoint": KEYPOINT_MODELS.get(task)}
     for v, path in needed.items():
         if v in variants and (path is None or not path.exists()):
