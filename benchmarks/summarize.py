@@ -477,7 +477,8 @@ def door_detector_memory(d: dict[str, Any]) -> str:
 
 RANK_VARIANTS = (("ddpg-her", "DDPG+HER"), ("ddpg-her-rank", "+ ranking (oracle, filter)"),
                  ("ddpg-her-ebp", "+ EBP"), ("ddpg-her-soft", "+ soft rank priority"),
-                 ("ddpg-her-rank-ebp", "+ ranking + EBP"), ("ddpg-her-ercnn", "+ ranking (ER-CNN, filter)"))
+                 ("ddpg-her-rank-ebp", "+ ranking + EBP"), ("ddpg-her-ercnn", "+ ranking (ER-CNN, filter)"),
+                 ("ddpg-her-ercnn-keypoint", "+ ranking (keypoint ER-CNN, filter)"))
 
 
 def episodes_to(runs: list[stats.Run], level: float) -> int | None:
@@ -560,7 +561,7 @@ def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9), base
     head = "| variant | seeds (epochs reached) | " + " | ".join(
         f"episodes to median {x}" for x in levels) + " | " + " | ".join(
         f"ratio vs DDPG+HER at {x}" for x in levels) + (" | final median (IQR) | mean success over the last 10 epochs, median (IQR) "
-                                                        "| ranking cost per epoch | filtered (first 10 / last 10 epochs) | CNN-oracle agreement |")
+                                                        "| ranking cost per epoch | filtered (first 10 / last 10 epochs) | CNN-oracle agreement, mean over epochs |")
     rows = [head, "|" + "---|" * (7 + 2 * len(levels))]
     ref: dict[float, int | None] = {}
     for v, name in present:
@@ -581,7 +582,10 @@ def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9), base
         raw = np.stack([[r["test/success_rate"] for r in lg[:len(ep)]] for lg in logs])
         tail = raw[:, -10:].mean(1)
         agree = [r["rank/cnn_oracle_agreement"] for lg in logs for r in lg if "rank/cnn_oracle_agreement" in r]
-        agree_txt = f"{np.mean(agree):.3f}" if agree else "-"
+        bal = [r["rank/cnn_oracle_balanced_agreement"] for lg in logs for r in lg
+               if r.get("rank/cnn_oracle_balanced_agreement") == r.get("rank/cnn_oracle_balanced_agreement")
+               and "rank/cnn_oracle_balanced_agreement" in r]
+        agree_txt = (f"{np.mean(agree):.3f}" + (f" (balanced {np.mean(bal):.3f})" if bal else "")) if agree else "-"
         rows.append(f"| {name} | {len(ys)} ({', '.join(str(len(lg)) for lg in logs)}){in_progress(behind)} | " + " | ".join(cells)
                     + " | " + " | ".join(ratios) + f" | {med[-1]:.2f} ({q1[-1]:.2f}-{q3[-1]:.2f}) at epoch {int(ep[-1])} | "
                     + f"{np.median(tail):.2f} ({np.percentile(tail, 25):.2f}-{np.percentile(tail, 75):.2f}) | "
