@@ -116,11 +116,11 @@ def step_rank(task: str, render: str = "full", input_size: int | None = None, vi
     fit_flags = list(t.fit) if preset == "cpu" else ["--preset", preset]
     if view != "scene":
         fit_flags = without_crop(tuple(fit_flags))
-        tag += ("" if preset == "cpu" else f"-{preset}") + (f"-{input_size}" if input_size else "")
+        tag += "" if preset == "cpu" else f"-{preset}"
     view_args = [] if view == "scene" else ["--view", view, "--size", str(VIEW_SIZE)]
     seeds = (*t.seeds, *t.more_seeds) if more else t.seeds
     tag += "-more" if more else ""
-    fit_tag = tag + (f"-{input_size}" if input_size and view == "scene" else "")
+    fit_tag = tag + (f"-{input_size}" if input_size else "")
     data, fit = RUNS / f"{task}-rank-data{tag}", RUNS / f"{task}-rank-fit{fit_tag}"
     if not (data / "manifest.csv").exists():
         herrank("dataset", "--from-run", *(str(log_run(task, s)) for s in seeds), "--test-run",
