@@ -116,7 +116,7 @@ def step_rank(task: str, render: str = "full", input_size: int | None = None, vi
     fit_flags = list(t.fit) if preset == "cpu" else ["--preset", preset]
     if view != "scene":
         fit_flags = without_crop(tuple(fit_flags))
-        tag += "" if preset == "cpu" else f"-{preset}"
+    tag += "" if preset == "cpu" else f"-{preset}"
     view_args = [] if view == "scene" else ["--view", view, "--size", str(VIEW_SIZE)]
     seeds = (*t.seeds, *t.more_seeds) if more else t.seeds
     tag += "-more" if more else ""
