@@ -635,7 +635,9 @@ def ercnn_runsplit(task: str) -> str:
         t = ev["test"]
         acc, maj, bal = accuracy_triple(t)
         pc = ", ".join(f"{a:.2f}" if a is not None else "-" for a in t["per_class_accuracy"])
-        rows.append(f"| {fit.parent.name} ({ev['fit'].get('optimizer')}, {ev['fit']['input_size']}px, {ev['epochs']} epochs, "
+        head = ", distance head" if ev["fit"].get("head") == "distance" else ""
+        rows.append(f"| {fit.parent.name} ({ev['fit'].get('arch', 'paper')} CNN{head}, {ev['fit'].get('optimizer')}, "
+                    f"{ev['fit']['input_size']}px, {ev['epochs']} epochs, "
                     f"{meta.get('render_quality', 'full')} render, {meta.get('view', 'scene')} view) | "
                     f"{', '.join(Path(r).name for r in meta.get('test_runs', []))} | {t['n']} | **{100 * bal:.1f} %** | "
                     f"{100 * acc:.1f} % | {100 * maj:.1f} % | {pc} |")
