@@ -108,7 +108,10 @@ def test_a_killed_run_resumes_and_its_epochs_stay_contiguous(tmp_path) -> None:
 def test_ctrl_c_stops_every_run_and_the_same_command_picks_up(tmp_path) -> None:
     """SIGINT to the sweep (as Ctrl-C) stops it and its runs, exit 130; the same command then
     finishes both runs, each with epochs 1..N once."""
-    text = GRID.format(seeds="[0]", epochs=5)
+    # 60 smoke epochs: seconds of work left after the first epoch's row even on a host several
+    # times faster than this one, so the signal always lands while both runs are training
+    epochs = 60
+    text = GRID.format(seeds="[0]", epochs=epochs)
     s, runs, res = spec(tmp_path, text=text), tmp_path / "runs", tmp_path / "res"
     cmd = [sys.executable, "-m", "herrank.cli", "sweep", str(s), "--out", str(runs), "--results", str(res),
            "--no-progress"]
@@ -125,12 +128,12 @@ def test_ctrl_c_stops_every_run_and_the_same_command_picks_up(tmp_path) -> None:
     for pid in pids:  # the runs stopped with the sweep
         with pytest.raises(ProcessLookupError):
             os.kill(pid, 0)
-    assert results_of(res).get("herrank-PointPush-v0/her/seed0", 0) < 5
+    assert results_of(res).get("herrank-PointPush-v0/her/seed0", 0) < epochs
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert again.returncode == 0, again.stderr
     for variant in ("her", "rank"):
         rows = read_progress(runs / "herrank-PointPush-v0" / variant / "seed0" / "progress.csv")
-        assert [int(r["epoch"]) for r in rows] == [1, 2, 3, 4, 5]
+        assert [int(r["epoch"]) for r in rows] == list(range(1, epochs + 1))
 
 
 @pytest.mark.slow
