@@ -19,11 +19,9 @@ import numpy as np
 
 from herrank.agent.noise import Exploration, Noise
 from herrank.core.episode import Episodes
+from herrank.core.pipe import receive, serve
 from herrank.core.runtime import set_torch_threads
 from herrank.spin import spin
-
-#: Seconds a wait on a rollout worker blocks before it checks that the other side is alive.
-POLL_S = 1.0
 
 
 class Actor(Protocol):
@@ -278,24 +276,15 @@ def _episode_worker(conn: Connection, env_fn: Callable[[], gym.Env], agent: Shar
     except Exception:  # noqa: BLE001 - reported to the parent, which raises
         conn.send(("error", traceback.format_exc()))
         return
-    while True:
-        # No spinning here: the next batch comes after a cycle's updates, a spin would only take
-        # a core from them.
-        while not conn.poll(POLL_S):
-            if os.getppid() != parent:  # the trainer died without closing us
-                return
-        try:
-            cmd, data = conn.recv()
-        except EOFError:  # the parent is gone
-            break
-        if cmd != "run":
-            break
-        try:
-            seed, explorer, inputs = data
-            agent.load_inputs_state(inputs)
-            conn.send(("ok", run_episode(env, agent, seed, explorer, horizon)))
-        except Exception:  # noqa: BLE001 - reported to the parent, which raises
-            conn.send(("error", traceback.format_exc()))
+
+    def run(data: Any) -> Any:
+        seed, explorer, inputs = data
+        agent.load_inputs_state(inputs)
+        return run_episode(env, agent, seed, explorer, horizon)
+
+    # No spinning in the wait: the next batch comes after a cycle's updates, a spin would only
+    # take a core from them.
+    serve(conn, parent, "run", run)
     env.close()
     conn.close()
 
@@ -341,17 +330,7 @@ class EpisodeRollouts(Rollouts):
 
     def _recv(self, i: int) -> Any:
         conn = self.conns[i]
-        if not spin(conn.poll):
-            while not conn.poll(POLL_S):
-                if not self.procs[i].is_alive():
-                    raise RuntimeError(f"a rollout worker died (exit code {self.procs[i].exitcode})")
-        try:
-            status, payload = conn.recv()
-        except EOFError:
-            raise RuntimeError(f"a rollout worker died (exit code {self.procs[i].exitcode})") from None
-        if status != "ok":
-            raise RuntimeError(f"a rollout worker failed:\n{payload}")
-        return payload
+        return receive(conn, self.procs[i], "a rollout worker", ready=spin(conn.poll))
 
     def generate(
         self, agent: Actor, explore: bool, rng: np.random.Generator

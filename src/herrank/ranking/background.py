@@ -6,38 +6,22 @@ from __future__ import annotations
 import contextlib
 import multiprocessing as mp
 import os
-import traceback
 from multiprocessing.connection import Connection
 from typing import Any
 
 import numpy as np
 
 from herrank.core.episode import Episodes
+from herrank.core.pipe import receive, serve
 from herrank.core.runtime import set_torch_threads
 from herrank.ranking.base import Ranker
-
-#: Seconds between the child's checks that its parent is still alive.
-POLL_S = 1.0
 
 
 def _serve(conn: Connection, ranker: Ranker, threads: int, parent: int) -> None:
     """The forked process: ranks each batch it receives, in order, until told to stop."""
     set_torch_threads(threads)
     try:
-        while True:
-            while not conn.poll(POLL_S):
-                if os.getppid() != parent:  # the trainer died without closing us
-                    return
-            try:
-                cmd, episodes = conn.recv()
-            except EOFError:
-                return
-            if cmd != "rank":
-                return
-            try:
-                conn.send(("ok", np.asarray(ranker.rank(episodes), dtype=np.int64)))
-            except Exception:  # noqa: BLE001 - reported to the parent, which raises
-                conn.send(("error", traceback.format_exc()))
+        serve(conn, parent, "rank", lambda episodes: np.asarray(ranker.rank(episodes), dtype=np.int64))
     finally:
         close = getattr(ranker, "close", None)
         if callable(close):
@@ -87,17 +71,10 @@ class BackgroundRanker:
         """The ``int64`` groups of every pending batch, in submission order (waits for them)."""
         out = []
         while self._pending:
-            while not self._conn.poll(POLL_S):
-                if not self._proc.is_alive():
-                    raise RuntimeError(f"the ranker process died (exit code {self._proc.exitcode})")
             try:
-                status, payload = self._conn.recv()
-            except EOFError:
-                raise RuntimeError(f"the ranker process died (exit code {self._proc.exitcode})") from None
-            self._pending -= 1
-            if status != "ok":
-                raise RuntimeError(f"the ranker process failed:\n{payload}")
-            out.append(payload)
+                out.append(receive(self._conn, self._proc, "the ranker process"))
+            finally:
+                self._pending -= 1
         return out
 
     def rank(self, episodes: Episodes) -> np.ndarray:
