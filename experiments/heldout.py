@@ -8,7 +8,7 @@ Every step skips what is already done, so the command can be re-run until it is 
     python -m experiments.heldout rank     # ER-CNN data set (the last seed held out for test) and fit
     python -m experiments.heldout handle   # handle data set split by episode, and its fit
     python -m experiments.heldout gate     # gated pushing: none, oracle, the episode-split detector
-    python -m experiments.heldout logs --task fetchpush   # FetchPush seeds 0-1, 20 epochs
+    python -m experiments.heldout logs --task fetchpush   # FetchPush seeds 0-1, 20 epochs (--more: 2-3)
     python -m experiments.heldout rank --task fetchpush   # seed 1 held out
     python -m experiments.heldout rank --render lean      # the same from lean renders (-lean folders)
     python -m experiments.heldout rank --view side+top    # two views (-sidetop folders)
@@ -51,7 +51,8 @@ class Task:
 TASKS = {
     "door": Task(DOOR, (0, 1, 2), 12, ("--preset", "cpu", "--epochs", "30", "--crop", "32,32,216"),
                  more_seeds=(3, 4, 5, 6)),
-    "fetchpush": Task("FetchPush-v4", (0, 1), 20, ("--preset", "cpu")),  # the preset's 12 epochs
+    "fetchpush": Task("FetchPush-v4", (0, 1), 20, ("--preset", "cpu"),  # the preset's 12 epochs
+                      more_seeds=(2, 3)),
 }
 #: Pixels of each camera of a multi-view data set (``--view side+top``); a 64-pixel fit input is
 #: an area average of 2x2 rendered pixels (flat renders cost about the same at 64 or 128).
@@ -103,14 +104,15 @@ def step_logs(task: str, more: bool = False) -> int:
 
 
 def step_rank(task: str, render: str = "full", input_size: int | None = None, view: str = "scene",
-              preset: str = "cpu", more: bool = False) -> None:
+              preset: str = "cpu", more: bool = False, epochs: int | None = None) -> None:
     """The ER-CNN data set with the last seed's run held out, and the fit; ``render`` is the
     data set's render quality (``lean``: folders and results end in ``-lean``), ``input_size``
     the CNN's input if not the preset's (the fit's folders end in ``-<size>``), ``view`` its
     cameras (``side+top``: folders end in ``-sidetop``; each view rendered at :data:`VIEW_SIZE`
     and fitted without the scene camera's crop), ``preset`` the fit preset (``keypoint``:
     folders end in ``-keypoint``; its own settings),
-    ``more``: the extra training runs of ``logs --more`` join the training runs (``-more``)."""
+    ``more``: the extra training runs of ``logs --more`` join the training runs (``-more``),
+    ``epochs`` the fit's epochs if not the preset's (``-<epochs>ep``). An interrupted fit resumes."""
     t = TASKS[task]
     tag = ("" if render == "full" else f"-{render}") + ("" if view == "scene" else "-" + view.replace("+", ""))
     fit_flags = list(t.fit) if preset == "cpu" else ["--preset", preset]
@@ -120,7 +122,7 @@ def step_rank(task: str, render: str = "full", input_size: int | None = None, vi
     view_args = [] if view == "scene" else ["--view", view, "--size", str(VIEW_SIZE)]
     seeds = (*t.seeds, *t.more_seeds) if more else t.seeds
     tag += "-more" if more else ""
-    fit_tag = tag + (f"-{input_size}" if input_size else "")
+    fit_tag = tag + (f"-{input_size}" if input_size else "") + (f"-{epochs}ep" if epochs else "")
     data, fit = RUNS / f"{task}-rank-data{tag}", RUNS / f"{task}-rank-fit{fit_tag}"
     if not (data / "manifest.csv").exists():
         herrank("dataset", "--from-run", *(str(log_run(task, s)) for s in seeds), "--test-run",
@@ -130,7 +132,9 @@ def step_rank(task: str, render: str = "full", input_size: int | None = None, vi
         copy(data / f, results(task) / f"data-runsplit{tag}" / f)
     if not (fit / "eval_test.json").exists():
         size_flag = ["--input-size", str(input_size)] if input_size else []
-        resume = ["--resume"] if (fit / "checkpoints" / "last.pt").exists() else [*fit_flags, *size_flag]
+        epoch_flag = ["--epochs", str(epochs)] if epochs else []
+        resume = (["--resume", *epoch_flag] if (fit / "checkpoints" / "last.pt").exists()
+                  else [*fit_flags, *size_flag, *epoch_flag])
         herrank("fit-cnn", "--data", str(data), "--task", "rank", "--out", str(fit), "--no-progress", *resume)
     for f in ("eval_test.json", "confusion_test.png", "progress.csv", "skipped.json"):
         copy(fit / f, results(task) / f"fit-runsplit{fit_tag}" / f)
@@ -185,18 +189,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--episodes", type=int, default=100, help="gate: seeded episodes per gate")
     ap.add_argument("--render", choices=("full", "lean", "flat"), default="full", help="rank: the data set's render quality")
     ap.add_argument("--input-size", type=int, default=None, help="rank: the CNN's input size (default: the preset's)")
-    ap.add_argument("--view", choices=("scene", "side+top"), default="scene",
+    ap.add_argument("--view", choices=("scene", "side+top", "side+top+near"), default="scene",
                     help="rank: the data set's cameras")
     ap.add_argument("--more", action="store_true",
                     help="logs: also log the task's extra training seeds; rank: train on them too")
     ap.add_argument("--fit-preset", choices=("cpu", "keypoint"), default="cpu",
                     help="rank: the fit preset (keypoint: the keypoint CNN with the distance head)")
+    ap.add_argument("--fit-epochs", type=int, default=None,
+                    help="rank: the fit's epochs (default: the preset's; folders end in -<N>ep)")
     args = ap.parse_args(argv)
     for s in (["logs", "rank", "handle", "gate"] if args.step == "all" else [args.step]):
         if s == "logs" and step_logs(args.task, args.more):
             return 1
         if s == "rank":
-            step_rank(args.task, args.render, args.input_size, args.view, args.fit_preset, args.more)
+            step_rank(args.task, args.render, args.input_size, args.view, args.fit_preset, args.more,
+                      args.fit_epochs)
         elif s == "handle":
             step_handle()
         elif s == "gate":

@@ -504,6 +504,39 @@ def test_full_render_is_the_door_camera_and_lean_is_recorded_and_reused(door_run
         ranker.close()
 
 
+def test_near_view_is_centred_on_the_object_start_and_fetch_only() -> None:
+    """``side+top+near`` adds a third, close top view whose centre is the object's start: the
+    start marker (translucent blue) sits at its centre wherever the object started (resets
+    whose objects lie centimetres apart, and starts 6 cm off the object); the door refuses it."""
+    from herrank.envs.make import make_goal_env
+    from herrank.vision.render import SceneRenderer
+
+    def marker_centre(image: np.ndarray) -> np.ndarray:
+        px = image.astype(int)
+        blue = px[..., 2] - px[..., 0] > 60
+        assert blue.sum() > 20  # the marker is in view
+        return np.argwhere(blue).mean(0)
+
+    env = make_goal_env("FetchPush-v4")
+    near = SceneRenderer("FetchPush-v4", 64, "flat", "side+top+near")
+    try:
+        centre = np.array([31.5, 31.5])
+        starts = []
+        for seed, offset in ((0, (0.0, 0.0)), (1, (0.06, 0.0)), (2, (0.0, 0.06))):
+            obs, _ = env.reset(seed=seed)
+            start = obs["achieved_goal"] + np.array([*offset, 0.0])  # as if the object had moved
+            starts.append(start)
+            image = near.render(get_sim_state(env, start))
+            assert image.shape == (64, 192, 3)
+            np.testing.assert_allclose(marker_centre(image[:, 128:]), centre, atol=1.0)
+        assert min(np.linalg.norm(a - b) for i, a in enumerate(starts) for b in starts[i + 1:]) > 0.03
+    finally:
+        near.close()
+        env.close()
+    with pytest.raises(UsageError, match="for the Fetch tasks"):
+        SceneRenderer(DOOR, 32, "flat", "side+top+near")
+
+
 def test_side_top_view_is_two_door_cameras_and_travels_to_the_ranker(door_run, tmp_path) -> None:
     """``side+top`` renders ``side_cam`` and ``top_cam`` side by side, each bit for bit as
     ``render_camera``; a data set records its view, the fitted model carries it, the CNN ranker

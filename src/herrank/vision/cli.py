@@ -62,11 +62,13 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                    "software OpenGL, so the CNN ranker that uses the fitted model costs less in RL "
                    "(it renders as its data set did); flat: lean without reflections, skybox or "
                    "floor, with coarser round geoms, cheaper again")
-    d.add_argument("--view", choices=("scene", "side+top"), default="scene",
+    d.add_argument("--view", choices=("scene", "side+top", "side+top+near"), default="scene",
                    help="rank: what the image shows. scene: the fixed scene camera (the paper's "
                    "view; default); side+top: the reach from the side and from above, side "
                    "by side in one size x 2 size image, so the end-effector-to-handle distance is "
-                   "visible along every axis (the CNN ranker renders as its data set did)")
+                   "visible along every axis; side+top+near (Fetch): and a close top view centred "
+                   "where the object started, so a 2 cm push is several pixels (the CNN ranker "
+                   "renders as its data set did)")
     d.add_argument("--max-images", type=_positive, default=None,
                    help="render at most this many (stratified by group; default: every episode)")
     d.add_argument("--per-group", type=_positive, default=None,

@@ -39,23 +39,31 @@ FLAT_TESSELLATION = (8, 4)
 #: ``side_cam``, along +y) and from above (``top_cam``; Fetch: :data:`FETCH_VIEWS`), side by side
 #: in one ``size x 2 size`` image, so that the distance the groups bin is visible in all three
 #: axes.
-VIEWS = ("scene", "side+top")
+#: ``side+top+near`` (Fetch): and a close top view centred where the object started
+#: (:data:`NEAR_CAMERA`), in which "moved by 2 cm" is several pixels wide.
+VIEWS = ("scene", "side+top", "side+top+near")
 #: The door cameras of each view.
 DOOR_VIEWS = {"scene": ("scene_cam",), "side+top": ("side_cam", "top_cam")}
+#: Close top camera of the Fetch ``near`` view. Its ``lookat`` follows the object's start position
+#: (the centre of the start marker), so the object's offset from the image centre is its
+#: displacement; 0.32 m away with MuJoCo's 45-degree field of view it spans about 0.27 m.
+NEAR_CAMERA = {"lookat": "start", "distance": 0.32, "azimuth": 180.0, "elevation": -90.0}
 #: The Fetch free cameras of each view: over the table from the far side; from the robot's
-#: left, nearly level; straight down.
+#: left, nearly level; straight down; straight down and close over the object's start.
 FETCH_VIEWS = {
     "scene": (FETCH_CAMERA,),
     "side+top": ({"lookat": (1.3, 0.75, 0.5), "distance": 1.0, "azimuth": 90.0, "elevation": -10.0},
                  {"lookat": (1.3, 0.75, 0.42), "distance": 0.85, "azimuth": 180.0, "elevation": -90.0}),
 }
+FETCH_VIEWS["side+top+near"] = (*FETCH_VIEWS["side+top"], NEAR_CAMERA)
 
 
-def _free_camera(spec: dict) -> mujoco.MjvCamera:
-    """A free MuJoCo camera from ``lookat``, ``distance``, ``azimuth`` and ``elevation``."""
+def _free_camera(spec: dict, start: np.ndarray | None = None) -> mujoco.MjvCamera:
+    """A free MuJoCo camera from ``lookat``, ``distance``, ``azimuth`` and ``elevation``; a
+    ``lookat`` of ``"start"`` is ``start`` (the object's start position)."""
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-    cam.lookat[:] = spec["lookat"]
+    cam.lookat[:] = start if spec["lookat"] == "start" else spec["lookat"]
     cam.distance = spec["distance"]
     cam.azimuth = spec["azimuth"]
     cam.elevation = spec["elevation"]
@@ -93,6 +101,10 @@ class SceneRenderer:
         self.env.reset(seed=0)
         u = self.env.unwrapped
         self._door = isinstance(u, AuboDoorEnv)
+        if self._door and view not in DOOR_VIEWS:
+            self.env.close()
+            raise UsageError(f"view {view!r} is for the Fetch tasks; the door has "
+                             f"{', '.join(DOOR_VIEWS)}")
         model = u.model  # type: ignore[attr-defined]  # this renderer's own env: its model may change
         if self.size > min(model.vis.global_.offwidth, model.vis.global_.offheight):
             raise UsageError(f"image size {self.size} exceeds the model's offscreen buffer")
@@ -106,10 +118,9 @@ class SceneRenderer:
         except mujoco.FatalError as exc:
             raise UsageError(f"cannot create an OpenGL context (MUJOCO_GL="
                              f"{os.environ.get('MUJOCO_GL')!r}): {exc}") from None
-        self._cameras: tuple[mujoco.MjvCamera | str, ...] = DOOR_VIEWS[view]
-        if not self._door:
-            self._cameras = tuple(_free_camera(c) for c in FETCH_VIEWS[view])
-            self._object_size = 0.025
+        self._cameras: tuple[mujoco.MjvCamera | str | dict, ...] = (
+            DOOR_VIEWS[view] if self._door else FETCH_VIEWS[view])
+        self._object_size = 0.025
 
     def render(self, state: np.ndarray) -> np.ndarray:
         """``(size, k size, 3)`` uint8 image of ``state`` (``k`` cameras of the view; 1 for ``scene``)."""
@@ -117,10 +128,11 @@ class SceneRenderer:
         images = [self._render_camera(camera, start) for camera in self._cameras]
         return images[0] if len(images) == 1 else np.concatenate(images, axis=1)
 
-    def _render_camera(self, camera: mujoco.MjvCamera | str, start: np.ndarray) -> np.ndarray:
+    def _render_camera(self, camera: mujoco.MjvCamera | str | dict, start: np.ndarray) -> np.ndarray:
         u = self.env.unwrapped
         assert self._renderer is not None
-        self._renderer.update_scene(u.data, camera=camera)  # type: ignore[attr-defined]
+        cam = _free_camera(camera, start) if isinstance(camera, dict) else camera
+        self._renderer.update_scene(u.data, camera=cam)  # type: ignore[attr-defined]
         scene = self._renderer.scene
         if self.quality != "full":
             scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
