@@ -13,7 +13,12 @@ Per run, the epochs after the first (which carries the warm-up) give the epoch w
 path, for the oracle: its few-microsecond groups) and ``time/rank_wait_s`` (the learner waiting for the
 background process). The added share of each CNN setting is IQM(its epochs) / IQM(none's
 epochs) - 1, with a 95 % stratified-bootstrap interval (``herrank.stats.ratio_ci``), and its
-critical-path share is its median ``rank_s`` over none's median epoch.
+critical-path share is its median ``rank_s`` over none's median epoch. For ``async``,
+``time/rank_cpu_s`` (the ranker process's CPU seconds, every thread) bounds what it can take
+from the learner: ``cpu_bound_share`` = (median ``rank_s`` + median ``rank_cpu_s``) over none's
+median epoch is the added share if every CPU second of the ranker delayed the learner by as
+much, a bound that the wall-clock's run-to-run noise does not blur. ``--settings none async``
+leaves ``sync`` out.
 
     python benchmarks/ranking_cost_rl.py --task door --model runs/heldout/door-rank-fit/model.pt
     python benchmarks/ranking_cost_rl.py --task door --reps 4 \
@@ -65,8 +70,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--reps", type=int, default=2, help="runs per setting, in turns")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--n-cycles", type=int, default=0, help="cycles per epoch (0: the preset's 50)")
+    ap.add_argument("--settings", nargs="+", choices=SETTINGS, default=list(SETTINGS),
+                    help="which settings take turns (none is always one of them)")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
+    settings = tuple(x for x in SETTINGS if x in args.settings or x == "none")
     if args.epochs < 2:
         ap.error("--epochs must be at least 2 (the first epoch is warm-up)")
     env = ENVS[args.task]
@@ -74,11 +82,12 @@ def main(argv: list[str] | None = None) -> int:
     if not Path(args.model).is_file():
         ap.error(f"no model at {args.model}")
     per: dict[str, dict[str, list[float]]] = {s: {"epoch_s": [], "rank_s": [], "rank_wait_s": [],
-                                                   "agreement": [], "balanced_agreement": []}
-                                               for s in SETTINGS}
+                                                   "rank_cpu_s": [], "agreement": [],
+                                                   "balanced_agreement": []}
+                                               for s in settings}
     with tempfile.TemporaryDirectory() as tmp:
         for rep in range(args.reps):
-            for s in SETTINGS:
+            for s in settings:
                 tic = time.perf_counter()
                 extra = ["--n-cycles", str(args.n_cycles)] if args.n_cycles else []
                 rows = train(env, s, args.model, args.epochs, args.seed, Path(tmp) / f"{s}-{rep}", extra)
@@ -86,6 +95,8 @@ def main(argv: list[str] | None = None) -> int:
                     per[s]["epoch_s"].append(float(r["time/train_s"]) + float(r["time/test_s"]))
                     per[s]["rank_s"].append(float(r["time/rank_s"]))
                     per[s]["rank_wait_s"].append(float(r.get("time/rank_wait_s") or 0.0))
+                    if r.get("time/rank_cpu_s") is not None:
+                        per[s]["rank_cpu_s"].append(float(r["time/rank_cpu_s"]))
                     for key, col in (("agreement", "rank/cnn_oracle_agreement"),
                                      ("balanced_agreement", "rank/cnn_oracle_balanced_agreement")):
                         if r.get(col):
@@ -94,13 +105,16 @@ def main(argv: list[str] | None = None) -> int:
     none = np.asarray(per["none"]["epoch_s"])
     none_med = float(np.median(none))
     summary: dict[str, dict] = {}
-    for s in SETTINGS:
+    for s in settings:
         walls = np.asarray(per[s]["epoch_s"])
         med, q1, q3 = quartiles(walls)
         entry: dict = {"epoch_s_median": med, "epoch_s_iqr": [q1, q3], "epoch_s_iqm": iqm(walls),
                        "rank_s_median": float(np.median(per[s]["rank_s"])),
                        "rank_wait_s_median": float(np.median(per[s]["rank_wait_s"])),
                        "critical_path_share": float(np.median(per[s]["rank_s"])) / none_med}
+        if per[s]["rank_cpu_s"]:
+            entry["rank_cpu_s_median"] = float(np.median(per[s]["rank_cpu_s"]))
+            entry["cpu_bound_share"] = (entry["rank_s_median"] + entry["rank_cpu_s_median"]) / none_med
         if s != "none":
             r = ratio_ci(walls, none)
             entry["added_share"] = {"value": r.value - 1, "low": r.low - 1, "high": r.high - 1}
@@ -119,7 +133,8 @@ def main(argv: list[str] | None = None) -> int:
         add = e.get("added_share")
         print(f"{s:6s} epoch {e['epoch_s_median']:.2f} s  rank_s {e['rank_s_median']:.3f} s  "
               f"critical path {100 * e['critical_path_share']:.2f} %"
-              + (f"  added {100 * add['value']:.2f} % [{100 * add['low']:.2f}, {100 * add['high']:.2f}]" if add else ""))
+              + (f"  added {100 * add['value']:.2f} % [{100 * add['low']:.2f}, {100 * add['high']:.2f}]" if add else "")
+              + (f"  CPU bound {100 * e['cpu_bound_share']:.2f} %" if "cpu_bound_share" in e else ""))
     print(f"wrote {out}")
     return 0
 

@@ -548,19 +548,21 @@ def interim_table(base: Path, present: list[tuple[str, str]], levels: tuple[floa
 
 
 def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9), base: Path | None = None,
-            command: str | None = None, doc: str = "docs/ranking.md") -> str:
-    """The ranking comparison on one task: plot and table of every variant present."""
+            command: str | None = None, doc: str = "docs/ranking.md", ref_variant: str = "ddpg-her") -> str:
+    """The ranking comparison on one task: plot and table of every variant present, with ratios
+    against ``ref_variant``."""
     base = RES / task if base is None else base
     present = [(v, name) for v, name in RANK_VARIANTS if seeds(base / v)]
     if len(present) < 2:
         return ""
+    ref_name = dict(RANK_VARIANTS)[ref_variant]
     dirs = [d for v, _ in present for d in longest_seeds(base / v)[0]]
     plot_rel = base / f"ranking_{task}.png"
     plot_runs(dirs, plot_rel, title=f"{env_id}: experience ranking vs HER" + (" vs EBP" if "ebp" in str(present) else ""),
               smooth=5)
     head = "| variant | seeds (epochs reached) | " + " | ".join(
         f"episodes to median {x}" for x in levels) + " | " + " | ".join(
-        f"ratio vs DDPG+HER at {x}" for x in levels) + (" | final median (IQR) | mean success over the last 10 epochs, median (IQR) "
+        f"ratio vs {ref_name} at {x}" for x in levels) + (" | final median (IQR) | mean success over the last 10 epochs, median (IQR) "
                                                         "| ranking cost per epoch | filtered (first 10 / last 10 epochs) | CNN-oracle agreement, mean over epochs |")
     rows = [head, "|" + "---|" * (7 + 2 * len(levels))]
     ref: dict[float, int | None] = {}
@@ -571,7 +573,7 @@ def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9), base
         q1, q3 = np.percentile(ys, 25, 0), np.percentile(ys, 75, 0)
         logs = [read_progress(d / "progress.csv") for d in done]
         reach = {x: episodes_to(runs_of(base / v, done), x) for x in levels}
-        if v == "ddpg-her":
+        if v == ref_variant:
             ref = reach
         cost = np.median([r["time/rank_s"] / r["time/train_s"] for lg in logs for r in lg if "time/rank_s" in r])  \
             if any("time/rank_s" in r for lg in logs for r in lg) else float("nan")
@@ -594,8 +596,9 @@ def ranking(task: str, env_id: str, levels: tuple[float, ...] = (0.5, 0.9), base
     done_runs = {v: longest_seeds(base / v)[0] for v, _ in present}
     horizon = min(stats.load_run(d).episodes[-1] for ds in done_runs.values() for d in ds)
     budgets = tuple(int(round(horizon * f / 1000) * 1000) for f in (1 / 3, 2 / 3, 1.0))
-    rows.append("\n" + STATS_HEADER + "\n\n" + stats_table(base, present, levels, runs=done_runs,
-                                                            budgets=budgets))
+    own_ref = "" if ref_variant == "ddpg-her" else f" Here the reference of every ratio is {ref_name}, not DDPG+HER."
+    rows.append("\n" + STATS_HEADER + own_ref + "\n\n" + stats_table(base, present, levels, runs=done_runs,
+                                                            budgets=budgets, ref=ref_variant))
     interim = interim_table(base, present, levels)
     if interim:
         rows.append("\n" + interim)
@@ -696,6 +699,15 @@ def ercnn() -> str:
         parts.append(text)
     rl = ranking("door", "herrank/AuboDoor-v0", levels=(0.9,), base=root / "door" / "rl",
                  command="python -m experiments.ercnn rl --task door --seeds 0 1 2 3 4", doc="docs/ercnn.md")
+    push_rl = ranking("fetchpush", "FetchPush-v4", levels=(0.2, 0.5), base=root / "fetchpush" / "rl-40ep",
+                      command="python -m experiments.ercnn rl --task fetchpush --seeds 0 1 2 --epochs 40 "
+                              "--both-cores --variants ddpg-her-rank ddpg-her-ercnn-keypoint", doc="docs/ercnn.md",
+                      ref_variant="ddpg-her-rank")
+    if push_rl:
+        rl += ("\n\n**FetchPush-v4, the keypoint ER-CNN (side, top and near views) against oracle ranking**, "
+               "the first 40 epochs of the baselines schedule (a run needs about 100 to reach 0.5): "
+               "the same seeds and trainer, so the two differ only where the CNN's groups differ from "
+               "the oracle's.\n\n" + push_rl)
     if not parts and not rl:
         return ""
     return "### ER-CNN (see docs/ercnn.md)\n\n" + "\n\n".join(parts) + "\n\n" + rl
@@ -954,7 +966,11 @@ def headline() -> str:
                             ("door", "door, keypoint CNN on the side and top views", "fit-runsplit-flat-sidetop-keypoint-more"),
                             ("fetchpush", "FetchPush, the paper's CNN", "fit-runsplit"),
                             ("fetchpush", "FetchPush, keypoint CNN on the side and top views",
-                             "fit-runsplit-flat-sidetop-keypoint")):
+                             "fit-runsplit-flat-sidetop-keypoint"),
+                            ("fetchpush", "FetchPush, keypoint CNN on the side and top views, 3 training runs",
+                             "fit-runsplit-flat-sidetop-keypoint-more-150ep"),
+                            ("fetchpush", "FetchPush, keypoint CNN on the side, top and near views, 3 training runs",
+                             "fit-runsplit-flat-sidetopnear-keypoint-more-150ep")):
         ev = RES / "ercnn" / name / fit / "eval_test.json"
         if ev.exists():
             t = json.loads(ev.read_text())["test"]

@@ -8,8 +8,12 @@ Every step skips what is already done, so the command can be re-run until it is 
     python -m experiments.ercnn rl --task door --seeds 0 1 2 3 4   # HER vs oracle vs ER-CNN
     python -m experiments.ercnn rl --task door --variants ddpg-her-ercnn-keypoint   # one run at a time
 
-``--task fetchpush`` does the same for FetchPush-v4 (a 20-epoch logging run, data and fit; the RL
-comparison on FetchPush is experiments.ranking's). Runs live under ``runs/<task>-er`` and ``runs/ercnn/<task>``; the manifest, data set
+``--task fetchpush`` does the same for FetchPush-v4 (a 20-epoch logging run, data and fit). Its
+keypoint ER-CNN against oracle ranking, 3 seeds of 40 epochs, one run at a time on both cores::
+
+    python -m experiments.ercnn rl --task fetchpush --seeds 0 1 2 --epochs 40 --both-cores \
+        --variants ddpg-her-rank ddpg-her-ercnn-keypoint
+ Runs live under ``runs/<task>-er`` and ``runs/ercnn/<task>``; the manifest, data set
 statistics, fit logs, confusion matrices and RL CSVs are copied to ``benchmarks/results/ercnn/``.
 """
 
@@ -35,7 +39,11 @@ FIT_ARGS = {"door": ["--epochs", "30", "--crop", "32,32,216"], "fetchpush": ["--
 RUNS = Path("runs/ercnn")
 #: The keypoint ER-CNN of each task, fitted on unseen-run splits by ``python -m experiments.heldout
 #: rank --view side+top --render flat --fit-preset keypoint --more`` (the door).
-KEYPOINT_MODELS = {"door": Path("runs/heldout/door-rank-fit-flat-sidetop-keypoint-more/model.pt")}
+KEYPOINT_MODELS = {"door": Path("runs/heldout/door-rank-fit-flat-sidetop-keypoint-more/model.pt"),
+                   "fetchpush": Path("runs/heldout/fetchpush-rank-fit-flat-sidetopnear-keypoint-more-150ep/model.pt")}
+#: What ``--both-cores`` adds to a variant: the helper process and the episode worker, which give
+#: the same numbers as the sync run (tests/test_parallel.py), sooner on one run at a time.
+BOTH_CORES = "--parallel-update --vector-mode episodes"
 RESULTS = Path("benchmarks/results/ercnn")
 
 
@@ -87,24 +95,31 @@ def step_fit(task: str, extra: list[str]) -> None:
             shutil.copy2(p["fit"] / name, dest / name)
 
 
-def step_rl(task: str, seeds: list[int], parallel: int, variants: list[str]) -> int:
-    """DDPG+HER vs + oracle ranking vs + ER-CNN ranking, same schedule and seeds."""
-    env, _, epochs = TASKS[task]
+def step_rl(task: str, seeds: list[int], parallel: int, variants: list[str], epochs: int | None = None,
+            both_cores: bool = False) -> int:
+    """DDPG+HER vs + oracle ranking vs + ER-CNN ranking, same schedule and seeds; ``epochs``: the
+    runs' epochs if not the task's (runs and results in ``...-<epochs>ep`` folders);
+    ``both_cores``: every variant with :data:`BOTH_CORES`."""
+    env, _, task_epochs = TASKS[task]
+    epochs = task_epochs if epochs is None else epochs
     p = paths(task)
     model = p["fit"] / "model.pt"
     table = {"ddpg-her": "--log-episodes", "ddpg-her-rank": "--ranker oracle",
              "ddpg-her-ercnn": f"--ranker cnn:{model}",
              # one run at a time on both cores: the helper process and the episode worker give
              # the same numbers as the sync runs beside it (tests/test_parallel.py), sooner
-             "ddpg-her-ercnn-keypoint": f"--ranker cnn:{KEYPOINT_MODELS.get(task)} --parallel-update "
-                                        "--vector-mode episodes"}
+             "ddpg-her-ercnn-keypoint": f"--ranker cnn:{KEYPOINT_MODELS.get(task)} {BOTH_CORES}"}
+    if both_cores:
+        table = {v: flags if BOTH_CORES in flags else f"{flags} {BOTH_CORES}" for v, flags in table.items()}
     needed = {"ddpg-her-ercnn": model, "ddpg-her-ercnn-keypoint": KEYPOINT_MODELS.get(task)}
     for v, path in needed.items():
         if v in variants and (path is None or not path.exists()):
             print(f"[ercnn] no fitted model at {path} for {v}; fit it first", file=sys.stderr)
             return 2
+    # A horizon other than the task's gets its own run and results folders (``rl-<epochs>ep``).
+    sub = "" if epochs == task_epochs else f"-{epochs}ep"
     cmd = ["--env", env, "--epochs", str(epochs), "--seeds", *map(str, seeds), "--runs",
-           str(p["runs"]), "--results", str(p["results"] / "rl"), "--parallel", str(parallel),
+           str(p["runs"]) + sub, "--results", str(p["results"] / f"rl{sub}"), "--parallel", str(parallel),
            "--seed-major"]
     for v in variants:
         cmd += ["--variant", f"{v}={table[v]}"]
@@ -120,6 +135,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--variants", nargs="+", default=["ddpg-her", "ddpg-her-rank", "ddpg-her-ercnn"],
                     choices=["ddpg-her", "ddpg-her-rank", "ddpg-her-ercnn", "ddpg-her-ercnn-keypoint"])
     ap.add_argument("--parallel", type=int, default=1, help="runs at a time (one per core)")
+    ap.add_argument("--epochs", type=int, default=None, help="rl: epochs per run (default: the task's)")
+    ap.add_argument("--both-cores", action="store_true",
+                    help=f"rl: run every variant with {BOTH_CORES} (the same numbers, one run at a time)")
     args, extra = ap.parse_known_args(argv)
     if args.step == "logs":
         return step_logs(args.task, args.parallel)
@@ -128,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     elif args.step == "fit":
         step_fit(args.task, extra)
     else:
-        return step_rl(args.task, args.seeds, args.parallel, args.variants)
+        return step_rl(args.task, args.seeds, args.parallel, args.variants, args.epochs, args.both_cores)
     return 0
 
 

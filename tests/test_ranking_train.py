@@ -140,6 +140,41 @@ def test_background_ranker_returns_groups_in_order_and_reports_errors() -> None:
         bad.close()
 
 
+class BusyRanker:
+    """Spends at least 50 ms of its process's CPU per batch, then ranks every episode group 0."""
+
+    name = "busy"
+    CPU_S = 0.05
+
+    def rank(self, episodes):  # noqa: ANN001, ANN201
+        import time
+
+        tic = time.process_time()
+        while time.process_time() - tic < self.CPU_S:
+            pass
+        return np.zeros(episodes.n, np.int64)
+
+
+def test_background_ranker_counts_its_cpu_seconds() -> None:
+    """``cpu_s`` adds up the child's CPU time per taken batch: at least what the ranker burnt,
+    and not the parent's (which only waits)."""
+    from herrank.core.episode import Episodes
+    from herrank.ranking.background import BackgroundRanker
+
+    episodes = Episodes(np.zeros((2, 3, 4), np.float32), np.zeros((2, 3, 2), np.float32),
+                        np.zeros((2, 2, 2), np.float32), np.zeros((2, 2, 2), np.float32), {})
+    bg = BackgroundRanker(BusyRanker())
+    try:
+        assert bg.cpu_s == 0.0
+        for _ in range(3):
+            bg.submit(episodes)
+        bg.take()
+        assert bg.cpu_s >= 3 * BusyRanker.CPU_S
+        assert bg.cpu_s < 3 * BusyRanker.CPU_S + 5.0  # one batch's overhead, not a clock's drift
+    finally:
+        bg.close()
+
+
 def test_rank_async_groups_arrive_one_cycle_late(tmp_path) -> None:
     """--rank-async: a cycle's episodes are unranked (-1) through their own cycle and carry the
     ranker's groups from the next store on; at an epoch's end every stored episode is ranked,
@@ -167,6 +202,7 @@ def test_rank_async_groups_arrive_one_cycle_late(tmp_path) -> None:
         np.testing.assert_array_equal(tr.buffer.rank[:size], tr.oracle.rank(tr.buffer.get(np.arange(size))))
         assert abs(sum(row[f"rank/group_{g}"] for g in range(5)) - 1.0) < 1e-9
         assert row["time/rank_wait_s"] >= 0.0
+        assert row["time/rank_cpu_s"] > 0.0  # the child's CPU seconds for this epoch's batches
     finally:
         tr.close()
 

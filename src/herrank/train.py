@@ -315,6 +315,7 @@ class Trainer:
         timers.clear()
         start_stored = self.buffer.total_stored
         helper_wait0 = self.agent.helper_wait_s
+        rank_cpu0 = self.background.cpu_s if self.background is not None else 0.0
         train_success, train_return = [], []
         losses: defaultdict[str, list[float]] = defaultdict(list)
         tic = time.perf_counter()
@@ -373,6 +374,8 @@ class Trainer:
         for k in ("env", "inference", "store", "rank", "rank_wait", "sample", "update", "test"):
             row[f"time/{k}_s"] = timers[k]
         row["time/train_s"] = train_s
+        if self.background is not None:  # off the learner's path: CPU seconds, not wall-clock
+            row["time/rank_cpu_s"] = self.background.cpu_s - rank_cpu0
         # part of time/update_s: the learner waiting for the --parallel-update helper (0 without)
         row["time/helper_wait_s"] = self.agent.helper_wait_s - helper_wait0
         row["sys/peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024

@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing as mp
 import os
+import time
 from multiprocessing.connection import Connection
 from typing import Any
 
@@ -20,8 +21,14 @@ from herrank.ranking.base import Ranker
 def _serve(conn: Connection, ranker: Ranker, threads: int, parent: int) -> None:
     """The forked process: ranks each batch it receives, in order, until told to stop."""
     set_torch_threads(threads)
+
+    def rank(episodes: Episodes) -> tuple[np.ndarray, float]:
+        tic = time.process_time()  # every thread of this process (software OpenGL's included)
+        groups = np.asarray(ranker.rank(episodes), dtype=np.int64)
+        return groups, time.process_time() - tic
+
     try:
-        serve(conn, parent, "rank", lambda episodes: np.asarray(ranker.rank(episodes), dtype=np.int64))
+        serve(conn, parent, "rank", rank)
     finally:
         close = getattr(ranker, "close", None)
         if callable(close):
@@ -36,6 +43,9 @@ class BackgroundRanker:
     of every submitted batch, in submission order, waiting for those not done yet. The process
     is forked when this object is built and holds the ranker as it is then (a CNN ranker's
     model; its renderer and OpenGL context are created in the child, on first use).
+
+    :attr:`cpu_s` adds up the CPU seconds the process spent ranking the batches taken so far
+    (all its threads): what it can take from the learner's cores at most.
 
     Args:
         ranker: any :class:`~herrank.ranking.base.Ranker` (forked with the process, never
@@ -53,6 +63,7 @@ class BackgroundRanker:
         self._proc.start()
         child.close()
         self._pending = 0
+        self.cpu_s = 0.0
 
     @property
     def pending(self) -> int:
@@ -72,9 +83,11 @@ class BackgroundRanker:
         out = []
         while self._pending:
             try:
-                out.append(receive(self._conn, self._proc, "the ranker process"))
+                groups, cpu_s = receive(self._conn, self._proc, "the ranker process")
             finally:
                 self._pending -= 1
+            out.append(groups)
+            self.cpu_s += cpu_s
         return out
 
     def rank(self, episodes: Episodes) -> np.ndarray:
