@@ -164,34 +164,39 @@ def handle_rule150() -> str:
 
 
 def render_cost() -> str:
-    """Full against lean renders in the CNN ranker (``ercnn/door/cost_render.json``)."""
-    d = _json("ercnn/door/cost_render.json")
-    if d is None:
-        return ""
-    rows = ["| model | render | image | render (ms) | resize (ms) | inference, batch 2 (ms) | rank call per episode (ms) "
-            "| per 100-episode epoch (s) | share of a DDPG+HER epoch |", "|---|---|---|---|---|---|---|---|---|"]
-    for m in d["models"]:
-        t = m["ms_per_episode"]
-        share = f"{100 * m['share_of_epoch']:.1f} %" if m.get("share_of_epoch") is not None else "-"
-        views = "" if m.get("view", "scene") == "scene" else f", {m['view']}"
-        rows.append(f"| `{m['model']}` | {m['render_quality']}{views} | {m['image_size']} px -> {m['input_size']} | "
-                    f"{t['render']:.1f} | {t['resize']:.1f} | {t['inference_batch2']:.1f} | "
-                    f"{t['rank_call_batch2_total']:.1f} | {m['rank_s_per_epoch_100_episodes']:.2f} | {share} |")
-    epoch = d.get("epoch_wall_s_median_ddpg_her")
-    return (f"`{d['command']}` (one torch thread, medians of {d['reps']} interleaved repetitions; 1-minute load "
-            f"average {d['load_avg_1min']:.1f} when it ended: other runs shared the cores)"
-            + (f"; the share is against the median {epoch:.0f} s epoch of {d['epoch_runs']}" if epoch else "")
-            + ":\n\n" + "\n".join(rows) + "\n")
+    """Render, resize and inference of each CNN ranker model (``ercnn/<task>/cost_render.json``)."""
+    parts = []
+    for task in ("door", "fetchpush"):
+        d = _json(f"ercnn/{task}/cost_render.json")
+        if d is None:
+            continue
+        rows = ["| model | render | image | render (ms) | resize (ms) | inference, batch 2 (ms) | rank call per episode (ms) "
+                "| per 100-episode epoch (s) | share of a DDPG+HER epoch |", "|---|---|---|---|---|---|---|---|---|"]
+        for m in d["models"]:
+            t = m["ms_per_episode"]
+            share = f"{100 * m['share_of_epoch']:.1f} %" if m.get("share_of_epoch") is not None else "-"
+            views = "" if m.get("view", "scene") == "scene" else f", {m['view']}"
+            rows.append(f"| `{m['model']}` | {m['render_quality']}{views} | {m['image_size']} px -> {m['input_size']} | "
+                        f"{t['render']:.1f} | {t['resize']:.1f} | {t['inference_batch2']:.1f} | "
+                        f"{t['rank_call_batch2_total']:.1f} | {m['rank_s_per_epoch_100_episodes']:.2f} | {share} |")
+        epoch = d.get("epoch_wall_s_median_ddpg_her")
+        parts.append(f"**{task}**: `{d['command']}` (one torch thread, medians of {d['reps']} interleaved repetitions; "
+                     f"1-minute load average {d['load_avg_1min']:.1f} when it ended: other runs shared the cores)"
+                     + (f"; the share is against the median {epoch:.0f} s epoch of {d['epoch_runs']}" if epoch else "")
+                     + ":\n\n" + "\n".join(rows) + "\n")
+    return "\n".join(parts)
 
 
 def rl_cost() -> str:
     """The CNN ranker's added epoch wall-clock measured in RL (``ercnn/<task>/cost_rl.json``)."""
     rows = ["| task | model | setting | epoch (s), median [IQR] | ranking on the learner's path (s / epoch) "
             "| share of a DDPG+HER epoch on the path | added epoch wall-clock, IQM ratio - 1 [95 % CI] "
-            "| in-loop agreement / balanced |", "|---|---|---|---|---|---|---|---|"]
+            "| ranker process CPU (s / epoch) | bound: path + CPU, share of a DDPG+HER epoch "
+            "| in-loop agreement / balanced |", "|---|---|---|---|---|---|---|---|---|---|"]
     notes = []
     for task, name in (("door", "cost_rl.json"), ("door", "cost_rl_keypoint.json"),
-                       ("fetchpush", "cost_rl.json"), ("fetchpush", "cost_rl_keypoint.json")):
+                       ("fetchpush", "cost_rl.json"), ("fetchpush", "cost_rl_keypoint.json"),
+                       ("door", "cost_rl_keypoint_cpu.json"), ("fetchpush", "cost_rl_near_cpu.json")):
         d = _json(f"ercnn/{task}/{name}")
         if d is None:
             continue
@@ -204,12 +209,17 @@ def rl_cost() -> str:
                      if e.get("agreement_median") is not None else "-")
             q1, q3 = e["epoch_s_iqr"]
             rows.append(f"| {task} | `{Path(d['model']).parent.name}` | {s} | {e['epoch_s_median']:.1f} [{q1:.1f}, {q3:.1f}] "
-                        f"| {e['rank_s_median']:.3f} | {100 * e['critical_path_share']:.2f} % | {added} | {agree} |")
+                        f"| {e['rank_s_median']:.3f} | {100 * e['critical_path_share']:.2f} % | {added} | "
+                        + (f"{e['rank_cpu_s_median']:.3f} | {100 * e['cpu_bound_share']:.2f} %" if "cpu_bound_share" in e
+                           else "- | -") + f" | {agree} |")
     if not notes:
         return ""
     return ("Measured by " + "; ".join(notes) + ". Each setting's runs are fresh processes taking turns on an "
             "otherwise idle host, seed 0, the default (`baselines`) schedule; `none` is DDPG+HER (the oracle ranks for "
-            "the logs only), `sync` ranks in the learner's process, `async` is `--rank-async`:\n\n" + "\n".join(rows) + "\n")
+            "the logs only), `sync` ranks in the learner's process, `async` is `--rank-async`. The CPU bound (async, "
+            "files measured since the ranker process counts its CPU time) is the share the ranker would add if every "
+            "CPU second it used, and every second the learner waited for it, delayed the learner by as much:\n\n"
+            + "\n".join(rows) + "\n")
 
 
 def startup() -> str:

@@ -965,11 +965,7 @@ def headline() -> str:
     for name, what, fit in (("door", "door, the paper's CNN on the scene camera", "fit-runsplit"),
                             ("door", "door, keypoint CNN on the side and top views", "fit-runsplit-flat-sidetop-keypoint-more"),
                             ("fetchpush", "FetchPush, the paper's CNN", "fit-runsplit"),
-                            ("fetchpush", "FetchPush, keypoint CNN on the side and top views",
-                             "fit-runsplit-flat-sidetop-keypoint"),
-                            ("fetchpush", "FetchPush, keypoint CNN on the side and top views, 3 training runs",
-                             "fit-runsplit-flat-sidetop-keypoint-more-150ep"),
-                            ("fetchpush", "FetchPush, keypoint CNN on the side, top and near views, 3 training runs",
+                            ("fetchpush", "FetchPush, keypoint CNN on the side, top and near views",
                              "fit-runsplit-flat-sidetopnear-keypoint-more-150ep")):
         ev = RES / "ercnn" / name / fit / "eval_test.json"
         if ev.exists():

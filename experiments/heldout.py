@@ -13,6 +13,9 @@ Every step skips what is already done, so the command can be re-run until it is 
     python -m experiments.heldout rank --render lean      # the same from lean renders (-lean folders)
     python -m experiments.heldout rank --view side+top    # two views (-sidetop folders)
     python -m experiments.heldout rank --view side+top --render flat --fit-preset keypoint --more
+    python -m experiments.heldout logs --task fetchpush --more
+    python -m experiments.heldout rank --task fetchpush --view side+top+near --render flat \
+        --fit-preset keypoint --more --fit-epochs 150     # the FetchPush keypoint ER-CNN
 
 Runs live under ``runs/heldout``; data set statistics, manifests, fit reports and gate results are
 copied to ``benchmarks/results/ercnn/<task>/`` (``data-runsplit``, ``fit-runsplit``) and
