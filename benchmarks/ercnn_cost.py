@@ -74,6 +74,9 @@ def main() -> None:
     ap.add_argument("--model", type=Path, nargs="+", default=None, help="model.pt files (default: the task's fit)")
     ap.add_argument("--log-run", type=Path, default=None, help="a run with --log-episodes (default: the task's)")
     ap.add_argument("--out", type=Path, default=None, help="default: RESULTS/<task>/cost.json")
+    ap.add_argument("--epoch-runs", type=Path, default=None,
+                    help="seed runs whose median epoch the share is set against (default: the task's "
+                         "committed rl/ddpg-her runs)")
     args = ap.parse_args()
     torch.set_num_threads(1)
     p = paths(args.task)
@@ -142,15 +145,18 @@ def compare(args: argparse.Namespace) -> None:
                        "input_size": r.input_size, "ms_per_episode": med,
                        "rank_s_per_epoch_100_episodes": 100 * med["rank_call_batch2_total"] / 1e3})
         r.close()
-    walls = epoch_walls(paths(args.task)["results"] / "rl" / "ddpg-her")
+    epoch_dir = args.epoch_runs or paths(args.task)["results"] / "rl" / "ddpg-her"
+    walls = epoch_walls(epoch_dir)
     epoch_s = statistics.median(walls) if walls else None
     for m in models:
         m["share_of_epoch"] = (m["rank_s_per_epoch_100_episodes"] / (epoch_s + m["rank_s_per_epoch_100_episodes"])
                                if epoch_s else None)
     out = {"command": "python benchmarks/ercnn_cost.py --task " + args.task + " --log-run "
-           + str(args.log_run) + " --model " + " ".join(map(str, args.model)) + f" --out {args.out} --reps {args.reps}",
+           + str(args.log_run) + " --model " + " ".join(map(str, args.model)) + f" --out {args.out} --reps {args.reps}"
+           + (f" --epoch-runs {args.epoch_runs}" if args.epoch_runs else ""),
            "torch_threads": 1, "reps": args.reps, "models": models, "epoch_wall_s_median_ddpg_her": epoch_s,
-           "epoch_runs": "the committed DDPG+HER door runs of the ER-CNN RL comparison (rl/ddpg-her)",
+           "epoch_runs": (f"the committed runs in {epoch_dir}" if args.epoch_runs else
+                          f"the committed DDPG+HER {args.task} runs of the ER-CNN RL comparison (rl/ddpg-her)"),
            "load_avg_1min": os.getloadavg()[0], "note": "medians over reps; the models are timed in turn within each rep"}
     dest = args.out or paths(args.task)["results"] / "cost_render.json"
     dest.parent.mkdir(parents=True, exist_ok=True)
