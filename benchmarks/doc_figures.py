@@ -191,12 +191,13 @@ def rl_cost() -> str:
     """The CNN ranker's added epoch wall-clock measured in RL (``ercnn/<task>/cost_rl.json``)."""
     rows = ["| task | model | setting | epoch (s), median [IQR] | ranking on the learner's path (s / epoch) "
             "| share of a DDPG+HER epoch on the path | added epoch wall-clock, IQM ratio - 1 [95 % CI] "
-            "| ranker process CPU (s / epoch) | bound: path + CPU, share of a DDPG+HER epoch "
-            "| in-loop agreement / balanced |", "|---|---|---|---|---|---|---|---|---|---|"]
+            "| ranker process CPU (s / epoch) | path + CPU, share of a DDPG+HER epoch | ranker priority "
+            "| in-loop agreement / balanced |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     notes = []
     for task, name in (("door", "cost_rl.json"), ("door", "cost_rl_keypoint.json"),
                        ("fetchpush", "cost_rl.json"), ("fetchpush", "cost_rl_keypoint.json"),
-                       ("door", "cost_rl_keypoint_cpu.json"), ("fetchpush", "cost_rl_near_cpu.json")):
+                       ("door", "cost_rl_keypoint_cpu.json"), ("fetchpush", "cost_rl_near_cpu.json"),
+                       ("fetchpush", "cost_rl_near_idle.json")):
         d = _json(f"ercnn/{task}/{name}")
         if d is None:
             continue
@@ -210,15 +211,19 @@ def rl_cost() -> str:
             q1, q3 = e["epoch_s_iqr"]
             rows.append(f"| {task} | `{Path(d['model']).parent.name}` | {s} | {e['epoch_s_median']:.1f} [{q1:.1f}, {q3:.1f}] "
                         f"| {e['rank_s_median']:.3f} | {100 * e['critical_path_share']:.2f} % | {added} | "
-                        + (f"{e['rank_cpu_s_median']:.3f} | {100 * e['cpu_bound_share']:.2f} %" if "cpu_bound_share" in e
-                           else "- | -") + f" | {agree} |")
+                        + (f"{e['rank_cpu_s_median']:.3f} | {100 * share:.2f} %"
+                           if (share := e.get("cpu_share", e.get("cpu_bound_share"))) is not None else "- | -")
+                        + f" | {d.get('ranker_priority', 'normal') if s == 'async' else '-'} | {agree} |")
     if not notes:
         return ""
     return ("Measured by " + "; ".join(notes) + ". Each setting's runs are fresh processes taking turns on an "
             "otherwise idle host, seed 0, the default (`baselines`) schedule; `none` is DDPG+HER (the oracle ranks for "
-            "the logs only), `sync` ranks in the learner's process, `async` is `--rank-async`. The CPU bound (async, "
-            "files measured since the ranker process counts its CPU time) is the share the ranker would add if every "
-            "CPU second it used, and every second the learner waited for it, delayed the learner by as much:\n\n"
+            "the logs only), `sync` ranks in the learner's process, `async` is `--rank-async`. Path + CPU (async, files "
+            "measured since the ranker process counts its CPU time) is the share the ranker would add if every CPU second "
+            "it used delayed the learner by one second; it is not a bound, because the learner, its helper and the "
+            "episode worker hand work to each other by spinning briefly, and a process that takes a core from one of "
+            "them costs more than its own CPU time. Ranker priority: `normal`, or `idle` (Linux `SCHED_IDLE`, the "
+            "default since it was measured: the ranker runs only when a core would otherwise idle):\n\n"
             + "\n".join(rows) + "\n")
 
 

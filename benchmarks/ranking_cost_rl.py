@@ -14,10 +14,13 @@ path, for the oracle: its few-microsecond groups) and ``time/rank_wait_s`` (the 
 background process). The added share of each CNN setting is IQM(its epochs) / IQM(none's
 epochs) - 1, with a 95 % stratified-bootstrap interval (``herrank.stats.ratio_ci``), and its
 critical-path share is its median ``rank_s`` over none's median epoch. For ``async``,
-``time/rank_cpu_s`` (the ranker process's CPU seconds, every thread) bounds what it can take
-from the learner: ``cpu_bound_share`` = (median ``rank_s`` + median ``rank_cpu_s``) over none's
-median epoch is the added share if every CPU second of the ranker delayed the learner by as
-much, a bound that the wall-clock's run-to-run noise does not blur. ``--settings none async``
+``time/rank_cpu_s`` is the ranker process's CPU seconds (every thread): ``cpu_share`` =
+(median ``rank_s`` + median ``rank_cpu_s``) over none's median epoch is what the ranker would
+add if each CPU second it used delayed the learner by one second. It is not a bound: the lone
+run's learner, helper and episode worker hand work to each other by spinning briefly, and a
+fourth process that takes a core from one of them can cost them more than its own CPU time (the
+ranker process runs at idle priority since, ``herrank.ranking.background.idle_priority``; files
+measured before say so in ``ranker_priority``). ``--settings none async``
 leaves ``sync`` out.
 
     python benchmarks/ranking_cost_rl.py --task door --model runs/heldout/door-rank-fit/model.pt
@@ -31,6 +34,7 @@ Result: ``benchmarks/results/ercnn/<task>/cost_rl.json`` (``--out``).
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import os
 import subprocess
@@ -42,6 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from herrank.logger import read_progress
+from herrank.ranking.background import BackgroundRanker
 from herrank.stats import iqm, quartiles, ratio_ci
 
 ENVS = {"door": "herrank/AuboDoor-v0", "fetchpush": "FetchPush-v4"}
@@ -60,6 +65,12 @@ def train(env: str, setting: str, model: str, epochs: int, seed: int, run_dir: P
     env_vars = {**os.environ, "OMP_NUM_THREADS": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     subprocess.run(cmd, check=True, env=env_vars, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     return read_progress(run_dir / "progress.csv")
+
+
+def ranker_priority() -> str:
+    """How ``--rank-async`` runs its ranker process by default: ``idle`` or ``normal``."""
+    default = inspect.signature(BackgroundRanker).parameters["idle"].default
+    return "idle" if default else "normal"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -114,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
                        "critical_path_share": float(np.median(per[s]["rank_s"])) / none_med}
         if per[s]["rank_cpu_s"]:
             entry["rank_cpu_s_median"] = float(np.median(per[s]["rank_cpu_s"]))
-            entry["cpu_bound_share"] = (entry["rank_s_median"] + entry["rank_cpu_s_median"]) / none_med
+            entry["cpu_share"] = (entry["rank_s_median"] + entry["rank_cpu_s_median"]) / none_med
         if s != "none":
             r = ratio_ci(walls, none)
             entry["added_share"] = {"value": r.value - 1, "low": r.low - 1, "high": r.high - 1}
@@ -123,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
         summary[s] = entry
     result = {"task": args.task, "env": env, "model": args.model, "epochs_per_run": args.epochs,
               "n_cycles": args.n_cycles or 50,
-              "reps": args.reps, "seed": args.seed, "epochs_counted_per_setting": len(none),
+              "reps": args.reps, "seed": args.seed, "ranker_priority": ranker_priority(), "epochs_counted_per_setting": len(none),
               "load_1min_after": os.getloadavg()[0], "per_epoch": per, "summary": summary,
               "command": "python benchmarks/ranking_cost_rl.py " + " ".join(argv if argv is not None else sys.argv[1:])
               + ("" if args.out else f" --out {out}")}
@@ -134,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{s:6s} epoch {e['epoch_s_median']:.2f} s  rank_s {e['rank_s_median']:.3f} s  "
               f"critical path {100 * e['critical_path_share']:.2f} %"
               + (f"  added {100 * add['value']:.2f} % [{100 * add['low']:.2f}, {100 * add['high']:.2f}]" if add else "")
-              + (f"  CPU bound {100 * e['cpu_bound_share']:.2f} %" if "cpu_bound_share" in e else ""))
+              + (f"  CPU share {100 * e['cpu_share']:.2f} %" if "cpu_share" in e else ""))
     print(f"wrote {out}")
     return 0
 

@@ -175,6 +175,43 @@ def test_background_ranker_counts_its_cpu_seconds() -> None:
         bg.close()
 
 
+class PolicyRanker:
+    """Ranks every episode 1 if its process runs at ``SCHED_IDLE``, else 0."""
+
+    name = "policy"
+
+    def rank(self, episodes):  # noqa: ANN001, ANN201
+        import os
+
+        return np.full(episodes.n, int(os.sched_getscheduler(0) == os.SCHED_IDLE), np.int64)
+
+
+def test_background_ranker_runs_at_idle_priority_unless_told_not_to() -> None:
+    """The child runs at ``SCHED_IDLE`` (only on otherwise idle cores) by default, at normal
+    priority with ``idle=False``; the parent's own policy is untouched."""
+    import os
+
+    import pytest
+
+    from herrank.core.episode import Episodes
+    from herrank.ranking.background import BackgroundRanker
+
+    if not hasattr(os, "SCHED_IDLE"):
+        pytest.skip("no SCHED_IDLE on this platform (the ranker falls back to nice 19)")
+    episodes = Episodes(np.zeros((2, 3, 4), np.float32), np.zeros((2, 3, 2), np.float32),
+                        np.zeros((2, 2, 2), np.float32), np.zeros((2, 2, 2), np.float32), {})
+    before = os.sched_getscheduler(0)
+    if before == os.SCHED_IDLE:
+        pytest.skip("the test process itself runs at SCHED_IDLE, so every child inherits it")
+    for idle, expected in ((True, 1), (False, 0)):
+        bg = BackgroundRanker(PolicyRanker(), idle=idle)
+        try:
+            np.testing.assert_array_equal(bg.rank(episodes), [expected, expected])
+        finally:
+            bg.close()
+    assert os.sched_getscheduler(0) == before
+
+
 def test_rank_async_groups_arrive_one_cycle_late(tmp_path) -> None:
     """--rank-async: a cycle's episodes are unranked (-1) through their own cycle and carry the
     ranker's groups from the next store on; at an epoch's end every stored episode is ranked,

@@ -18,9 +18,28 @@ from herrank.core.runtime import set_torch_threads
 from herrank.ranking.base import Ranker
 
 
-def _serve(conn: Connection, ranker: Ranker, threads: int, parent: int) -> None:
+def idle_priority() -> str:
+    """Make this process (and the threads it starts later, software OpenGL's included) run only
+    when a core would otherwise idle: Linux ``SCHED_IDLE``, else the lowest nice level. The
+    learner's processes hand work to each other by spinning briefly (:mod:`herrank.spin`), and a
+    ranker at their priority that takes a core from one of them costs the learner more than the
+    ranker's own CPU time. Returns what it set (``"idle"``, ``"nice"`` or ``"none"``)."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+        return "idle"
+    except (AttributeError, OSError):
+        try:
+            os.nice(19)
+            return "nice"
+        except OSError:
+            return "none"
+
+
+def _serve(conn: Connection, ranker: Ranker, threads: int, parent: int, idle: bool) -> None:
     """The forked process: ranks each batch it receives, in order, until told to stop."""
     set_torch_threads(threads)
+    if idle:
+        idle_priority()
 
     def rank(episodes: Episodes) -> tuple[np.ndarray, float]:
         tic = time.process_time()  # every thread of this process (software OpenGL's included)
@@ -51,14 +70,16 @@ class BackgroundRanker:
         ranker: any :class:`~herrank.ranking.base.Ranker` (forked with the process, never
             pickled); later changes to it in the parent are not seen by the child.
         threads: torch threads of the child.
+        idle: run the child at :func:`idle_priority` (the groups and their one-cycle lag are
+            the same either way; only who yields a core changes).
     """
 
-    def __init__(self, ranker: Ranker, threads: int = 1) -> None:
+    def __init__(self, ranker: Ranker, threads: int = 1, idle: bool = True) -> None:
         self.name = ranker.name
         self.ranker = ranker
         ctx = mp.get_context("fork")
         self._conn, child = ctx.Pipe()
-        self._proc: Any = ctx.Process(target=_serve, args=(child, ranker, threads, os.getpid()),
+        self._proc: Any = ctx.Process(target=_serve, args=(child, ranker, threads, os.getpid(), idle),
                                       daemon=True, name="herrank-ranker")
         self._proc.start()
         child.close()
