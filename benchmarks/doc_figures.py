@@ -197,7 +197,7 @@ def rl_cost() -> str:
     for task, name in (("door", "cost_rl.json"), ("door", "cost_rl_keypoint.json"),
                        ("fetchpush", "cost_rl.json"), ("fetchpush", "cost_rl_keypoint.json"),
                        ("door", "cost_rl_keypoint_cpu.json"), ("fetchpush", "cost_rl_near_cpu.json"),
-                       ("fetchpush", "cost_rl_near_idle.json")):
+                       ("fetchpush", "cost_rl_near_idle.json"), ("door", "cost_rl_keypoint_idle.json")):
         d = _json(f"ercnn/{task}/{name}")
         if d is None:
             continue
