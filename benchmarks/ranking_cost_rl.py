@@ -34,7 +34,6 @@ Result: ``benchmarks/results/ercnn/<task>/cost_rl.json`` (``--out``).
 from __future__ import annotations
 
 import argparse
-import inspect
 import json
 import os
 import subprocess
@@ -46,7 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from herrank.logger import read_progress
-from herrank.ranking.background import BackgroundRanker
+from herrank.ranking.background import IDLE_BY_DEFAULT
 from herrank.stats import iqm, quartiles, ratio_ci
 
 ENVS = {"door": "herrank/AuboDoor-v0", "fetchpush": "FetchPush-v4"}
@@ -65,12 +64,6 @@ def train(env: str, setting: str, model: str, epochs: int, seed: int, run_dir: P
     env_vars = {**os.environ, "OMP_NUM_THREADS": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     subprocess.run(cmd, check=True, env=env_vars, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     return read_progress(run_dir / "progress.csv")
-
-
-def ranker_priority() -> str:
-    """How ``--rank-async`` runs its ranker process by default: ``idle`` or ``normal``."""
-    default = inspect.signature(BackgroundRanker).parameters["idle"].default
-    return "idle" if default else "normal"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -134,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
         summary[s] = entry
     result = {"task": args.task, "env": env, "model": args.model, "epochs_per_run": args.epochs,
               "n_cycles": args.n_cycles or 50,
-              "reps": args.reps, "seed": args.seed, "ranker_priority": ranker_priority(), "epochs_counted_per_setting": len(none),
+              "reps": args.reps, "seed": args.seed, "ranker_priority": "idle" if IDLE_BY_DEFAULT else "normal", "epochs_counted_per_setting": len(none),
               "load_1min_after": os.getloadavg()[0], "per_epoch": per, "summary": summary,
               "command": "python benchmarks/ranking_cost_rl.py " + " ".join(argv if argv is not None else sys.argv[1:])
               + ("" if args.out else f" --out {out}")}

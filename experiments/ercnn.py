@@ -13,7 +13,8 @@ keypoint ER-CNN against oracle ranking, 3 seeds of 40 epochs, one run at a time 
 
     python -m experiments.ercnn rl --task fetchpush --seeds 0 1 2 --epochs 40 --both-cores \
         --variants ddpg-her-rank ddpg-her-ercnn-keypoint
- Runs live under ``runs/<task>-er`` and ``runs/ercnn/<task>``; the manifest, data set
+
+Runs live under ``runs/<task>-er`` and ``runs/ercnn/<task>``; the manifest, data set
 statistics, fit logs, confusion matrices and RL CSVs are copied to ``benchmarks/results/ercnn/``.
 """
 

@@ -17,6 +17,9 @@ from herrank.core.pipe import receive, serve
 from herrank.core.runtime import set_torch_threads
 from herrank.ranking.base import Ranker
 
+#: Whether :class:`BackgroundRanker` runs its process at :func:`idle_priority` by default.
+IDLE_BY_DEFAULT = True
+
 
 def idle_priority() -> str:
     """Make this process (and the threads it starts later, software OpenGL's included) run only
@@ -64,7 +67,8 @@ class BackgroundRanker:
     model; its renderer and OpenGL context are created in the child, on first use).
 
     :attr:`cpu_s` adds up the CPU seconds the process spent ranking the batches taken so far
-    (all its threads): what it can take from the learner's cores at most.
+    (all its threads). It does not bound what the ranker costs the learner: preempting the
+    learner's spinning hand-offs can cost more than the CPU time taken (:func:`idle_priority`).
 
     Args:
         ranker: any :class:`~herrank.ranking.base.Ranker` (forked with the process, never
@@ -74,7 +78,7 @@ class BackgroundRanker:
             the same either way; only who yields a core changes).
     """
 
-    def __init__(self, ranker: Ranker, threads: int = 1, idle: bool = True) -> None:
+    def __init__(self, ranker: Ranker, threads: int = 1, idle: bool = IDLE_BY_DEFAULT) -> None:
         self.name = ranker.name
         self.ranker = ranker
         ctx = mp.get_context("fork")

@@ -50,12 +50,10 @@ DOOR_VIEWS = {"scene": ("scene_cam",), "side+top": ("side_cam", "top_cam")}
 NEAR_CAMERA = {"lookat": "start", "distance": 0.32, "azimuth": 180.0, "elevation": -90.0}
 #: The Fetch free cameras of each view: over the table from the far side; from the robot's
 #: left, nearly level; straight down; straight down and close over the object's start.
-FETCH_VIEWS = {
-    "scene": (FETCH_CAMERA,),
-    "side+top": ({"lookat": (1.3, 0.75, 0.5), "distance": 1.0, "azimuth": 90.0, "elevation": -10.0},
-                 {"lookat": (1.3, 0.75, 0.42), "distance": 0.85, "azimuth": 180.0, "elevation": -90.0}),
-}
-FETCH_VIEWS["side+top+near"] = (*FETCH_VIEWS["side+top"], NEAR_CAMERA)
+_FETCH_SIDE_TOP = ({"lookat": (1.3, 0.75, 0.5), "distance": 1.0, "azimuth": 90.0, "elevation": -10.0},
+                   {"lookat": (1.3, 0.75, 0.42), "distance": 0.85, "azimuth": 180.0, "elevation": -90.0})
+FETCH_VIEWS = {"scene": (FETCH_CAMERA,), "side+top": _FETCH_SIDE_TOP,
+               "side+top+near": (*_FETCH_SIDE_TOP, NEAR_CAMERA)}
 
 
 def _free_camera(spec: dict, start: np.ndarray | None = None) -> mujoco.MjvCamera:
@@ -118,8 +116,10 @@ class SceneRenderer:
         except mujoco.FatalError as exc:
             raise UsageError(f"cannot create an OpenGL context (MUJOCO_GL="
                              f"{os.environ.get('MUJOCO_GL')!r}): {exc}") from None
+        # Fixed cameras are built once; one that follows the start stays a spec until each render.
         self._cameras: tuple[mujoco.MjvCamera | str | dict, ...] = (
-            DOOR_VIEWS[view] if self._door else FETCH_VIEWS[view])
+            DOOR_VIEWS[view] if self._door else
+            tuple(c if c["lookat"] == "start" else _free_camera(c) for c in FETCH_VIEWS[view]))
         self._object_size = 0.025
 
     def render(self, state: np.ndarray) -> np.ndarray:
