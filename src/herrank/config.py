@@ -107,6 +107,13 @@ class TrainConfig:
     goal_filter: float = _f(0.0, "goal-level ranking (Nguyen, La et al. 2019): drop relabelled "
                             "transitions whose virtual goal is farther than this (m) from the "
                             "episode's original goal, so the batch shrinks (0: off)")
+    near_starts: float = _f(0.0, "ranking that makes pushes happen sooner: at most this fraction of "
+                            "training episodes starts with the gripper beside the object "
+                            "(herrank.envs.assist; Fetch object tasks, PointPush). Each epoch's "
+                            "fraction is this times (1 - the group-0 share of the previous epoch's "
+                            "own-start episodes, by the ranker's groups, or the oracle's without "
+                            "--ranker), so the help fades as the policy pushes by itself; test "
+                            "episodes always start as the env does (0: off)")
     log_episodes: bool = _f(False, "record every training episode's final sim state, distance, "
                             "opening and oracle group under RUN_DIR/episodes/ (what 'herrank "
                             "dataset' replays); door and Fetch envs")
@@ -185,7 +192,7 @@ class TrainConfig:
         for name in ("transition_filter", "goal_filter"):
             if getattr(self, name) < 0:
                 raise UsageError(f"--{name.replace('_', '-')} must be >= 0 (0: off), got {getattr(self, name)}")
-        for name in ("polyak", "random_eps", "target_success"):
+        for name in ("polyak", "random_eps", "target_success", "near_starts"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise UsageError(f"--{name.replace('_', '-')} must be in [0, 1]")
         if not 0.0 <= self.gamma < 1.0:

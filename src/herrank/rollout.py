@@ -73,9 +73,10 @@ class Rollouts:
         raise NotImplementedError
 
     def generate(
-        self, agent: Actor, explore: bool, rng: np.random.Generator
+        self, agent: Actor, explore: bool, rng: np.random.Generator, options: dict[str, Any] | None = None
     ) -> tuple[Episodes, RolloutStats]:
-        """One batch of episodes; env seeds (and noise) are drawn from ``rng``."""
+        """One batch of episodes; env seeds (and noise) are drawn from ``rng``; ``options`` go to
+        every env's reset."""
         raise NotImplementedError
 
     def evaluate(self, agent: Actor, n_episodes: int, rng: np.random.Generator) -> RolloutStats:
@@ -104,7 +105,7 @@ class RolloutWorker(Rollouts):
         return int(self.venv.num_envs)
 
     def generate(
-        self, agent: Actor, explore: bool, rng: np.random.Generator
+        self, agent: Actor, explore: bool, rng: np.random.Generator, options: dict[str, Any] | None = None
     ) -> tuple[Episodes, RolloutStats]:
         """One batch of episodes; env seeds are drawn from ``rng`` (so runs are reproducible).
 
@@ -114,7 +115,7 @@ class RolloutWorker(Rollouts):
         n, T = self.num_envs, self.horizon
         seeds, explorer = _draw(agent, explore, rng, n, T, self.venv.single_action_space)
         tic = time.perf_counter()
-        obs, _ = self.venv.reset(seed=seeds)  # type: ignore[arg-type]  # vector envs take a list
+        obs, _ = self.venv.reset(seed=seeds, options=options)  # type: ignore[arg-type]  # vector envs take a list
         self.timers["env"] += time.perf_counter() - tic
 
         def step(action: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, dict]:
@@ -238,7 +239,7 @@ class EpisodeRun:
 
 
 def run_episode(env: gym.Env, agent: Actor, seed: int, explorer: Explorer | None, horizon: int,
-                timers: defaultdict | None = None) -> EpisodeRun:
+                timers: defaultdict | None = None, options: dict[str, Any] | None = None) -> EpisodeRun:
     """One episode of one env, exactly as that env's row of :meth:`RolloutWorker.generate`.
 
     Observations are cast to the observation space's dtypes, as a vector env's batching does.
@@ -254,7 +255,7 @@ def run_episode(env: gym.Env, agent: Actor, seed: int, explorer: Explorer | None
         return {k: np.asarray(obs[k], dtype=d).reshape(1, -1) for k, d in dtypes.items()}
 
     tic = time.perf_counter()
-    obs = batch1(env.reset(seed=seed)[0])
+    obs = batch1(env.reset(seed=seed, options=options)[0])
     timers["env"] += time.perf_counter() - tic
 
     def step(action: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, dict]:
@@ -278,9 +279,9 @@ def _episode_worker(conn: Connection, env_fn: Callable[[], gym.Env], agent: Shar
         return
 
     def run(data: Any) -> Any:
-        seed, explorer, inputs = data
+        seed, explorer, inputs, options = data
         agent.load_inputs_state(inputs)
-        return run_episode(env, agent, seed, explorer, horizon)
+        return run_episode(env, agent, seed, explorer, horizon, options=options)
 
     # No spinning in the wait: the next batch comes after a cycle's updates, a spin would only
     # take a core from them.
@@ -333,7 +334,7 @@ class EpisodeRollouts(Rollouts):
         return receive(conn, self.procs[i], "a rollout worker", ready=spin(conn.poll))
 
     def generate(
-        self, agent: Actor, explore: bool, rng: np.random.Generator
+        self, agent: Actor, explore: bool, rng: np.random.Generator, options: dict[str, Any] | None = None
     ) -> tuple[Episodes, RolloutStats]:
         """One batch of episodes, the same as :meth:`RolloutWorker.generate` gives.
 
@@ -347,10 +348,10 @@ class EpisodeRollouts(Rollouts):
         inputs = self.agent.inputs_state()
         for i, conn in enumerate(self.conns, start=1):
             try:
-                conn.send(("run", (seeds[i], _env_rows(explorer, i), inputs)))
+                conn.send(("run", (seeds[i], _env_rows(explorer, i), inputs, options)))
             except OSError:  # BrokenPipeError: the worker is gone
                 raise RuntimeError(f"a rollout worker died (exit code {self.procs[i - 1].exitcode})") from None
-        runs = [run_episode(self.env, agent, seeds[0], _env_rows(explorer, 0), T, self.timers)]
+        runs = [run_episode(self.env, agent, seeds[0], _env_rows(explorer, 0), T, self.timers, options)]
         tic = time.perf_counter()
         runs += [self._recv(i) for i in range(len(self.conns))]
         self.timers["env"] += time.perf_counter() - tic

@@ -27,6 +27,9 @@ from herrank.checkpoint import STATE, RunStore
 from herrank.config import RESUME_MAY_CHANGE, TrainConfig
 from herrank.core.episode import Episodes
 from herrank.core.runtime import set_torch_threads, torch_threads
+from herrank.envs.assist import INFO_KEY as NEAR_INFO_KEY
+from herrank.envs.assist import OPTION_KEY as NEAR_OPTION_KEY
+from herrank.envs.assist import supports_near_starts
 from herrank.envs.make import Wrapper, env_info, make_env_fns, make_goal_env, make_vector_env
 from herrank.envs.state import SIM_STATE_KEY, supports_sim_state
 from herrank.errors import UsageError
@@ -106,6 +109,17 @@ class Trainer:
         if cfg.log_episodes and not callable(getattr(self.oracle, "measure", None)):
             reward_env.close()
             raise UsageError(f"--log-episodes needs an oracle ranker with distances for {cfg.env_id}")
+        if cfg.near_starts > 0:
+            if not supports_near_starts(reward_env):
+                reward_env.close()
+                raise UsageError(f"--near-starts: {cfg.env_id} has no near-object start (the Fetch "
+                                 "object tasks and herrank/PointPush-v0 have)")
+            if self.monitor is None:
+                reward_env.close()
+                raise UsageError(f"--near-starts needs groups: give --ranker, or use an env with an "
+                                 f"oracle ranker ({cfg.env_id} has none)")
+        #: this epoch's near-start probability (cfg.near_starts times 1 - the last own-start group-0 share)
+        self.near_p = cfg.near_starts
         self.detector = None
         if cfg.handle_detector:
             from herrank.vision.online import HandleFrames, OnlineDetector
@@ -171,7 +185,8 @@ class Trainer:
         self._pending: list[tuple[int, Episodes]] = []  # (first global index, episodes) unranked
         if cfg.rank_async and self.ranker is not None:
             self.background = BackgroundRanker(self.ranker)
-        env_kw: dict[str, Any] = {"sim_state": self.sim_state, "wrappers": wrappers, "fast": cfg.fast_env}
+        env_kw: dict[str, Any] = {"sim_state": self.sim_state, "wrappers": wrappers, "fast": cfg.fast_env,
+                                  "near_starts": cfg.near_starts > 0}
         n_envs = cfg.rollout_batch_size
         self.worker: Rollouts
         if cfg.vector_mode == "episodes":
@@ -262,6 +277,11 @@ class Trainer:
         if rank is not None:
             for g in range(N_GROUPS):
                 st[f"group_{g}"] += int(np.sum(rank == g))
+            if self.cfg.near_starts > 0:
+                own = np.asarray(episodes.final_info[NEAR_INFO_KEY]) == 0
+                st["helped"] += int(np.sum(~own))
+                st["own"] += int(np.sum(own))
+                st["own_group_0"] += int(np.sum(rank[own] == 0))
             st["filtered"] += int(np.sum(~self.scheme.passes(rank))) if self.ranker is not None else 0
         # baselines: update the normalisers with HER-sampled transitions of the new episodes
         # (with the filter, only passing episodes have hindsight copies to sample).
@@ -306,6 +326,13 @@ class Trainer:
         if self.cfg.transition_filter or self.cfg.goal_filter:
             row["rank/dropped_transitions_frac"] = dropped / max(sampled + dropped, 1.0)
         row["rank/energy_mean"] = st["energy"] / n
+        if self.cfg.near_starts > 0:
+            row["rank/near_start_p"] = self.near_p
+            row["rank/near_start_frac"] = st["helped"] / n
+            if st["own"]:
+                share = st["own_group_0"] / st["own"]
+                row["rank/own_start_group_0"] = share
+                self.near_p = self.cfg.near_starts * (1.0 - share)  # the next epoch's
         st.clear()
         return row
 
@@ -321,7 +348,7 @@ class Trainer:
         tic = time.perf_counter()
         for _ in range(cfg.n_cycles):
             with torch_threads(1):  # batch-of-2 inference: extra threads only add wake-ups
-                episodes, stats = self.worker.generate(self.agent, True, self.rng)
+                episodes, stats = self.worker.generate(self.agent, True, self.rng, self._reset_options())
             train_success.append(stats.success)
             train_return.append(stats.returns)
             with timed(timers, "store"):
@@ -381,6 +408,12 @@ class Trainer:
         row["sys/peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         self._new_chunk = (start_stored, self.buffer.total_stored)
         return row
+
+    def _reset_options(self) -> dict[str, Any] | None:
+        """Reset options of a training batch (``--near-starts``: this epoch's probability)."""
+        if self.cfg.near_starts <= 0:
+            return None
+        return {NEAR_OPTION_KEY: self.near_p}
 
     def _detect(self, episodes: Episodes) -> None:
         """Feed the episodes' labelled end-effector frames to the handle detector (and train it)."""
@@ -459,6 +492,7 @@ class Trainer:
             "agent": self.agent.state_dict(), "rng": self.rng.bit_generator.state,
             "torch_rng": torch.get_rng_state(), "py_rng": list(random.getstate()[1]),
             "buffer_saved": self.cfg.save_buffer, "total_stored": self.buffer.total_stored,
+            "near_start_p": self.near_p,
         }
         self.store.save_state(state)
 
@@ -470,6 +504,7 @@ class Trainer:
             self.best_success = float(state["best_success"])
             self.test_successes = [int(k) for k in state.get("test_successes", [])]
             self.wall_offset = float(state["wall_s"])
+            self.near_p = float(state.get("near_start_p", self.cfg.near_starts))
             self.rng.bit_generator.state = state["rng"]
             torch.set_rng_state(state["torch_rng"])
             random.setstate((3, tuple(state["py_rng"]), None))

@@ -81,7 +81,8 @@ def env_info(env: gym.Env) -> EnvInfo:
 
 
 def make_vector_env(env_id: str, n: int, mode: str = "async", sim_state: bool = False,
-                    wrappers: Sequence[Wrapper] = (), fast: bool = True) -> gym.vector.VectorEnv:
+                    wrappers: Sequence[Wrapper] = (), fast: bool = True,
+                    near_starts: bool = False) -> gym.vector.VectorEnv:
     """``n`` copies of ``env_id``: in-process (``sync``), in worker processes (``async``,
     gymnasium's ``AsyncVectorEnv``), or the first in-process and the rest in workers, stepped
     concurrently (``split``, :class:`~herrank.envs.split.SplitVectorEnv`).
@@ -91,9 +92,11 @@ def make_vector_env(env_id: str, n: int, mode: str = "async", sim_state: bool = 
     last step's info carries the state needed to re-render the episode's end. ``wrappers`` are
     then applied in order (picklable callables ``env -> env``, built by the caller, e.g. the
     handle detector's frame wrapper). ``fast`` gives Fetch envs herrank's exact, faster step
-    (:func:`~herrank.envs.fast.speed_up_fetch`).
+    (:func:`~herrank.envs.fast.speed_up_fetch`). ``near_starts`` wraps each env in
+    :class:`~herrank.envs.assist.NearStarts` first (reset options then decide which episodes
+    start beside the object).
     """
-    fns = make_env_fns(env_id, n, sim_state, wrappers, fast)
+    fns = make_env_fns(env_id, n, sim_state, wrappers, fast, near_starts)
     mode_disabled = gym.vector.AutoresetMode.DISABLED
     if mode == "async" and n > 1:
         return gym.vector.AsyncVectorEnv(fns, context="fork", autoreset_mode=mode_disabled)
@@ -105,9 +108,9 @@ def make_vector_env(env_id: str, n: int, mode: str = "async", sim_state: bool = 
 
 
 def make_env_fns(env_id: str, n: int, sim_state: bool = False, wrappers: Sequence[Wrapper] = (),
-                 fast: bool = True) -> list[Callable[[], gym.Env]]:
+                 fast: bool = True, near_starts: bool = False) -> list[Callable[[], gym.Env]]:
     """``n`` picklable constructors of the (wrapped) env that :func:`make_vector_env` batches."""
-    return [_EnvFn(env_id, sim_state, tuple(wrappers), fast) for _ in range(n)]
+    return [_EnvFn(env_id, sim_state, tuple(wrappers), fast, near_starts) for _ in range(n)]
 
 
 @dataclass(frozen=True)
@@ -118,6 +121,7 @@ class _EnvFn:
     sim_state: bool = False
     wrappers: tuple[Wrapper, ...] = ()
     fast: bool = True
+    near_starts: bool = False
 
     def __call__(self) -> gym.Env:
         from herrank.envs import register_envs
@@ -128,6 +132,10 @@ class _EnvFn:
         env = gym.make(self.env_id)
         if self.fast:
             speed_up_fetch(env)  # exact; see herrank.envs.fast
+        if self.near_starts:
+            from herrank.envs.assist import NearStarts
+
+            env = NearStarts(env)
         if self.sim_state:
             from herrank.envs.state import SimStateInfo
 
