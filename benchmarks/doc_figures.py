@@ -240,13 +240,47 @@ def startup() -> str:
             f"pairs, `{d['command']}`, `benchmarks/results/startup.json`, 1-minute load {d['load_avg_1min']:.1f}).\n")
 
 
+def near_starts() -> str:
+    """docs/ranking.md: what near-object starts change at the start of training
+    (``near_starts_contact.json``) and on PointPush (``pointpush/ranking.json``)."""
+    d = _json("near_starts_contact.json")
+    out = []
+    if d is not None:
+        rows = ["| task | episodes | moved the object, env's own starts | moved the object, near starts | reset (ms), own / near |",
+                "|---|---|---|---|---|"]
+        by = {(r["env"], r["near_start_prob"]): r for r in d["rows"]}
+        for env in dict.fromkeys(r["env"] for r in d["rows"]):
+            own, near = by[(env, 0.0)], by[(env, 1.0)]
+            rows.append(f"| {env} | {own['episodes']} | {own['moved']} ({100 * own['moved'] / own['episodes']:.0f} %) | "
+                        f"{near['moved']} ({100 * near['moved'] / near['episodes']:.0f} %) | "
+                        f"{own['reset_ms']:.1f} / {near['reset_ms']:.1f} |")
+        out.append(f"The exploring, untrained policy (`{d['command']}`, `benchmarks/results/near_starts_contact.json`; "
+                   "baselines' exploration around a zero action), episodes that moved the object by more than 0.02 m:\n\n"
+                   + "\n".join(rows) + "\n")
+    pp = _json("pointpush/ranking.json")
+    if pp is not None and "ddpg-her-near" in pp["summary"]:
+        rows = ["| variant | seeds | epoch to median 0.5 | epoch to median 0.9 | mean success over epochs 1-10, median (IQR) |",
+                "|---|---|---|---|---|"]
+        for v in ("ddpg-her", "ddpg-her-rank", "ddpg-her-rank0", "ddpg-her-near"):
+            r = pp["summary"].get(v)
+            if r is None:
+                continue
+            iqr = r["mean_success_first_10_epochs_iqr"]
+            rows.append(f"| `{v}` | {r['seeds']} | {r['epoch_to_median_0.5'] or '-'} | {r['epoch_to_median_0.9'] or '-'} | "
+                        f"{r['mean_success_first_10_epochs_median']:.2f} ({iqr[0]:.2f}-{iqr[1]:.2f}) |")
+        out.append("On the tiny PointPush (`python benchmarks/pointpush_ranking.py --variants ddpg-her-near`, "
+                   f"{len(pp['seeds'])} seeds, {pp['episodes_per_epoch']} episodes an epoch; the same seeds as the "
+                   "other rows):\n\n" + "\n".join(rows) + "\n")
+    return "\n".join(out)
+
+
 #: (page, block tag, generator) of every generated narrative figure.
 BLOCKS = (("throughput.md", "denormal-figures", denormal_figures), ("throughput.md", "helper-placement", helper_placement),
           ("throughput.md", "env-step-figures", env_step_figures), ("throughput.md", "actor-rounding", actor_rounding),
           ("throughput.md", "bf16-figures", bf16_figures), ("throughput.md", "cost-breakdown", cost_breakdown),
           ("throughput.md", "startup", startup), ("ercnn.md", "fit-cost", fit_cost), ("ercnn.md", "render-cost", render_cost),
           ("ercnn.md", "rl-cost", rl_cost),
-          ("handle.md", "handle-rule150", handle_rule150))
+          ("handle.md", "handle-rule150", handle_rule150), ("ranking.md", "near-starts", near_starts))
 
 
 def main() -> None:

@@ -3,9 +3,11 @@
 Same trainer and switches as the Fetch runs, on a 2-D task where, as in FetchPush, most early
 episodes never move the object: DDPG+HER vs + ranking (the paper's filter at its default
 threshold 3, and at threshold 0: only episodes that moved the puck get hindsight goals) vs
-+ EBP vs + soft rank priority. Schedule: 10 cycles x 2 episodes, 80 updates of 128 per cycle,
++ EBP vs + soft rank priority vs near-object starts (``--near-starts 0.5``). Schedule: 10 cycles x 2 episodes, 80 updates of 128 per cycle,
 64-unit networks, 20 test episodes per epoch. Writes ``benchmarks/results/pointpush/ranking.json``
-and ``ranking_pointpush.png``; ``tests/test_ranking_learning.py`` is the same comparison, smaller.
+and ``ranking_pointpush.png`` (a run of some ``--variants`` keeps the other variants' curves
+already there when seeds, epochs and schedule are the same); ``tests/test_ranking_learning.py``
+is the same comparison, smaller.
 
     python benchmarks/pointpush_ranking.py --seeds 0 1 2 3 4 --epochs 20
     python benchmarks/pointpush_ranking.py --edges      # re-measure the oracle's default edges
@@ -34,6 +36,7 @@ VARIANTS = {
     "ddpg-her-rank0": {"ranker": "oracle", "rank_threshold": 0},
     "ddpg-her-ebp": {"priority": "energy"},
     "ddpg-her-soft": {"ranker": "oracle", "rank_mode": "soft"},
+    "ddpg-her-near": {"near_starts": 0.5},
 }
 OUT = Path(__file__).parent / "results" / "pointpush"
 
@@ -127,6 +130,13 @@ def main() -> None:
         wall[v] = time.perf_counter() - tic
         curves[v] = np.array([[r["test/success_rate"] for r in lg] for lg in logs])
         print(v, np.round(np.median(curves[v], 0), 2).tolist(), f"{wall[v]:.0f} s", flush=True)
+    old = json.loads((OUT / "ranking.json").read_text()) if (OUT / "ranking.json").exists() else {}
+    if old.get("epochs") == args.epochs and old.get("seeds") == args.seeds and old.get("schedule") == SCHEDULE:
+        # the same protocol: keep the variants not rerun now
+        for v, c in old["curves"].items():
+            if v not in curves and v in VARIANTS:
+                curves[v], wall[v] = np.array(c), old["wall_s"][v]
+    curves = {v: curves[v] for v in VARIANTS if v in curves}
     result = {"env": ENV, "schedule": SCHEDULE, "epochs": args.epochs, "seeds": args.seeds,
               "episodes_per_epoch": SCHEDULE["n_cycles"] * 2, "variants": VARIANTS,
               "summary": summarize(curves, args.auc_epochs), "wall_s": wall,

@@ -80,7 +80,7 @@ def test_decision_follows_seed_and_probability() -> None:
 
         first = [helped(s, 0.5) for s in range(400)]
         assert first == [helped(s, 0.5) for s in range(400)]  # a function of seed and p
-        assert 160 <= sum(first) <= 240  # 0.5 of 400 draws: 8 standard deviations each side
+        assert 160 <= sum(first) <= 240  # 0.5 of 400 seeded draws, within 4 standard deviations
         assert all(helped(s, 1.0) for s in range(50))
         assert not any(helped(s, 0.0) for s in range(50))
     finally:
