@@ -56,3 +56,21 @@ def test_a_run_stopped_at_its_target_counts_as_finished(tmp_path) -> None:
     assert run_done(run, 10)
     collect(run, tmp_path / "res")
     assert (tmp_path / "res" / "target.json").read_text() == '{"epoch": 2}\n'
+
+
+def test_a_raised_target_resumes_a_run_stopped_at_a_lower_one(tmp_path) -> None:
+    from herrank.sweep import Run, run_done, train_cmd
+
+    run_dir = tmp_path / "run"
+    (run_dir / "checkpoints").mkdir(parents=True)
+    (run_dir / "checkpoints" / "state.pt").write_bytes(b"")
+    (run_dir / "progress.csv").write_text("epoch,test/success_rate\n1,0.2\n2,0.6\n")
+    (run_dir / "target.json").write_text('{"target_success": 0.5, "epoch": 2}\n')
+    run = Run("herrank/PointPush-v0", "a", 0, 10, ("--n-step", "3", "--target-success", "0.9"),
+              run_dir, tmp_path / "res", "x/a/seed0")
+    assert run.target == 0.9
+    assert run_done(run_dir, 10, 0.5) and run_done(run_dir, 10)
+    assert not run_done(run_dir, 10, run.target)
+    cmd = train_cmd(run)
+    assert cmd[cmd.index("--resume") + 1] == str(run_dir)
+    assert cmd[-2:] == ["--target-success", "0.9"]

@@ -24,6 +24,7 @@ small tree meant to be committed while ``RUNS`` (checkpoints, buffers) is not.
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import shlex
 import shutil
@@ -57,6 +58,17 @@ class Run:
     run_dir: Path
     result_dir: Path
     name: str  #: its path below the runs root, e.g. ``FetchPush-v4/her/seed0``
+
+    @property
+    def target(self) -> float:
+        """The ``--target-success`` its flags give (0.0: none)."""
+        value = 0.0
+        for i, flag in enumerate(self.flags):
+            if flag == "--target-success" and i + 1 < len(self.flags):
+                value = float(self.flags[i + 1])
+            elif flag.startswith("--target-success="):
+                value = float(flag.split("=", 1)[1])
+        return value
 
 
 @dataclass(frozen=True)
@@ -153,11 +165,18 @@ def load_spec(path: Path, check_env: Callable[[str], None] | None = None,
 
 
 # ------------------------------------------------------------------ one run
-def run_done(run_dir: Path, epochs: int) -> bool:
-    """True when the run has logged ``epochs`` epochs, or stopped at its ``--target-success``
-    (it wrote ``target.json``)."""
-    if (run_dir / "target.json").exists():
-        return True
+def run_done(run_dir: Path, epochs: int, target: float = 0.0) -> bool:
+    """True when the run has logged ``epochs`` epochs, or stopped at a ``--target-success`` of
+    at least ``target`` (it wrote ``target.json``). A run stopped at a lower level than a spec
+    now asks for (a screen to 0.5 raised to 0.9) is not done: it resumes with the new target."""
+    hit = run_dir / "target.json"
+    if hit.exists():
+        try:
+            reached_level = float(json.loads(hit.read_text()).get("target_success", target))
+        except (ValueError, AttributeError):
+            reached_level = target
+        if reached_level >= target:
+            return True
     rows = read_progress(run_dir / "progress.csv")
     return bool(rows) and int(rows[-1]["epoch"]) >= epochs
 
@@ -166,7 +185,8 @@ def train_cmd(run: Run, threads: int = 1) -> list[str]:
     """The ``herrank train`` command of ``run``: ``--resume`` when it has a checkpoint."""
     base = [sys.executable, "-m", "herrank.cli", "train", "--no-progress", "--torch-threads", str(threads)]
     if (run.run_dir / "checkpoints" / "state.pt").exists():
-        return [*base, "--resume", str(run.run_dir), "--epochs", str(run.epochs)]
+        target = ["--target-success", str(run.target)] if run.target else []
+        return [*base, "--resume", str(run.run_dir), "--epochs", str(run.epochs), *target]
     return [*base, "--env", run.env_id, "--epochs", str(run.epochs), "--seed", str(run.seed),
             "--run-dir", str(run.run_dir), "--force", *run.flags, "--label", run.variant]
 
@@ -190,7 +210,7 @@ def execute(run: Run, threads: int = 1, retries: int = RETRIES) -> int:
     run.run_dir.mkdir(parents=True, exist_ok=True)
     rc = 0
     for attempt in range(retries + 1):
-        if run_done(run.run_dir, run.epochs):
+        if run_done(run.run_dir, run.epochs, run.target):
             rc = 0
             break
         with open(run.run_dir / "train.log", "a") as log:
@@ -339,8 +359,8 @@ def run_sweep(spec: Spec, runs_root: Path, results_root: Path, backend: str = "l
     tally = Tally(total=len(runs))
     todo = []
     for run in runs:
-        if run_done(run.run_dir, run.epochs) or (not run.run_dir.exists()
-                                                 and run_done(run.result_dir, run.epochs)):
+        if run_done(run.run_dir, run.epochs, run.target) or (
+                not run.run_dir.exists() and run_done(run.result_dir, run.epochs, run.target)):
             collect(run.run_dir, run.result_dir)
             tally.skipped += 1
             if not progress:
