@@ -246,6 +246,143 @@ def markdown(d: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: The confirmation of the screen's best to 0.9 (specs/fast-near-push.toml's results tree).
+CONFIRM = RES / "sweeps" / "fast-near-push" / ENV / "nstep3-near"
+CONFIRM_LEVELS = (0.5, 0.9)
+CONFIRM_HORIZON = 15_000  #: episodes; the baselines seeds' common horizon
+
+
+def confirm(sb3: dict[str, Any] | None) -> dict[str, Any] | None:
+    """Episodes and minutes to 0.5 and 0.9 of the confirmed configuration against the ten
+    baselines seeds, with the ratio to the baselines port's time at its speed measured here."""
+    from summarize import pooled_push
+
+    dirs = seed_dirs(CONFIRM) if CONFIRM.exists() else []
+    if not dirs:
+        return None
+    runs = [stats.load_run(d) for d in dirs]
+    ref = pooled_push()
+    cfg = json.loads((dirs[0] / "config.json").read_text())
+    epoch_s_here = timed_epoch_s("baselines")
+    port = json.loads((RES / "port_timing.json").read_text()) if (RES / "port_timing.json").exists() else None
+    out: dict[str, Any] = {"variant": CONFIRM.name, "changes": changes(cfg), "seeds": [d.name for d in dirs],
+                           "horizon": CONFIRM_HORIZON, "levels": {}}
+    for level in CONFIRM_LEVELS:
+        reach = [stats.first_reach(r, level, horizon=CONFIRM_HORIZON) for r in runs]
+        done = [x.censored is False or int(r.episodes[-1]) >= CONFIRM_HORIZON for x, r in zip(reach, runs, strict=True)]
+        ref_reach = [stats.first_reach(r, level, horizon=CONFIRM_HORIZON) for r in ref]
+        ep = np.array([x.episodes for x, d in zip(reach, done, strict=True) if d], float)
+        mins = np.array([float(r.wall_s[(x.epoch or len(r)) - 1]) / 60
+                         for x, r, d in zip(reach, runs, done, strict=True) if d], float)
+        ref_ep = np.array([x.episodes for x in ref_reach], float)
+        row: dict[str, Any] = {"episodes": [x.episodes for x in reach], "censored": [x.censored for x in reach],
+                               "finished": done, "minutes": [float(r.wall_s[(x.epoch or len(r)) - 1]) / 60
+                                                             for x, r in zip(reach, runs, strict=True)],
+                               "baselines_episodes": ref_ep.tolist(),
+                               "baselines_censored": [x.censored for x in ref_reach]}
+        if len(ep) >= 2:
+            row["episodes_iqm"] = dataclasses.asdict(stats.iqm_ci(ep))
+            row["minutes_iqm"] = dataclasses.asdict(stats.iqm_ci(mins))
+            row["baselines_iqm"] = dataclasses.asdict(stats.iqm_ci(ref_ep))
+            row["episode_ratio"] = dataclasses.asdict(stats.ratio_ci(ref_ep, ep))
+            if epoch_s_here:
+                row["baselines_minutes_iqm"] = dataclasses.asdict(stats.iqm_ci(ref_ep * epoch_s_here / 100 / 60))
+                row["minute_ratio"] = dataclasses.asdict(stats.ratio_ci(ref_ep * epoch_s_here / 100 / 60, mins))
+            if port:
+                steps = int(runs[0].env_steps[0]) / int(runs[0].episodes[0])  # steps per episode
+                port_min = ref_ep * steps / port["port"]["steps_per_s"] / 60
+                row["port_minutes_iqm"] = dataclasses.asdict(stats.iqm_ci(port_min))
+                row["port_ratio"] = dataclasses.asdict(stats.ratio_ci(port_min, mins))
+            if sb3:
+                row["normalised_minutes_iqm"] = dataclasses.asdict(stats.iqm_ci(mins * sb3["steps_per_s"] / SB3_REFERENCE))
+        out["levels"][str(level)] = row
+    out["own_epoch_s"] = float(np.median(np.concatenate([np.diff(np.concatenate([[0.0], r.wall_s])) for r in runs])))
+    out["baselines_epoch_s_here"] = epoch_s_here
+    out["port_steps_per_s"] = port["port"]["steps_per_s"] if port else None
+    return out
+
+
+def confirm_markdown(c: dict[str, Any] | None, sb3: dict[str, Any] | None) -> str:
+    """docs/fast.md's confirmation block."""
+    if c is None:
+        return "Not run yet: `herrank sweep specs/fast-near-push.toml --out runs/screen`.\n"
+    lines = [f"`herrank sweep specs/fast-near-push.toml --out runs/screen` (`{c['variant']}`: `{c['changes']}`), "
+             f"{len(c['seeds'])} seeds, each stopping at a 5-epoch mean test success of 0.9 or censored at "
+             f"{c['horizon']:,} episodes, two runs side by side, one core and one torch thread each (median "
+             f"{c['own_epoch_s']:.1f} s per epoch). Against the {len(c['levels']['0.9']['baselines_episodes'])} "
+             "committed baselines seeds on the same horizon"
+             + (f", whose minutes are their episodes at the {c['baselines_epoch_s_here']:.1f} s per epoch timed on this host "
+                "beside another run" if c["baselines_epoch_s_here"] else "")
+             + (f"; the baselines port (TianhongDai/hindsight-experience-replay, single worker) at its "
+                f"{c['port_steps_per_s']:.0f} steps/s measured here (`benchmarks/results/port_timing.json`), with the baselines "
+                "seeds' episodes (the same algorithm)" if c["port_steps_per_s"] else "")
+             + (f"; normalised minutes = minutes x {sb3['steps_per_s']:.0f} / {SB3_REFERENCE:.0f} (SB3 steps/s here)" if sb3 else "")
+             + ". A ratio above 1 is faster (IQM over seeds, 95 % stratified-bootstrap intervals).\n",
+             "| level | per seed: episodes (minutes) | episodes: median (IQR); IQM [95 % CI] | baselines episodes: IQM [95 % CI] "
+             "| episode ratio | own minutes: IQM [95 % CI] | normalised minutes | baselines minutes here | minute ratio | port minutes here | ratio to the port |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for level, r in c["levels"].items():
+        per = ", ".join((f"{e:,}" + ("*" if cen else "") + f" ({m:.1f})") if d else "running"
+                        for e, cen, m, d in zip(r["episodes"], r["censored"], r["minutes"], r["finished"], strict=True))
+        if "episodes_iqm" not in r:
+            lines.append(f"| {level} | {per} | - | - | - | - | - | - | - | - | - |")
+            continue
+        ep = np.array([e for e, d in zip(r["episodes"], r["finished"], strict=True) if d], float)
+        q = stats.quartiles(ep)
+
+        def est(key: str, fmt: str = "{:,.0f}", suffix: str = "", r: dict[str, Any] = r) -> str:
+            return stats.Estimate(**r[key]).text(fmt) + suffix if key in r else "-"
+
+        lines.append(f"| {level} | {per} | {q[0]:,.0f} ({q[1]:,.0f}-{q[2]:,.0f}); {est('episodes_iqm')} | {est('baselines_iqm')} | "
+                     f"{est('episode_ratio', '{:.2f}', 'x')} | {est('minutes_iqm', '{:.1f}')} | {est('normalised_minutes_iqm', '{:.1f}')} | "
+                     f"{est('baselines_minutes_iqm', '{:.1f}')} | {est('minute_ratio', '{:.2f}', 'x')} | "
+                     f"{est('port_minutes_iqm', '{:.1f}')} | {est('port_ratio', '{:.2f}', 'x')} |")
+    lines.append("\n\\* censored at the horizon (never reached). ![confirm](../benchmarks/results/screen/confirm.png)\n")
+    return "\n".join(lines) + "\n"
+
+
+def confirm_plot(out: Path) -> None:
+    """The confirmed configuration against the baselines seeds, per episode and per minute."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from summarize import pooled_push
+
+    dirs = seed_dirs(CONFIRM) if CONFIRM.exists() else []
+    if not dirs:
+        return
+    epoch_s = timed_epoch_s("baselines")
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for runs, label, per_epoch in (([r.truncated(150) for r in pooled_push()], "baselines", epoch_s),
+                                   ([stats.load_run(d) for d in dirs], CONFIRM.name, None)):
+        n = max(len(r) for r in runs)
+        curves = np.full((len(runs), n), np.nan)
+        for i, r in enumerate(runs):
+            sm = [float(x) for x in stats.smoothed(r)]
+            curves[i, :len(sm)] = sm
+            curves[i, len(sm):] = sm[-1]  # a run stopped at its target holds its level
+        med, lo, hi = (np.nanpercentile(curves, q, axis=0) for q in (50, 25, 75))
+        ep = np.arange(1, n + 1) * int(runs[0].episodes[0])
+        if per_epoch is not None:
+            minutes = np.arange(1, n + 1) * per_epoch / 60
+        else:
+            minutes = np.nanmedian([np.pad(r.wall_s, (0, n - len(r)), constant_values=np.nan) for r in runs], 0) / 60
+        for ax, x in zip(axes, (ep, minutes), strict=True):
+            (line,) = ax.plot(x, med, label=f"{label} ({len(runs)} seeds)")
+            ax.fill_between(x, lo, hi, alpha=0.2, color=line.get_color())
+    for ax, xl in zip(axes, ("training episodes", "minutes (one core per run; baselines at its timed epoch cost)"), strict=True):
+        for level in CONFIRM_LEVELS:
+            ax.axhline(level, color="grey", lw=0.8, ls=":")
+        ax.set_xlabel(xl)
+        ax.set_ylabel("test success, 5-epoch mean (median, IQR)")
+        ax.set_title(ENV)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
 def load() -> dict[str, Any]:
     """The committed screen.json (what :func:`main` last wrote)."""
     return json.loads((SCREEN / "screen.json").read_text())
@@ -261,12 +398,15 @@ def main(argv: list[str] | None = None) -> int:
     old = json.loads(out.read_text()) if out.exists() else {}
     sb3 = measure_sb3(args.sb3_cycles) if args.measure_sb3 else old.get("sb3")
     ref = reference()
-    d = {"level": LEVEL, "env_id": ENV, "reference": ref, "rows": screened(ref), "sb3": sb3}
+    d = {"level": LEVEL, "env_id": ENV, "reference": ref, "rows": screened(ref), "sb3": sb3,
+         "confirm": confirm(sb3)}
     out.write_text(json.dumps(d, indent=1) + "\n")
     plot(d["rows"], ref, SCREEN / "screen.png")
+    confirm_plot(SCREEN / "confirm.png")
     from summarize import splice
 
     splice(ROOT / "docs" / "fast.md", "fast-screen", markdown(d))
+    splice(ROOT / "docs" / "fast.md", "fast-confirm", confirm_markdown(d["confirm"], sb3))
     print(markdown(d))
     return 0
 
