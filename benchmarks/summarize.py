@@ -907,9 +907,19 @@ def headline() -> str:
         if row["variant"] == "nstep3" and "episode_ratio" in row:
             e = stats.Estimate(**row["episode_ratio"])
             n = sum(s["finished"] for s in row["seeds"])
-            rows.append(f"| FetchPush-v4 `--preset fast` (3-step HER returns) vs baselines: episode ratio at 0.5 (a screen; "
-                        f"0.9 not yet confirmed) | {n} vs {screen['reference']['runs']} | {e.text('{:.2f}')}x, interval "
+            rows.append(f"| FetchPush-v4 3-step HER returns alone vs baselines: episode ratio at 0.5 (a screen) "
+                        f"| {n} vs {screen['reference']['runs']} | {e.text('{:.2f}')}x, interval "
                         f"{'excludes' if e.excludes(1.0) else 'includes'} 1.0x | [fast](docs/fast.md) |")
+    c = (screen or {}).get("confirm") or {}
+    hit = c.get("levels", {}).get("0.9", {})
+    if "episode_ratio" in hit:
+        e, m = stats.Estimate(**hit["episode_ratio"]), stats.Estimate(**hit["minutes_iqm"])
+        n = sum(hit["finished"])
+        port = f"; {stats.Estimate(**hit['port_ratio']).text('{:.1f}')}x the baselines port's time here" if "port_ratio" in hit else ""
+        rows.append(f"| FetchPush-v4 `--preset fast` (3-step returns, near-object starts) vs baselines: episodes to 0.9 "
+                    f"| {n} vs {len(hit['baselines_episodes'])} | ratio {e.text('{:.2f}')}x; "
+                    f"{stats.Estimate(**hit['episodes_iqm']).text()} episodes, {m.text('{:.1f}')} minutes on one core{port} "
+                    f"| [fast](docs/fast.md#confirmed-to-09-near-object-starts) |")
     for task, env_id, level, anchor in (("fetchpush", "FetchPush-v4", 0.9, "experience-ranking-on-fetchpush-v4"),
                                         ("fetchpickandplace", "FetchPickAndPlace-v4", 0.5,
                                          "experience-ranking-on-fetchpickandplace-v4")):

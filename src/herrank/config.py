@@ -280,14 +280,16 @@ def preset(name: str, env_id: str) -> dict[str, Any]:
     """Field overrides of a named preset for ``env_id``.
 
     * ``baselines``: OpenAI baselines HER defaults; FetchReach uses ``n_cycles=10`` as there.
-    * ``fast``: ``baselines`` with 3-step HER returns (``n_step=3``), the best candidate of the
-      FetchPush screen so far (docs/fast.md; provisional until confirmed to 0.9 there).
+    * ``fast``: ``baselines`` with 3-step HER returns (``n_step=3``) and, on the object tasks
+      (:data:`NEAR_START_TASKS`), near-object starts (``near_starts=0.5``): the FetchPush
+      screen's best, confirmed to 0.9 with 5 seeds (docs/fast.md).
     * ``smoke``: a tiny schedule for smoke tests and the tiny goal env (not for results).
     """
     if name == "baselines":
         return {"n_cycles": 10} if env_id.startswith("FetchReach") else {}
     if name == "fast":
-        return {**preset("baselines", env_id), "n_step": 3}
+        near = {"near_starts": 0.5} if env_id.startswith(NEAR_START_TASKS) else {}
+        return {**preset("baselines", env_id), "n_step": 3, **near}
     if name == "smoke":
         return {"n_cycles": 5, "n_batches": 10, "batch_size": 64, "hidden": 64,
                 "n_test_rollouts": 4, "buffer_size": 100_000}
@@ -295,6 +297,8 @@ def preset(name: str, env_id: str) -> dict[str, Any]:
 
 
 PRESETS = ("baselines", "fast", "smoke")
+#: Env ids (prefixes) with a near-object start (``herrank.envs.assist``), which ``fast`` uses.
+NEAR_START_TASKS = ("FetchPush", "FetchSlide", "FetchPickAndPlace", "herrank/PointPush")
 #: The fields ``--resume`` may change: the schedule's length and pure resource settings (which
 #: give the same numbers: threads, the helper process, how the envs are stepped).
 RESUME_MAY_CHANGE = ("epochs", "target_success", "torch_threads", "parallel_update", "vector_mode", "fast_env")
