@@ -383,6 +383,56 @@ def confirm_plot(out: Path) -> None:
     plt.close(fig)
 
 
+def wallclock_markdown() -> str:
+    """docs/fast.md's block from ``fast_wallclock.json``: minutes to 0.9 of fresh whole-machine
+    runs, against the baselines seeds priced at a lone baselines epoch here and the port."""
+    from summarize import pooled_push
+
+    path = RES / "fast_wallclock.json"
+    if not path.exists():
+        return "Not run yet.\n"
+    d = json.loads(path.read_text())
+    seeds = {int(k): v for k, v in d["seeds"].items()}
+    if not seeds:
+        return "Not run yet.\n"
+    sb3 = float(np.mean(d["sb3_steps_per_s"])) if d.get("sb3_steps_per_s") else None
+    reached = [v for v in seeds.values() if v["reached"]]
+    mins = np.array([v["process_s"] / 60 for v in reached], float)
+    eps = np.array([v["episodes"] for v in reached], float)
+    rows = ["| seed | episodes to 0.9 | minutes, whole process | minutes at the crossing (run clock) |", "|---|---|---|---|"]
+    for k in sorted(seeds):
+        v = seeds[k]
+        episodes = f"{v['episodes']:,}" if v["reached"] else "not reached"
+        at = f"{v['run_wall_s'] / 60:.1f}" if v["reached"] else "-"
+        rows.append(f"| {k} | {episodes} | {v['process_s'] / 60:.1f} | {at} |")
+    out = [f"`{d.get('command', 'python benchmarks/fast_wallclock.py')}` on {d.get('cores', '?')} cores"
+           + (f", SB3 peer {', '.join(f'{x:.0f}' for x in d['sb3_steps_per_s'])} steps/s before and after" if sb3 else "")
+           + ":\n", "\n".join(rows) + "\n"]
+    if len(reached) >= 2:
+        q = stats.quartiles(mins)
+        m = stats.iqm_ci(mins)
+        line = (f"{len(reached)} of {len(seeds)} seeds reached 0.9: minutes median {q[0]:.1f} (IQR {q[1]:.1f}-{q[2]:.1f}), "
+                f"IQM {m.text('{:.1f}')}; episodes IQM {stats.iqm_ci(eps).text()}")
+        if sb3:
+            line += (f"; normalised to the goal's reference host (x {sb3:.0f} / {SB3_REFERENCE:.0f}): IQM "
+                     f"{stats.iqm_ci(mins * sb3 / SB3_REFERENCE).text('{:.1f}')} minutes")
+        ref = [stats.first_reach(r, 0.9, horizon=CONFIRM_HORIZON) for r in pooled_push()]
+        ref_ep = np.array([x.episodes for x in ref], float)
+        if d.get("baselines_epoch_s"):
+            base_min = ref_ep * d["baselines_epoch_s"] / 100 / 60
+            line += (f". The {len(ref)} baselines seeds ({sum(x.censored for x in ref)} censored at {CONFIRM_HORIZON:,}) at "
+                     f"{d['baselines_epoch_s']:.1f} s per epoch of a lone baselines run here: IQM "
+                     f"{stats.iqm_ci(base_min).text('{:.0f}')} minutes; ratio {stats.ratio_ci(base_min, mins).text('{:.1f}')}x")
+        port = json.loads((RES / "port_timing.json").read_text()) if (RES / "port_timing.json").exists() else None
+        if port:
+            port_min = ref_ep * 50 / port["port"]["steps_per_s"] / 60
+            line += (f". The baselines port at its {port['port']['steps_per_s']:.0f} steps/s here "
+                     f"(`port_timing.json`), with the same seeds' episodes: IQM {stats.iqm_ci(port_min).text('{:.0f}')} "
+                     f"minutes; ratio {stats.ratio_ci(port_min, mins).text('{:.1f}')}x")
+        out.append(line + ". Ratios above 1 are faster; 95 % stratified-bootstrap intervals.\n")
+    return "\n".join(out)
+
+
 def load() -> dict[str, Any]:
     """The committed screen.json (what :func:`main` last wrote)."""
     return json.loads((SCREEN / "screen.json").read_text())
@@ -407,6 +457,7 @@ def main(argv: list[str] | None = None) -> int:
 
     splice(ROOT / "docs" / "fast.md", "fast-screen", markdown(d))
     splice(ROOT / "docs" / "fast.md", "fast-confirm", confirm_markdown(d["confirm"], sb3))
+    splice(ROOT / "docs" / "fast.md", "fast-wallclock", wallclock_markdown())
     print(markdown(d))
     return 0
 

@@ -3,9 +3,9 @@
 Each seed is a fresh ``herrank train --env FetchPush-v4 --preset fast --target-success 0.9``
 with the default ``--torch-threads auto`` (on 2 cores: the helper process and the episode
 worker), alone on the host, one seed after another. The whole process is timed, start-up and
-test episodes included; ``target.json`` gives the run's own clock at the crossing. The SB3 peer
-(the throughput benchmark's fair DDPG + HER, 2 threads) is timed in the same script before
-and after the runs, so the minutes come with the host's speed beside them; normalised minutes
+test episodes included; ``target.json`` gives the run's own clock at the crossing. A lone `baselines` run of a few epochs is timed the same way, to price the ten
+committed baselines seeds' episodes in minutes here. The SB3 peer (the throughput benchmark's
+fair DDPG + HER, 2 threads) is timed in the same script before and after the runs, so the minutes come with the host's speed beside them; normalised minutes
 = minutes x (SB3 steps/s here / 130), the reference host of the speed goal.
 
     python benchmarks/fast_wallclock.py --seeds 0 1 2 3 4
@@ -26,6 +26,10 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+
+import numpy as np
+
+from herrank.logger import read_progress
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -49,6 +53,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     ap.add_argument("--epochs", type=int, default=150, help="epoch cap of a run (censored there)")
     ap.add_argument("--sb3-cycles", type=int, default=20, help="100-step cycles the SB3 peer is timed over")
+    ap.add_argument("--baselines-epochs", type=int, default=6,
+                    help="epochs of the lone baselines run whose epoch cost prices the baselines seeds")
     args = ap.parse_args(argv)
     old = json.loads(OUT.read_text()) if OUT.exists() else {"seeds": {}, "sb3_steps_per_s": []}
     sb3 = list(old.get("sb3_steps_per_s", []))
@@ -77,9 +83,19 @@ def main(argv: list[str] | None = None) -> int:
         print(f"[fast_wallclock] seed {k}: {process_s / 60:.1f} minutes, "
               + (f"0.9 at {hit['episodes']:,} episodes" if hit else "0.9 not reached"), file=sys.stderr, flush=True)
         OUT.write_text(json.dumps({**old, "sb3_steps_per_s": sb3}, indent=1) + "\n")
-    if todo:
+    if todo or "baselines_epoch_s" not in old:
+        # a lone baselines run's epochs, timed the same way, for the minutes of the baselines seeds
+        run_dir = ROOT / "runs" / "fast-wall" / "baselines-timing"
+        subprocess.run([sys.executable, "-m", "herrank.cli", "train", "--env", "FetchPush-v4", "--epochs",
+                        str(args.baselines_epochs), "--seed", "100", "--run-dir", str(run_dir), "--force",
+                        "--no-progress"], check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        rows = read_progress(run_dir / "progress.csv")
+        walls = [float(r["time/wall_s"]) for r in rows]
+        old["baselines_epoch_s"] = float(np.median(np.diff(walls)))  # the first epoch's start-up left out
+        old["baselines_timing_epochs"] = args.baselines_epochs
         sb3.append(sb3_steps_per_s(args.sb3_cycles))
-        print(f"[fast_wallclock] SB3 {sb3[-1]:.0f} steps/s", file=sys.stderr, flush=True)
+        print(f"[fast_wallclock] baselines {old['baselines_epoch_s']:.1f} s per epoch; SB3 {sb3[-1]:.0f} steps/s",
+              file=sys.stderr, flush=True)
     OUT.write_text(json.dumps({**old, "sb3_steps_per_s": sb3, "reference_sb3_steps_per_s": 130.0,
                                "cores": len(os.sched_getaffinity(0)),
                                "command": "python benchmarks/fast_wallclock.py --seeds "
