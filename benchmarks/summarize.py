@@ -910,6 +910,17 @@ def headline() -> str:
             rows.append(f"| FetchPush-v4 3-step HER returns alone vs baselines: episode ratio at 0.5 (a screen) "
                         f"| {n} vs {screen['reference']['runs']} | {e.text('{:.2f}')}x, interval "
                         f"{'excludes' if e.excludes(1.0) else 'includes'} 1.0x | [fast](docs/fast.md) |")
+    by = {row["variant"]: row for row in (screen or {}).get("rows", [])}
+    if "nstep3-near" in by and "nstep3" in by:
+        a = [x for x in by["nstep3"]["seeds"] if x["finished"]]
+        b = [x for x in by["nstep3-near"]["seeds"] if x["finished"]]
+        if len(a) >= 2 and len(b) >= 2:
+            e = stats.ratio_ci(np.array([x["episodes"] for x in a], float), np.array([x["episodes"] for x in b], float))
+            rows.append(f"| FetchPush-v4 ranking that pays: near-object starts faded by the oracle's groups vs the same "
+                        f"run without (3-step returns, a screen): episode ratio at 0.5 | {len(b)} vs {len(a)} | "
+                        f"{e.text('{:.2f}')}x, interval {'excludes' if e.excludes(1.0) else 'includes'} 1.0x "
+                        f"({sum(x['censored'] for x in a)} seed(s) without it censored at {by['nstep3']['episodes_cap']:,}) "
+                        f"| [ranking](docs/ranking.md#near-object-starts-a-variant-built-on-the-diagnosis) |")
     c = (screen or {}).get("confirm") or {}
     hit = c.get("levels", {}).get("0.9", {})
     if "episode_ratio" in hit:
