@@ -903,13 +903,6 @@ def headline() -> str:
                     f"{stats.iqm_ci(x).text()} ({sum(r.censored for r in reach)} seeds censored at {min(int(r.episodes[-1]) for r in rs):,}); "
                     f"median curve {mc.text()} | [results](docs/results.md#fetchpush-v4-baselines-single-worker-schedule-50-cycles-x-2-episodes-40-updates-of-256) |")
     screen = result("screen", "screen.json")
-    for row in (screen or {}).get("rows", []):
-        if row["variant"] == "nstep3" and "episode_ratio" in row:
-            e = stats.Estimate(**row["episode_ratio"])
-            n = sum(s["finished"] for s in row["seeds"])
-            rows.append(f"| FetchPush-v4 3-step HER returns alone vs baselines: episode ratio at 0.5 (a screen) "
-                        f"| {n} vs {screen['reference']['runs']} | {e.text('{:.2f}')}x, interval "
-                        f"{'excludes' if e.excludes(1.0) else 'includes'} 1.0x | [fast](docs/fast.md) |")
     by = {row["variant"]: row for row in (screen or {}).get("rows", [])}
     if "nstep3-near" in by and "nstep3" in by:
         a = [x for x in by["nstep3"]["seeds"] if x["finished"]]
@@ -927,9 +920,22 @@ def headline() -> str:
         e, m = stats.Estimate(**hit["episode_ratio"]), stats.Estimate(**hit["minutes_iqm"])
         n = sum(hit["finished"])
         port = f"; {stats.Estimate(**hit['port_ratio']).text('{:.1f}')}x the baselines port's time here" if "port_ratio" in hit else ""
+        wall = result("fast_wallclock.json")
+        reached = [v for v in (wall or {}).get("seeds", {}).values() if v["reached"]]
+        if len(reached) >= 2:
+            mins = np.array([v["process_s"] / 60 for v in reached], float)
+            sb3 = ", ".join(f"{x:.0f}" for x in wall["sb3_steps_per_s"])
+            m = stats.iqm_ci(mins)
+            where = f"{m.text('{:.1f}')} minutes on both cores, whole process (SB3 {sb3} steps/s here)"
+            pt = result("port_timing.json")
+            if pt:
+                port_min = np.array(hit["baselines_episodes"], float) * 50 / pt["port"]["steps_per_s"] / 60
+                port = f"; {stats.ratio_ci(port_min, mins).text('{:.1f}')}x faster than the baselines port at its measured speed"
+        else:
+            where = f"{m.text('{:.1f}')} minutes on one core"
         rows.append(f"| FetchPush-v4 `--preset fast` (3-step returns, near-object starts) vs baselines: episodes to 0.9 "
                     f"| {n} vs {len(hit['baselines_episodes'])} | ratio {e.text('{:.2f}')}x; "
-                    f"{stats.Estimate(**hit['episodes_iqm']).text()} episodes, {m.text('{:.1f}')} minutes on one core{port} "
+                    f"{stats.Estimate(**hit['episodes_iqm']).text()} episodes; {where}{port} "
                     f"| [fast](docs/fast.md#confirmed-to-09-near-object-starts) |")
     for task, env_id, level, anchor in (("fetchpush", "FetchPush-v4", 0.9, "experience-ranking-on-fetchpush-v4"),
                                         ("fetchpickandplace", "FetchPickAndPlace-v4", 0.5,
