@@ -257,26 +257,20 @@ def near_starts() -> str:
         out.append(f"The exploring, untrained policy (`{d['command']}`, `benchmarks/results/near_starts_contact.json`; "
                    "baselines' exploration around a zero action), episodes that moved the object by more than 0.02 m:\n\n"
                    + "\n".join(rows) + "\n")
-    sc = _json("screen/screen.json")
-    by = {row["variant"]: row for row in (sc or {}).get("rows", [])}
-    if "nstep3-near" in by and "nstep3" in by:
-        import numpy as np
+    from summarize import near_vs_nstep3
 
-        from herrank import stats
+    near = near_vs_nstep3(_json("screen/screen.json"))
+    if near is not None:
+        a, b, r, cap = near
 
-        a = [x for x in by["nstep3"]["seeds"] if x["finished"]]
-        b = [x for x in by["nstep3-near"]["seeds"] if x["finished"]]
-        if len(a) >= 2 and len(b) >= 2:
-            r = stats.ratio_ci(np.array([x["episodes"] for x in a], float), np.array([x["episodes"] for x in b], float))
+        def per(xs: list[dict[str, Any]]) -> str:
+            return ", ".join(f"{x['episodes']:,}" + ("*" if x["censored"] else "") for x in xs)
 
-            def per(xs: list[dict[str, Any]]) -> str:
-                return ", ".join(f"{x['episodes']:,}" + ("*" if x["censored"] else "") for x in xs)
-
-            out.append(f"FetchPush-v4 screen (`specs/ranking-near-push.toml` against the fast screen's `nstep3`, the same "
-                       f"seeds, 3-step returns in both, cap {by['nstep3']['episodes_cap']:,} episodes; `benchmarks/results/screen/screen.json`): "
-                       f"episodes to a 5-epoch mean test success of 0.5 are {per(b)} with near starts and {per(a)} "
-                       f"without (\\* censored at the cap); ratio of IQMs {r.text('{:.2f}')}x (95 % stratified-bootstrap "
-                       "interval). The run continued to 0.9 in [docs/fast.md](fast.md#confirmed-to-09-near-object-starts).\n")
+        out.append(f"FetchPush-v4 screen (`specs/ranking-near-push.toml` against the fast screen's `nstep3`, the same "
+                   f"seeds, 3-step returns in both, cap {cap:,} episodes; `benchmarks/results/screen/screen.json`): "
+                   f"episodes to a 5-epoch mean test success of 0.5 are {per(b)} with near starts and {per(a)} "
+                   f"without (\\* censored at the cap); ratio of IQMs {r.text('{:.2f}')}x (95 % stratified-bootstrap "
+                   "interval). The run continued to 0.9 in [docs/fast.md](fast.md#confirmed-to-09-near-object-starts).\n")
     pp = _json("pointpush/ranking.json")
     if pp is not None and "ddpg-her-near" in pp["summary"]:
         rows = ["| variant | seeds | epoch to median 0.5 | epoch to median 0.9 | mean success over epochs 1-10, median (IQR) |",

@@ -891,6 +891,20 @@ def pooled_push() -> list[stats.Run]:
     return [r.truncated(150) for r in runs_of(push, dirs)] if dirs else []
 
 
+def near_vs_nstep3(screen: dict | None) -> tuple[list[dict], list[dict], stats.Estimate, int] | None:
+    """The screen's finished seeds without and with near starts (3-step returns in both), the
+    ratio of their IQM episodes to 0.5, and the cap; None until both have two seeds."""
+    by = {row["variant"]: row for row in (screen or {}).get("rows", [])}
+    if "nstep3-near" not in by or "nstep3" not in by:
+        return None
+    a = [x for x in by["nstep3"]["seeds"] if x["finished"]]
+    b = [x for x in by["nstep3-near"]["seeds"] if x["finished"]]
+    if len(a) < 2 or len(b) < 2:
+        return None
+    e = stats.ratio_ci(np.array([x["episodes"] for x in a], float), np.array([x["episodes"] for x in b], float))
+    return a, b, e, int(by["nstep3"]["episodes_cap"])
+
+
 def headline() -> str:
     """The README's one table: each row a result with the page that holds its details."""
     rows = ["| result | seeds | figure (IQM [95 % CI] over seeds) | details |", "|---|---|---|---|"]
@@ -903,16 +917,13 @@ def headline() -> str:
                     f"{stats.iqm_ci(x).text()} ({sum(r.censored for r in reach)} seeds censored at {min(int(r.episodes[-1]) for r in rs):,}); "
                     f"median curve {mc.text()} | [results](docs/results.md#fetchpush-v4-baselines-single-worker-schedule-50-cycles-x-2-episodes-40-updates-of-256) |")
     screen = result("screen", "screen.json")
-    by = {row["variant"]: row for row in (screen or {}).get("rows", [])}
-    if "nstep3-near" in by and "nstep3" in by:
-        a = [x for x in by["nstep3"]["seeds"] if x["finished"]]
-        b = [x for x in by["nstep3-near"]["seeds"] if x["finished"]]
-        if len(a) >= 2 and len(b) >= 2:
-            e = stats.ratio_ci(np.array([x["episodes"] for x in a], float), np.array([x["episodes"] for x in b], float))
-            rows.append(f"| FetchPush-v4 ranking that pays: near-object starts faded by the oracle's groups vs the same "
+    near = near_vs_nstep3(screen)
+    if near is not None:
+        a, b, e, cap = near
+        rows.append(f"| FetchPush-v4 ranking that pays: near-object starts faded by the oracle's groups vs the same "
                         f"run without (3-step returns, a screen): episode ratio at 0.5 | {len(b)} vs {len(a)} | "
                         f"{e.text('{:.2f}')}x, interval {'excludes' if e.excludes(1.0) else 'includes'} 1.0x "
-                        f"({sum(x['censored'] for x in a)} seed(s) without it censored at {by['nstep3']['episodes_cap']:,}) "
+                        f"({sum(x['censored'] for x in a)} seed(s) without it censored at {cap:,}) "
                         f"| [ranking](docs/ranking.md#near-object-starts-a-variant-built-on-the-diagnosis) |")
     c = (screen or {}).get("confirm") or {}
     hit = c.get("levels", {}).get("0.9", {})
