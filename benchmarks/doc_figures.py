@@ -240,6 +240,33 @@ def startup() -> str:
             f"pairs, `{d['command']}`, `benchmarks/results/startup.json`, 1-minute load {d['load_avg_1min']:.1f}).\n")
 
 
+def near_baselines(c: dict[str, Any]) -> str:
+    """Near starts alone on the baselines preset (one-step returns, the paper's setting) against
+    the ten committed DDPG+HER seeds: episodes to 0.5 and 0.9, the ratio and the issue's goal."""
+    from herrank import stats
+
+    rows = ["| level | per seed: episodes | IQM [95 % CI] | DDPG+HER (10 seeds): IQM [95 % CI] | ratio [95 % CI] | interval excludes 1.0x |",
+            "|---|---|---|---|---|---|"]
+    for level, r in c["levels"].items():
+        per = ", ".join((f"{e:,}" + ("*" if cen else "")) if d else "running"
+                        for e, cen, d in zip(r["episodes"], r["censored"], r["finished"], strict=True))
+        if "episode_ratio" not in r:
+            rows.append(f"| {level} | {per} | - | - | - | - |")
+            continue
+        e = stats.Estimate(**r["episode_ratio"])
+        rows.append(f"| {level} | {per} | {stats.Estimate(**r['episodes_iqm']).text()} | "
+                    f"{stats.Estimate(**r['baselines_iqm']).text()} | {e.text('{:.2f}')}x | "
+                    f"{'yes' if e.excludes(1.0) else 'no'} |")
+    done = sum(c["levels"]["0.9"]["finished"])
+    return (f"On the paper's own setting (`herrank sweep specs/ranking-near-baselines-push.toml --out runs/ranking`: "
+            f"the `baselines` preset, one-step returns, `{c['changes']}`), {done} of {len(c['seeds'])} seeds finished, "
+            f"each stopping at a 5-epoch mean test success of 0.9 or censored at {c['horizon']:,} episodes, against "
+            "the ten committed baselines DDPG+HER seeds on the same horizon (`benchmarks/results/screen/screen.json`, "
+            "`near_baselines`; curves in `benchmarks/results/screen/near_baselines.png`):\n\n" + "\n".join(rows)
+            + "\n\n\\* censored at the horizon. The ratio is IQM(DDPG+HER episodes) / IQM(near-start episodes); "
+            "the issue's goal at 0.9 is an IQM of at least 2x with the interval's lower end above 1.5x.\n")
+
+
 def near_starts() -> str:
     """docs/ranking.md: what near-object starts change at the start of training
     (``near_starts_contact.json``) and on PointPush (``pointpush/ranking.json``)."""
@@ -271,6 +298,9 @@ def near_starts() -> str:
                    f"episodes to a 5-epoch mean test success of 0.5 are {per(b)} with near starts and {per(a)} "
                    f"without (\\* censored at the cap); ratio of IQMs {r.text('{:.2f}')}x (95 % stratified-bootstrap "
                    "interval). The run continued to 0.9 in [docs/fast.md](fast.md#confirmed-to-09-near-object-starts).\n")
+    nb = (_json("screen/screen.json") or {}).get("near_baselines")
+    if nb is not None:
+        out.append(near_baselines(nb))
     pp = _json("pointpush/ranking.json")
     if pp is not None and "ddpg-her-near" in pp["summary"]:
         rows = ["| variant | seeds | epoch to median 0.5 | epoch to median 0.9 | mean success over epochs 1-10, median (IQR) |",

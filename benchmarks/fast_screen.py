@@ -248,16 +248,19 @@ def markdown(d: dict[str, Any]) -> str:
 
 #: The confirmation of the screen's best to 0.9 (specs/fast-near-push.toml's results tree).
 CONFIRM = RES / "sweeps" / "fast-near-push" / ENV / "nstep3-near"
+#: Near starts alone on the paper's own setting (``specs/ranking-near-baselines-push.toml``).
+NEAR_BASELINES = RES / "sweeps" / "ranking-near-baselines-push" / ENV / "ddpg-her-near"
 CONFIRM_LEVELS = (0.5, 0.9)
 CONFIRM_HORIZON = 15_000  #: episodes; the baselines seeds' common horizon
 
 
-def confirm(sb3: dict[str, Any] | None) -> dict[str, Any] | None:
-    """Episodes and minutes to 0.5 and 0.9 of the confirmed configuration against the ten
-    baselines seeds, with the ratio to the baselines port's time at its speed measured here."""
+def confirm(sb3: dict[str, Any] | None, variant_dir: Path = CONFIRM) -> dict[str, Any] | None:
+    """Episodes and minutes to 0.5 and 0.9 of a target-stopped sweep variant (by default the
+    confirmed configuration) against the ten baselines seeds, with the ratio to the baselines
+    port's time at its speed measured here."""
     from summarize import pooled_push
 
-    dirs = seed_dirs(CONFIRM) if CONFIRM.exists() else []
+    dirs = seed_dirs(variant_dir) if variant_dir.exists() else []
     if not dirs:
         return None
     runs = [stats.load_run(d) for d in dirs]
@@ -265,7 +268,7 @@ def confirm(sb3: dict[str, Any] | None) -> dict[str, Any] | None:
     cfg = json.loads((dirs[0] / "config.json").read_text())
     epoch_s_here = timed_epoch_s("baselines")
     port = json.loads((RES / "port_timing.json").read_text()) if (RES / "port_timing.json").exists() else None
-    out: dict[str, Any] = {"variant": CONFIRM.name, "changes": changes(cfg), "seeds": [d.name for d in dirs],
+    out: dict[str, Any] = {"variant": variant_dir.name, "changes": changes(cfg), "seeds": [d.name for d in dirs],
                            "horizon": CONFIRM_HORIZON, "levels": {}}
     for level in CONFIRM_LEVELS:
         reach = [stats.first_reach(r, level, horizon=CONFIRM_HORIZON) for r in runs]
@@ -341,21 +344,22 @@ def confirm_markdown(c: dict[str, Any] | None, sb3: dict[str, Any] | None) -> st
     return "\n".join(lines) + "\n"
 
 
-def confirm_plot(out: Path) -> None:
-    """The confirmed configuration against the baselines seeds, per episode and per minute."""
+def confirm_plot(out: Path, variant_dir: Path = CONFIRM) -> None:
+    """A target-stopped sweep variant (by default the confirmed configuration) against the
+    baselines seeds, per episode and per minute."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from summarize import pooled_push
 
-    dirs = seed_dirs(CONFIRM) if CONFIRM.exists() else []
+    dirs = seed_dirs(variant_dir) if variant_dir.exists() else []
     if not dirs:
         return
     epoch_s = timed_epoch_s("baselines")
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for runs, label, per_epoch in (([r.truncated(150) for r in pooled_push()], "baselines", epoch_s),
-                                   ([stats.load_run(d) for d in dirs], CONFIRM.name, None)):
+                                   ([stats.load_run(d) for d in dirs], variant_dir.name, None)):
         n = max(len(r) for r in runs)
         curves = np.full((len(runs), n), np.nan)
         for i, r in enumerate(runs):
@@ -448,11 +452,12 @@ def main(argv: list[str] | None = None) -> int:
     old = json.loads(out.read_text()) if out.exists() else {}
     sb3 = measure_sb3(args.sb3_cycles) if args.measure_sb3 else old.get("sb3")
     ref = reference()
-    d = {"level": LEVEL, "env_id": ENV, "reference": ref, "rows": screened(ref), "sb3": sb3,
-         "confirm": confirm(sb3)}
+    d: dict[str, Any] = {"level": LEVEL, "env_id": ENV, "reference": ref, "rows": screened(ref), "sb3": sb3,
+         "confirm": confirm(sb3), "near_baselines": confirm(sb3, NEAR_BASELINES)}
     out.write_text(json.dumps(d, indent=1) + "\n")
     plot(d["rows"], ref, SCREEN / "screen.png")
     confirm_plot(SCREEN / "confirm.png")
+    confirm_plot(SCREEN / "near_baselines.png", NEAR_BASELINES)
     from summarize import splice
 
     splice(ROOT / "docs" / "fast.md", "fast-screen", markdown(d))

@@ -104,3 +104,44 @@ def test_one_seed_has_no_interval(tmp_path: Path) -> None:
     r = s["variants"]["rank"]["levels"]["0.5"]["ratio_vs_reference"]
     assert r == {"value": 3.0, "low": None, "high": None, "excludes_1": None}  # 600 / 200 episodes
     assert s["variants"]["her"]["levels"]["0.5"]["iqm"] == {"value": 600.0, "low": None, "high": None}
+
+
+def test_runs_stopped_at_their_target_count_up_to_it(runs: Path) -> None:
+    """Runs of ``--target-success`` stop early: they keep the reference's horizon, count at the
+    levels up to their target, hold their level in the median curve, and leave later budgets."""
+    from herrank.stats import load_run
+
+    fast = {0: ([0, 10], 0.5), 1: ([0, 0, 10, 10], 0.5), 2: ([5, 10, 10, 10, 10], 0.9)}
+    for seed, (succ, target) in fast.items():
+        d = runs / "herrank-PointPush-v0" / "fast" / f"seed{seed}"
+        write_run(d, "fast", seed, succ)
+        (d / "target.json").write_text(json.dumps({"target_success": target, "epoch": len(succ)}))
+    # a run resumed past an old stop (its target.json names an earlier epoch) has not stopped
+    old = runs / "elsewhere" / "seed0"
+    write_run(old, "other", 0, [0, 10, 10])
+    (old / "target.json").write_text(json.dumps({"target_success": 0.5, "epoch": 2}))
+    assert load_run(old).stopped_at is None and load_run(runs / "herrank-PointPush-v0" / "fast" / "seed0").stopped_at == 0.5
+
+    found = discover([runs / "herrank-PointPush-v0"])[ENV]
+    s = summarize_env(ENV, {"her": found["her"], "fast": found["fast"]}, reps=200)
+    assert s["horizon_episodes"] == 600  # the reference's length, not the first stop
+    f = s["variants"]["fast"]
+    assert f["seeds"] == [0, 1, 2] and f["in_progress"] == {}
+    f5, f9 = f["levels"]["0.5"], f["levels"]["0.9"]
+    # 0.5: seed 0 smoothed 0, .5 -> 200; seed 1 0, 0, 1/3, .5 -> 400; seed 2 .5 at epoch 1
+    assert [(p["seed"], p["episodes"], p["censored"]) for p in f5["per_seed"]] == [(0, 200, False), (1, 400, False),
+                                                                                    (2, 100, False)]
+    # held curves: epoch 1 medians 0, 0, .5 -> 0; epoch 2: .5, 0, .75 -> .5 at 200 episodes
+    assert f5["median_curve"] == {"episodes": 200, "censored": False} and f5["stopped_below"] == []
+    # 0.9: only seed 2 ran to it (.9 at epoch 5); seeds 0 and 1 stopped at 0.5, so they are not counted
+    assert [(p["seed"], p["episodes"]) for p in f9["per_seed"]] == [(2, 500)] and f9["stopped_below"] == [0, 1]
+    assert f9["ratio_vs_reference"]["value"] == pytest.approx(600 / 500)  # her's IQM at 0.9 is 600
+    # budgets: a seed counts only up to its stop
+    b = f["budgets"]
+    assert [(p["seed"], p["successes"], p["episodes"]) for p in b["200"]["per_seed"]] == [(0, 10, 20), (1, 0, 20),
+                                                                                          (2, 15, 20)]
+    assert [p["seed"] for p in b["400"]["per_seed"]] == [1, 2] and b["600"]["per_seed"] == []
+    from herrank.report import stats_markdown
+
+    md = stats_markdown(s)
+    assert "| 1 (seed 0, 1 stopped at a lower target) | 0.9 | 500 |" in md and "- (every seed stopped before)" in md

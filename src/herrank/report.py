@@ -134,14 +134,17 @@ def summarize_env(env_id: str, variants: dict[str, list[RunRef]], reference: str
     seeds_of: dict[str, list[int]] = {}
     for v, refs in variants.items():
         runs = [stats.load_run(r.path) for r in refs]
-        top = max(len(r) for r in runs) if longest_only else 0
-        loaded[v] = [r for r in runs if len(r) >= top]
-        seeds_of[v] = [ref.seed for ref, r in zip(refs, runs, strict=True) if len(r) >= top]
-        behind[v] = {ref.seed: len(r) for ref, r in zip(refs, runs, strict=True) if len(r) < top}
+        going = [len(r) for r in runs if r.stopped_at is None]  # a run stopped at its target is finished
+        top = max(going) if longest_only and going else 0
+        counted = [r.stopped_at is not None or len(r) >= top for r in runs]
+        loaded[v] = [r for r, c in zip(runs, counted, strict=True) if c]
+        seeds_of[v] = [ref.seed for ref, c in zip(refs, counted, strict=True) if c]
+        behind[v] = {ref.seed: len(r) for ref, r, c in zip(refs, runs, counted, strict=True) if not c}
     ref = reference if reference is not None else next((r for r in REFERENCES if r in loaded), None)
     if ref is not None and ref not in loaded:
         raise UsageError(f"{env_id}: no runs of the reference variant {ref!r} (have {sorted(loaded)})")
-    shortest = min(int(r.episodes[-1]) for rs in loaded.values() for r in rs)
+    going_ends = [int(r.episodes[-1]) for rs in loaded.values() for r in rs if r.stopped_at is None]
+    shortest = min(going_ends) if going_ends else max(int(r.episodes[-1]) for rs in loaded.values() for r in rs)
     horizon = shortest if horizon is None else min(horizon, shortest)
     loaded = {v: [r.truncated(int(np.searchsorted(r.episodes, horizon, side="right"))) for r in rs]
               for v, rs in loaded.items()}
@@ -149,18 +152,26 @@ def summarize_env(env_id: str, variants: dict[str, list[RunRef]], reference: str
     known = list(NAMES)
     order = ([ref] if ref else []) + sorted((v for v in loaded if v != ref),
                                             key=lambda v: (known.index(v) if v in known else len(known), v))
-    per_seed = {(v, lv): stats.episodes_to_level(loaded[v], lv, horizon=horizon) for v in order for lv in levels}
+    measured = {(v, lv): [i for i, r in enumerate(loaded[v]) if r.measures(lv)] for v in order for lv in levels}
+    per_seed = {(v, lv): stats.episodes_to_level([loaded[v][i] for i in measured[v, lv]], lv, horizon=horizon)
+                for v in order for lv in levels if measured[v, lv]}
     out_variants: dict[str, Any] = {}
     for v in order:
         rs = loaded[v]
         lv_out: dict[str, Any] = {}
         for lv in levels:
+            stopped_below = [seeds_of[v][i] for i, r in enumerate(rs) if not r.measures(lv)]
+            if (v, lv) not in per_seed:
+                lv_out[str(lv)] = {"median_curve": None, "per_seed": [], "stopped_below": stopped_below,
+                                   "median": None, "q1": None, "q3": None, "censored": 0,
+                                   "iqm": None, "ratio_vs_reference": None}
+                continue
             reach = per_seed[v, lv]
             x = np.array([r.episodes for r in reach], float)
             med, q1, q3 = stats.quartiles(x)
-            mc = stats.median_reach(rs, lv)
+            mc = stats.median_reach([rs[i] for i in measured[v, lv]], lv)
             ratio = None
-            if ref is not None and v != ref:
+            if ref is not None and v != ref and (ref, lv) in per_seed:
                 xr = np.array([r.episodes for r in per_seed[ref, lv]], float)
                 if min(len(xr), len(x)) < 2:  # one seed has no spread to bootstrap
                     ratio = {"value": stats.iqm(xr) / stats.iqm(x), "low": None, "high": None,
@@ -170,22 +181,25 @@ def summarize_env(env_id: str, variants: dict[str, list[RunRef]], reference: str
                     ratio = {**_est(est), "excludes_1": est.excludes(1.0)}
             lv_out[str(lv)] = {
                 "median_curve": {"episodes": mc.episodes, "censored": mc.censored},
-                "per_seed": [{"seed": s, "episodes": r.episodes, "censored": r.censored}
-                             for s, r in zip(seeds_of[v], reach, strict=True)],
+                "per_seed": [{"seed": seeds_of[v][i], "episodes": r.episodes, "censored": r.censored}
+                             for i, r in zip(measured[v, lv], reach, strict=True)],
+                "stopped_below": stopped_below,
                 "median": med, "q1": q1, "q3": q3, "censored": sum(r.censored for r in reach),
                 "iqm": _iqm(x, reps), "ratio_vs_reference": ratio,
             }
         b_out: dict[str, Any] = {}
         for b in budgets:
-            counts = []
-            for r in rs:
+            counts: list[tuple[int, int, int]] = []  # (seed, successes, episodes)
+            for s_, r in zip(seeds_of[v], rs, strict=True):
                 idx = np.nonzero(r.episodes <= b)[0]
-                if len(idx):
-                    counts.append(_window_counts(r, int(idx[-1])))
-            vals = np.array([k / n for k, n in counts])
+                if len(idx) and (r.stopped_at is None or int(r.episodes[-1]) >= b):  # not past a stop
+                    counts.append((s_, *_window_counts(r, int(idx[-1]))))
+            if not counts:
+                b_out[str(b)] = {"per_seed": [], "median": None, "q1": None, "q3": None, "iqm": None}
+                continue
+            vals = np.array([k / n for _, k, n in counts])
             med, q1, q3 = stats.quartiles(vals)
-            b_out[str(b)] = {"per_seed": [{"seed": s, "successes": k, "episodes": n}
-                                          for s, (k, n) in zip(seeds_of[v], counts, strict=True)],
+            b_out[str(b)] = {"per_seed": [{"seed": s_, "successes": k, "episodes": n} for s_, k, n in counts],
                              "median": med, "q1": q1, "q3": q3, "iqm": _iqm(vals, reps)}
         out_variants[v] = {"name": (names or {}).get(v, name_of(v)), "seeds": seeds_of[v], "epochs": len(rs[0]),
                            "in_progress": {f"seed{s}": e for s, e in behind[v].items()},
@@ -204,7 +218,10 @@ def _cell(e: dict[str, Any], fmt: str = "{:,.0f}") -> str:
 HEADER = ("Success is the exact trailing mean over {window} epochs of the integer test successes "
           "({n_test} deterministic episodes an epoch). A seed reaches a level at the first epoch whose "
           "smoothed success is at least the level; a seed that never does is censored at the horizon "
-          "({horizon:,} episodes, at most the shortest counted run) and counts as the horizon. Medians (IQR) and "
+          "({horizon:,} episodes, at most the shortest counted run that did not stop at a `--target-success`) and "
+          "counts as the horizon. A seed that stopped at its target counts at the levels up to that target, "
+          "not above it nor at budgets past its stop, and holds its last smoothed success in the median "
+          "curve and the plots. Medians (IQR) and "
           "IQMs with stratified-bootstrap 95 % CIs are over seeds (rliable, {reps:,} repetitions); the ratio is "
           "IQM(reference episodes) / IQM(variant episodes), above 1 is fewer episodes.")
 
@@ -219,11 +236,12 @@ def env_markdown(s: dict[str, Any], figure: str | None = None) -> str:
     lines += [HEADER.format(window=s["window"], n_test=s["n_test"], horizon=s["horizon_episodes"], reps=s["reps"]), "",
               stats_markdown(s)]
     lines += ["", "Per seed, episodes to " + " / ".join(next(iter(s["variants"].values()))["levels"])
-              + " (`>` censored):", "", "| variant | per seed |", "|---|---|"]
+              + " (`>` censored, `stopped` a seed that stopped at a lower target):", "", "| variant | per seed |", "|---|---|"]
     for d in s["variants"].values():
-        per = zip(*[x["per_seed"] for x in d["levels"].values()], strict=True)
-        cells = [f"seed{ps[0]['seed']}: " + " / ".join((">" if p["censored"] else "") + f"{p['episodes']:,}" for p in ps)
-                 for ps in per]
+        by_seed = [{p["seed"]: p for p in x["per_seed"]} for x in d["levels"].values()]
+        cells = [f"seed{seed}: " + " / ".join(((">" if p["censored"] else "") + f"{p['episodes']:,}")
+                                              if (p := lv.get(seed)) else "stopped" for lv in by_seed)
+                 for seed in d["seeds"]]
         lines.append(f"| {d['name']} | {'; '.join(cells)} |")
     return "\n".join(lines) + "\n"
 
@@ -238,12 +256,21 @@ def stats_markdown(s: dict[str, Any]) -> str:
                                         if d["in_progress"] else "")
         for lv, x in d["levels"].items():
             mc = x["median_curve"]
+            below = x.get("stopped_below") or []
+            if mc is None:
+                lines.append(f"| {d['name']} | {seeds} | {lv} | not measured: every seed stopped at a lower target "
+                             "| - | - | - | - | - |")
+                continue
+            if below:
+                seeds_lv = f"{len(x['per_seed'])} (seed {', '.join(map(str, below))} stopped at a lower target)"
+            else:
+                seeds_lv = seeds
             reach = f">{mc['episodes']:,} (not reached)" if mc["censored"] else f"{mc['episodes']:,}"
             ratio, excl = "-", "-"
             if x["ratio_vs_reference"] is not None:
                 ratio = _cell(x["ratio_vs_reference"], "{:.2f}") + "x"
                 excl = {True: "yes", False: "no", None: "-"}[x["ratio_vs_reference"]["excludes_1"]]
-            lines.append(f"| {d['name']} | {seeds} | {lv} | {reach} | {x['median']:,.0f} "
+            lines.append(f"| {d['name']} | {seeds_lv} | {lv} | {reach} | {x['median']:,.0f} "
                          f"({x['q1']:,.0f}-{x['q3']:,.0f}) | {x['censored']} of {len(x['per_seed'])} | "
                          f"{_cell(x['iqm'])} | {ratio} | {excl} |")
     budgets = list(next(iter(s["variants"].values()))["budgets"])
@@ -253,19 +280,24 @@ def stats_markdown(s: dict[str, Any]) -> str:
                   "|---|" + "---|" * len(budgets)]
         for d in s["variants"].values():
             cells = [f"{x['median']:.2f} ({x['q1']:.2f}-{x['q3']:.2f}); {_cell(x['iqm'], '{:.2f}')}"
-                     for x in d["budgets"].values()]
+                     + (f" ({len(x['per_seed'])} seeds)" if len(x["per_seed"]) < len(d["seeds"]) else "")
+                     if x["per_seed"] else "- (every seed stopped before)" for x in d["budgets"].values()]
             lines.append(f"| {d['name']} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
 def _curves(refs: list[RunRef], horizon: int) -> tuple[np.ndarray, np.ndarray]:
-    """(episodes, seeds x epochs smoothed success) over the epochs every run has, up to ``horizon``."""
+    """(episodes, seeds x epochs smoothed success) over the epochs every counted run has, up to
+    ``horizon``; a run stopped at its target holds its last value (:func:`herrank.stats.held_curve`)."""
     runs = [stats.load_run(r.path) for r in refs]
-    top = max(len(r) for r in runs)
-    runs = [r for r in runs if len(r) == top]
-    n = min(int(np.searchsorted(r.episodes, horizon, side="right")) for r in runs)
-    ys = np.array([[float(f) for f in stats.smoothed(r.truncated(n))] for r in runs])
-    return runs[0].episodes[:n], ys
+    going = [len(r) for r in runs if r.stopped_at is None]
+    top = max(going) if going else 0
+    runs = [r.truncated(int(np.searchsorted(r.episodes, horizon, side="right")))
+            for r in runs if r.stopped_at is not None or len(r) >= top]
+    n = stats.common_epochs(runs)
+    full = next(r for r in runs if len(r) >= n)
+    ys = np.array([[float(f) for f in stats.held_curve(r, n)] for r in runs])
+    return full.episodes[:n], ys
 
 
 def draw_env(ax: Any, curves: dict[str, tuple[np.ndarray, np.ndarray]], title: str) -> None:  # noqa: ANN401

@@ -53,14 +53,21 @@ class Run:
     n_test: int  #: test episodes per epoch
     env_steps: np.ndarray  #: training env steps at each epoch's end
     wall_s: np.ndarray  #: wall-clock seconds at each epoch's end (nan where not logged)
+    #: the ``--target-success`` level the run stopped at (its ``target.json``), None if it ran on
+    stopped_at: float | None = None
 
     def __len__(self) -> int:
         return len(self.epochs)
 
     def truncated(self, n: int) -> Run:
-        """The first ``n`` epochs."""
+        """The first ``n`` epochs (a run cut before its stop no longer stopped at its target)."""
         return Run(self.name, self.epochs[:n], self.episodes[:n], self.successes[:n], self.n_test,
-                   self.env_steps[:n], self.wall_s[:n])
+                   self.env_steps[:n], self.wall_s[:n], self.stopped_at if n >= len(self) else None)
+
+    def measures(self, level: float) -> bool:
+        """Whether the run says when it reached ``level``: it ran on, or it stopped at a target
+        of at least ``level`` (above its target, what it would have done is unknown)."""
+        return self.stopped_at is None or _level(self.stopped_at) >= _level(level)
 
 
 def counts_from_rates(rates: np.ndarray, n_test: int) -> np.ndarray:
@@ -88,8 +95,15 @@ def load_run(run_dir: Path) -> Run:
         succ = counts_from_rates(np.array([r["test/success_rate"] for r in rows]), n_test)
     col = lambda key, default=np.nan: np.array([r.get(key, default) for r in rows], np.float64)  # noqa: E731
     wall = col("time/wall_s")
-    return Run(run_dir.name, col("epoch").astype(np.int64), col("episodes").astype(np.int64), succ,
-               n_test, col("env_steps", 0).astype(np.int64), wall)
+    epochs = col("epoch").astype(np.int64)
+    stopped_at = None
+    hit = run_dir / "target.json"
+    if hit.exists() and len(epochs):
+        t = json.loads(hit.read_text())
+        if int(t["epoch"]) == int(epochs[-1]):  # a run resumed past an old stop has not stopped there
+            stopped_at = float(t["target_success"])
+    return Run(run_dir.name, epochs, col("episodes").astype(np.int64), succ,
+               n_test, col("env_steps", 0).astype(np.int64), wall, stopped_at)
 
 
 def smoothed(run: Run, window: int = WINDOW) -> list[Fraction]:
@@ -141,16 +155,31 @@ def first_reach(run: Run, level: float, window: int = WINDOW, horizon: int | Non
     return Reach(limit, None, True)
 
 
+def common_epochs(runs: list[Run]) -> int:
+    """The epochs every run covers: the shortest run that did not stop at a target (a run that
+    did holds its last smoothed success after its stop), or the longest if all did."""
+    going = [len(r) for r in runs if r.stopped_at is None]
+    return min(going) if going else max(len(r) for r in runs)
+
+
+def held_curve(run: Run, n: int, window: int = WINDOW) -> list[Fraction]:
+    """The smoothed success over ``n`` epochs; a run stopped at its target holds its last value."""
+    s = smoothed(run.truncated(n), window)
+    return s + [s[-1]] * (n - len(s)) if run.stopped_at is not None else s
+
+
 def median_curve(runs: list[Run], window: int = WINDOW) -> tuple[np.ndarray, list[Fraction]]:
-    """(episodes, median over seeds of the smoothed success) over the epochs all runs have."""
-    n = min(len(r) for r in runs)
-    curves = [smoothed(r.truncated(n), window) for r in runs]
+    """(episodes, median over seeds of the smoothed success) over the epochs all runs have
+    (:func:`common_epochs`)."""
+    n = common_epochs(runs)
+    curves = [held_curve(r, n, window) for r in runs]
+    full = next(r for r in runs if len(r) >= n)
     med = []
     for i in range(n):
         col = sorted(c[i] for c in curves)
         m = len(col)
         med.append(col[m // 2] if m % 2 else (col[m // 2 - 1] + col[m // 2]) / 2)
-    return runs[0].episodes[:n], med
+    return full.episodes[:n], med
 
 
 def median_reach(runs: list[Run], level: float, window: int = WINDOW) -> Reach:
@@ -248,7 +277,8 @@ def quartiles(values: np.ndarray) -> tuple[float, float, float]:
 
 def episodes_to_level(runs: list[Run], level: float, window: int = WINDOW,
                       horizon: int | None = None) -> list[Reach]:
-    """Per-seed :func:`first_reach`, all censored at one horizon (default: the shortest run's
-    last epoch, so that every seed had the same chance)."""
-    h = min(int(r.episodes[-1]) for r in runs) if horizon is None else horizon
+    """Per-seed :func:`first_reach`, all censored at one horizon (default: the last epoch of the
+    shortest run that did not stop at a target, so that every seed had the same chance)."""
+    going = [int(r.episodes[-1]) for r in runs if r.stopped_at is None]
+    h = (min(going) if going else max(int(r.episodes[-1]) for r in runs)) if horizon is None else horizon
     return [first_reach(r, level, window, h) for r in runs]
