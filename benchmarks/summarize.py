@@ -883,6 +883,115 @@ def ranking_verdict() -> str:
     return "\n".join(out)
 
 
+#: The goal a ranking variant is held to: (task, level, least IQM ratio, least lower end or None).
+RANKING_GOALS = {("FetchPush-v4", 0.9): (2.0, 1.5), ("FetchPickAndPlace-v4", 0.5): (3.0, None)}
+
+
+def _goal_cell(env_id: str, level: float, e: stats.Estimate | None) -> str:
+    goal = RANKING_GOALS.get((env_id, level))
+    if goal is None or e is None:
+        return "-"
+    least, low = goal
+    met = e.value >= least and (low is None or (e.low is not None and e.low > low))
+    return ("yes" if met else "no") + f" (IQM >= {least:g}x" + (f", lower end > {low:g}x" if low else "") + ")"
+
+
+def ranking_answer() -> str:
+    """docs/ranking.md's answer: every ranking variant measured on Fetch, each with its episode
+    ratio against DDPG+HER at the same preset, its interval, and the goal it is held to."""
+    head = ["| variant | preset | task | seeds (variant vs reference) | level | episode ratio [95 % CI] | "
+            "interval excludes 1.0x | meets the goal | ranking + sampling, share of train time: variant / reference |",
+            "|---|---|---|---|---|---|---|---|---|"]
+    rows: list[str] = []
+
+    def share(dirs: list[Path]) -> float | None:
+        """Median over every epoch of ``(time/rank_s + time/sample_s) / time/train_s``."""
+        x = [(float(r["time/rank_s"]) + float(r["time/sample_s"])) / float(r["time/train_s"])
+             for d in dirs for r in read_progress(d / "progress.csv")
+             if "time/rank_s" in r and "time/sample_s" in r and float(r.get("time/train_s") or 0) > 0]
+        return float(np.median(x)) if x else None
+
+    def add(name: str, preset: str, env_id: str, n: str, level: float, e: stats.Estimate | None,
+            cost: tuple[list[Path], list[Path]] = ([], [])) -> None:
+        ratio = "-" if e is None else (e.text("{:.2f}") + "x" if e.low is not None else f"{e.value:.2f}x (no interval)")
+        excl = "-" if e is None or e.low is None else ("yes" if e.excludes(1.0) else "no")
+        a, b = share(cost[0]), share(cost[1])
+        c = f"{100 * a:.1f} % / {100 * b:.1f} %" if a is not None and b is not None else "-"
+        rows.append(f"| {name} | {preset} | {env_id} | {n} | {level} | {ratio} | {excl} | {_goal_cell(env_id, level, e)} | {c} |")
+
+    for task, env_id in (("fetchpush", "FetchPush-v4"), ("fetchpickandplace", "FetchPickAndPlace-v4")):
+        base = RES / task
+        present = [(v, name) for v, name in RANK_VARIANTS if seeds(base / v)]
+        if len(present) < 2:
+            continue
+        refs = {v: [report.RunRef("", v, int(d.name.removeprefix("seed")), d) for d in longest_seeds(base / v)[0]]
+                for v, _ in present}
+        sm = report.summarize_env(env_id, refs, reference="ddpg-her", names=dict(present), longest_only=False)
+        for v, d in sm["variants"].items():
+            if v == "ddpg-her":
+                continue
+            for lv, x in d["levels"].items():
+                r = x["ratio_vs_reference"]
+                e = None if r is None else stats.Estimate(r["value"], r["low"], r["high"])
+                add(d["name"], "baselines", env_id, f"{len(d['seeds'])} vs {len(sm['variants']['ddpg-her']['seeds'])}",
+                    float(lv), e, ([r.path for r in refs[v]], [r.path for r in refs["ddpg-her"]]))
+    screen = result("screen", "screen.json") or {}
+    near = near_vs_nstep3(screen)
+    if near is not None:
+        a, b, e, _ = near
+        add("+ near-object starts (rank-faded), a screen", "baselines + 3-step returns", "FetchPush-v4",
+            f"{len(b)} vs {len(a)}", 0.5, e, (seeds(RES / "screen" / "near" / "FetchPush-v4" / "nstep3-near"),
+                                             seeds(RES / "screen" / "nstep" / "FetchPush-v4" / "nstep3")))
+    for key, name, preset in (("near_baselines", "+ near-object starts (rank-faded)", "baselines"),
+                              ("confirm", "`--preset fast` (3-step returns + near-object starts)",
+                               "fast vs baselines")):
+        c = screen.get(key) or {}
+        vdir = {"near_baselines": RES / "sweeps" / "ranking-near-baselines-push" / "FetchPush-v4" / "ddpg-her-near",
+                "confirm": RES / "sweeps" / "fast-near-push" / "FetchPush-v4" / "nstep3-near"}[key]
+        for lv, x in c.get("levels", {}).items():
+            if "episode_ratio" in x:
+                add(name, preset, "FetchPush-v4", f"{sum(x['finished'])} vs {len(x['baselines_episodes'])}", float(lv),
+                    stats.Estimate(**x["episode_ratio"]), (seeds(vdir), seeds(RES / "fetchpush" / "ddpg-her")))
+    fast_ref = RES / "sweeps" / "fast-near-push" / "FetchPush-v4" / "nstep3-near"
+    for vdir in sorted((RES / "screen" / "ranking" / "FetchPush-v4").glob("*")):
+        got = []
+        for d in seeds(vdir):
+            cfg = json.loads((d / "config.json").read_text())
+            cap = int(cfg["epochs"]) * int(cfg["n_cycles"]) * int(cfg["rollout_batch_size"])
+            r = stats.load_run(d)
+            x = stats.first_reach(r, 0.5, horizon=cap)
+            if (not x.censored or int(r.episodes[-1]) >= cap) and (fast_ref / d.name).exists():
+                got.append((x.episodes, stats.first_reach(stats.load_run(fast_ref / d.name), 0.5, horizon=cap).episodes))
+        name = report.name_of("ddpg-her-" + vdir.name.removeprefix("fast-"))
+        e = stats.ratio_ci(np.array([b for _, b in got], float), np.array([a for a, _ in got], float)) if len(got) >= 2 else None
+        add(f"{name} on top of near starts, a screen", "fast", "FetchPush-v4", f"{len(got)} vs {len(got)} (same seeds)", 0.5, e,
+            (seeds(vdir), seeds(fast_ref)))
+    nb = screen.get("near_baselines") or {}
+    ebp = longest_seeds(RES / "fetchpush" / "ddpg-her-ebp")[0]
+    if nb and ebp:
+        ebp_runs = runs_of(RES / "fetchpush" / "ddpg-her-ebp", ebp)
+        for lv, x in nb.get("levels", {}).items():
+            done = [ep for ep, f in zip(x["episodes"], x["finished"], strict=True) if f]
+            if len(done) >= 2:
+                xe = np.array([r.episodes for r in stats.episodes_to_level(ebp_runs, float(lv), horizon=nb["horizon"])], float)
+                e = stats.ratio_ci(xe, np.array(done, float))
+                rows.append(f"| + near-object starts (rank-faded) against EBP | baselines | FetchPush-v4 | "
+                            f"{len(done)} vs {len(xe)} | {lv} | {e.text('{:.2f}')}x | {'yes' if e.excludes(1.0) else 'no'} | "
+                            "ahead of EBP: " + ("yes" if e.low > 1.0 else "not shown") + " | - |")
+    measured = {v for v, _ in RANK_VARIANTS if seeds(RES / "fetchpush" / v)}
+    missing = [f"`{v}`" for v in ("ddpg-her-transition-filter", "ddpg-her-goal-filter", "ddpg-her-rank0", "ddpg-her-soft",
+                                  "ddpg-her-rank-ebp") if v not in measured]
+    return ("\n".join(head + rows) + "\n\nA ratio is IQM(reference episodes) / IQM(variant episodes), above 1 is "
+            "fewer episodes. The reference is DDPG+HER at the variant's preset: the same seeds for the baselines rows, "
+            "the fast screen's `nstep3` row for the screen, the ten baselines seeds for near starts on the baselines "
+            "preset. The `--preset fast` rows make two changes (3-step returns and near starts) against the ten "
+            "baselines seeds, so they are not a ranking variant's effect alone. The last column is the median over "
+            "epochs of (`time/rank_s` + `time/sample_s`) / `time/train_s` in the runs' own logs: what ranking, "
+            "filtering and prioritised sampling take of each epoch. Not yet measured on the baselines preset: "
+            + ", ".join(missing) + " (specs: `specs/ranking-filters-push.toml` on the baselines preset, `specs/ranking-screen-fast-push.toml` "
+            "on top of near starts).\n")
+
+
 def pooled_push() -> list[stats.Run]:
     """The ten baselines-faithful FetchPush DDPG+HER seeds (`ddpg-her` and `ddpg-her-flush`:
     one algorithm), cut at their common 150 epochs."""
@@ -918,7 +1027,18 @@ def headline() -> str:
                     f"median curve {mc.text()} | [results](docs/results.md#fetchpush-v4-baselines-single-worker-schedule-50-cycles-x-2-episodes-40-updates-of-256) |")
     screen = result("screen", "screen.json")
     near = near_vs_nstep3(screen)
-    if near is not None:
+    nb = ((screen or {}).get("near_baselines") or {}).get("levels", {}).get("0.9", {})
+    if "episode_ratio" in nb:
+        e = stats.Estimate(**nb["episode_ratio"])
+        least, low = RANKING_GOALS[("FetchPush-v4", 0.9)]
+        met = e.value >= least and e.low > low
+        rows.append(f"| FetchPush-v4 ranking that pays: near-object starts faded by the oracle's groups vs DDPG+HER, "
+                    f"the paper's own setting (`baselines`): episode ratio at 0.9 | {sum(nb['finished'])} vs "
+                    f"{len(nb['baselines_episodes'])} | {e.text('{:.2f}')}x; {stats.Estimate(**nb['episodes_iqm']).text()} "
+                    f"episodes against {stats.Estimate(**nb['baselines_iqm']).text()}; "
+                    f"{'meets' if met else 'misses'} the paper's 2x (IQM >= {least:g}x, lower end > {low:g}x) "
+                    f"| [ranking](docs/ranking.md#the-answer) |")
+    elif near is not None:
         a, b, e, cap = near
         rows.append(f"| FetchPush-v4 ranking that pays: near-object starts faded by the oracle's groups vs the same "
                         f"run without (3-step returns, a screen): episode ratio at 0.5 | {len(b)} vs {len(a)} | "
@@ -1275,6 +1395,7 @@ def main() -> None:
 
     plot_peers.main([])
     splice(ROOT / "docs" / "ranking.md", "ranking-verdict", ranking_verdict())
+    splice(ROOT / "docs" / "ranking.md", "ranking-answer", ranking_answer())
     splice(ROOT / "docs" / "sweeps.md", "sweep-scaling", sweep_scaling())
     splice(ROOT / "docs" / "throughput.md", "default-run", default_run())
     splice(ROOT / "docs" / "ranking.md", "goal-filter", goal_filter())
