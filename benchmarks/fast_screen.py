@@ -437,6 +437,34 @@ def wallclock_markdown() -> str:
     return "\n".join(out)
 
 
+def nstep_given_near_markdown(d: dict[str, Any]) -> str:
+    """docs/fast.md: what 3-step returns add once near starts are on, from the confirmation
+    (3-step + near starts) and near starts alone on the baselines preset (one-step returns)."""
+    c, nb = d.get("confirm") or {}, d.get("near_baselines") or {}
+    rows = ["| level | near starts alone (1-step): per seed | IQM [95 % CI] | `fast` (3-step + near starts): IQM [95 % CI] "
+            "| ratio, near alone / `fast` [95 % CI] |", "|---|---|---|---|---|"]
+    for level in map(str, CONFIRM_LEVELS):
+        a, b = nb.get("levels", {}).get(level, {}), c.get("levels", {}).get(level, {})
+        if not a or not b:
+            continue
+        ea = [e for e, f in zip(a["episodes"], a["finished"], strict=True) if f]
+        eb = [e for e, f in zip(b["episodes"], b["finished"], strict=True) if f]
+        per = ", ".join(f"{e:,}" + ("*" if cen else "") if f else "running"
+                        for e, cen, f in zip(a["episodes"], a["censored"], a["finished"], strict=True))
+        if len(ea) < 2 or len(eb) < 2:
+            rows.append(f"| {level} | {per} | - | - | - |")
+            continue
+        r = stats.ratio_ci(np.array(ea, float), np.array(eb, float))
+        rows.append(f"| {level} | {per} | {stats.iqm_ci(np.array(ea, float)).text()} | {stats.iqm_ci(np.array(eb, float)).text()} "
+                    f"| {r.text('{:.2f}')}x |")
+    if len(rows) == 2:
+        return "Not run yet: `herrank sweep specs/ranking-near-baselines-push.toml --out runs/ranking`.\n"
+    return ("Near starts alone on the `baselines` preset (`herrank sweep specs/ranking-near-baselines-push.toml --out runs/ranking`, "
+            "one-step returns) against the confirmation above: above 1, 3-step returns save episodes on top of near "
+            "starts; an interval that includes 1.0x means they are not shown to. Unpaired seeds, stratified-bootstrap "
+            "95 % intervals; \\* censored at 15,000 episodes.\n\n" + "\n".join(rows) + "\n")
+
+
 def load() -> dict[str, Any]:
     """The committed screen.json (what :func:`main` last wrote)."""
     return json.loads((SCREEN / "screen.json").read_text())
@@ -463,6 +491,7 @@ def main(argv: list[str] | None = None) -> int:
     splice(ROOT / "docs" / "fast.md", "fast-screen", markdown(d))
     splice(ROOT / "docs" / "fast.md", "fast-confirm", confirm_markdown(d["confirm"], sb3))
     splice(ROOT / "docs" / "fast.md", "fast-wallclock", wallclock_markdown())
+    splice(ROOT / "docs" / "fast.md", "fast-nstep-given-near", nstep_given_near_markdown(d))
     print(markdown(d))
     return 0
 
