@@ -264,7 +264,8 @@ def near_baselines(c: dict[str, Any]) -> str:
             "the ten committed baselines DDPG+HER seeds on the same horizon (`benchmarks/results/screen/screen.json`, "
             "`near_baselines`; curves in `benchmarks/results/screen/near_baselines.png`):\n\n" + "\n".join(rows)
             + "\n\n\\* censored at the horizon. The ratio is IQM(DDPG+HER episodes) / IQM(near-start episodes); "
-            "the issue's goal at 0.9 is an IQM of at least 2x with the interval's lower end above 1.5x.\n")
+            "the bar for a ranking variant that pays the paper's 2x at 0.9 is an IQM of at least 2x with the "
+            "interval's lower end above 1.5x.\n")
 
 
 def near_starts() -> str:

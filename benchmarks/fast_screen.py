@@ -358,8 +358,12 @@ def confirm_plot(out: Path, variant_dir: Path = CONFIRM) -> None:
         return
     epoch_s = timed_epoch_s("baselines")
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    own = [stats.load_run(d) for d in dirs]
+    own = [r for r in own if r.stopped_at is not None or int(r.episodes[-1]) >= CONFIRM_HORIZON]  # finished seeds
+    if not own:
+        return
     for runs, label, per_epoch in (([r.truncated(150) for r in pooled_push()], "baselines", epoch_s),
-                                   ([stats.load_run(d) for d in dirs], variant_dir.name, None)):
+                                   (own, variant_dir.name, None)):
         n = max(len(r) for r in runs)
         curves = np.full((len(runs), n), np.nan)
         for i, r in enumerate(runs):

@@ -987,7 +987,8 @@ def ranking_answer() -> str:
             "preset. The `--preset fast` rows make two changes (3-step returns and near starts) against the ten "
             "baselines seeds, so they are not a ranking variant's effect alone. The last column is the median over "
             "epochs of (`time/rank_s` + `time/sample_s`) / `time/train_s` in the runs' own logs: what ranking, "
-            "filtering and prioritised sampling take of each epoch. Not yet measured on the baselines preset: "
+            "filtering and prioritised sampling take of each epoch; near starts also pay for their helped resets in "
+            "`time/env_s` (the reset column of the contact table under near-object starts). Not yet measured on the baselines preset: "
             + ", ".join(missing) + " (specs: `specs/ranking-filters-push.toml` on the baselines preset, `specs/ranking-screen-fast-push.toml` "
             "on top of near starts).\n")
 
