@@ -100,8 +100,10 @@ def test_target_success_stops_where_the_stats_definition_first_reaches(tmp_path)
     trainer.run()
     rows = read_progress(tmp_path / "stop" / "progress.csv")
     assert [r["test/success_rate"] for r in rows] == [0.0, 1.0]  # (0 + 4) / 8 = 0.5 at epoch 2
-    reach = first_reach(load_run(tmp_path / "stop"), 0.5)
+    run = load_run(tmp_path / "stop")
+    reach = first_reach(run, 0.5)
     assert not reach.censored and reach.epoch == len(rows) == 2
+    assert run.stopped_at == 0.5  # herrank report reads the stop from target.json
     hit = json.loads((tmp_path / "stop" / "target.json").read_text())
     assert (hit["epoch"], hit["episodes"]) == (2, int(rows[-1]["episodes"]))
     assert hit["wall_s"] == pytest.approx(rows[-1]["time/wall_s"], rel=1e-4)
