@@ -201,7 +201,7 @@ def summarize_env(env_id: str, variants: dict[str, list[RunRef]], reference: str
             med, q1, q3 = stats.quartiles(vals)
             b_out[str(b)] = {"per_seed": [{"seed": s_, "successes": k, "episodes": n} for s_, k, n in counts],
                              "median": med, "q1": q1, "q3": q3, "iqm": _iqm(vals, reps)}
-        out_variants[v] = {"name": (names or {}).get(v, name_of(v)), "seeds": seeds_of[v], "epochs": len(rs[0]),
+        out_variants[v] = {"name": (names or {}).get(v, name_of(v)), "seeds": seeds_of[v], "epochs": max(len(r) for r in rs),
                            "in_progress": {f"seed{s}": e for s, e in behind[v].items()},
                            "levels": lv_out, "budgets": b_out}
     claim = next((c for e, _, c in PAPER_PANELS if e == env_id), None)
