@@ -446,7 +446,7 @@ def nstep_given_near_markdown(d: dict[str, Any]) -> str:
     (3-step + near starts) and near starts alone on the baselines preset (one-step returns)."""
     c, nb = d.get("confirm") or {}, d.get("near_baselines") or {}
     rows = ["| level | near starts alone (1-step): per seed | IQM [95 % CI] | `fast` (3-step + near starts): IQM [95 % CI] "
-            "| ratio, near alone / `fast` [95 % CI] |", "|---|---|---|---|---|"]
+            "| ratio, near alone / `fast` [95 % CI] | the same, on the seeds both ran |", "|---|---|---|---|---|---|"]
     for level in map(str, CONFIRM_LEVELS):
         a, b = nb.get("levels", {}).get(level, {}), c.get("levels", {}).get(level, {})
         if not a or not b:
@@ -456,17 +456,23 @@ def nstep_given_near_markdown(d: dict[str, Any]) -> str:
         per = ", ".join(f"{e:,}" + ("*" if cen else "") if f else "running"
                         for e, cen, f in zip(a["episodes"], a["censored"], a["finished"], strict=True))
         if len(ea) < 2 or len(eb) < 2:
-            rows.append(f"| {level} | {per} | - | - | - |")
+            rows.append(f"| {level} | {per} | - | - | - | - |")
             continue
         r = stats.ratio_ci(np.array(ea, float), np.array(eb, float))
+        by_a = {s: e for s, e, f in zip(nb["seeds"], a["episodes"], a["finished"], strict=True) if f}
+        by_b = {s: e for s, e, f in zip(c["seeds"], b["episodes"], b["finished"], strict=True) if f}
+        both = sorted(set(by_a) & set(by_b))
+        same = (f"{stats.ratio_ci(np.array([by_a[s] for s in both], float), np.array([by_b[s] for s in both], float)).text('{:.2f}')}x "
+                f"({len(both)} seeds)") if len(both) >= 2 else "-"
         rows.append(f"| {level} | {per} | {stats.iqm_ci(np.array(ea, float)).text()} | {stats.iqm_ci(np.array(eb, float)).text()} "
-                    f"| {r.text('{:.2f}')}x |")
+                    f"| {r.text('{:.2f}')}x | {same} |")
     if len(rows) == 2:
         return "Not run yet: `herrank sweep specs/ranking-near-baselines-push.toml --out runs/ranking`.\n"
     return ("Near starts alone on the `baselines` preset (`herrank sweep specs/ranking-near-baselines-push.toml --out runs/ranking`, "
             "one-step returns) against the confirmation above: above 1, 3-step returns save episodes on top of near "
-            "starts; an interval that includes 1.0x means they are not shown to. Unpaired seeds, stratified-bootstrap "
-            "95 % intervals; \\* censored at 15,000 episodes.\n\n" + "\n".join(rows) + "\n")
+            "starts, below 1 they cost episodes, and an interval that includes 1.0x shows neither. The first ratio "
+            "takes every finished seed of each side (unpaired); the last column keeps only the seeds both ran. "
+            "Stratified-bootstrap 95 % intervals; \\* censored at 15,000 episodes.\n\n" + "\n".join(rows) + "\n")
 
 
 def load() -> dict[str, Any]:

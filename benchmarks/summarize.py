@@ -983,8 +983,9 @@ def ranking_answer() -> str:
                                   "ddpg-her-rank-ebp") if v not in measured]
     return ("\n".join(head + rows) + "\n\nA ratio is IQM(reference episodes) / IQM(variant episodes), above 1 is "
             "fewer episodes. The reference is DDPG+HER at the variant's preset: the same seeds for the baselines rows, "
-            "the fast screen's `nstep3` row for the screen, the ten baselines seeds for near starts on the baselines "
-            "preset. The `--preset fast` rows make two changes (3-step returns and near starts) against the ten "
+            "the fast screen's `nstep3` row for the near-starts screen, `nstep3-near` (the `fast` preset without a "
+            "ranking variant, `specs/fast-near-push.toml`) on the same seeds for the rows on top of near starts, "
+            "and the ten baselines seeds for near starts on the baselines preset. The `--preset fast` rows make two changes (3-step returns and near starts) against the ten "
             "baselines seeds, so they are not a ranking variant's effect alone. The last column is the median over "
             "epochs of (`time/rank_s` + `time/sample_s`) / `time/train_s` in the runs' own logs: what ranking, "
             "filtering and prioritised sampling take of each epoch; near starts also pay for their helped resets in "
