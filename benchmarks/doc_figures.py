@@ -243,13 +243,14 @@ def startup() -> str:
 def near_baselines(c: dict[str, Any]) -> str:
     """Near starts alone on the baselines preset (one-step returns, the paper's setting) against
     the ten committed DDPG+HER seeds: episodes to 0.5 and 0.9, the ratio and the issue's goal."""
+    from fast_screen import per_seed_text
+
     from herrank import stats
 
     rows = ["| level | per seed: episodes | IQM [95 % CI] | DDPG+HER (10 seeds): IQM [95 % CI] | ratio [95 % CI] | interval excludes 1.0x |",
             "|---|---|---|---|---|---|"]
     for level, r in c["levels"].items():
-        per = ", ".join((f"{e:,}" + ("*" if cen else "")) if d else "running"
-                        for e, cen, d in zip(r["episodes"], r["censored"], r["finished"], strict=True))
+        per = per_seed_text(r)
         if "episode_ratio" not in r:
             rows.append(f"| {level} | {per} | - | - | - | - |")
             continue

@@ -441,6 +441,12 @@ def wallclock_markdown() -> str:
     return "\n".join(out)
 
 
+def per_seed_text(row: dict[str, Any]) -> str:
+    """A confirmation level's episodes per seed: ``*`` censored, ``running`` not finished."""
+    return ", ".join(f"{e:,}" + ("*" if cen else "") if f else "running"
+                     for e, cen, f in zip(row["episodes"], row["censored"], row["finished"], strict=True))
+
+
 def nstep_given_near_markdown(d: dict[str, Any]) -> str:
     """docs/fast.md: what 3-step returns add once near starts are on, from the confirmation
     (3-step + near starts) and near starts alone on the baselines preset (one-step returns)."""
@@ -453,8 +459,7 @@ def nstep_given_near_markdown(d: dict[str, Any]) -> str:
             continue
         ea = [e for e, f in zip(a["episodes"], a["finished"], strict=True) if f]
         eb = [e for e, f in zip(b["episodes"], b["finished"], strict=True) if f]
-        per = ", ".join(f"{e:,}" + ("*" if cen else "") if f else "running"
-                        for e, cen, f in zip(a["episodes"], a["censored"], a["finished"], strict=True))
+        per = per_seed_text(a)
         if len(ea) < 2 or len(eb) < 2:
             rows.append(f"| {level} | {per} | - | - | - | - |")
             continue

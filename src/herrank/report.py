@@ -134,17 +134,14 @@ def summarize_env(env_id: str, variants: dict[str, list[RunRef]], reference: str
     seeds_of: dict[str, list[int]] = {}
     for v, refs in variants.items():
         runs = [stats.load_run(r.path) for r in refs]
-        going = [len(r) for r in runs if r.stopped_at is None]  # a run stopped at its target is finished
-        top = max(going) if longest_only and going else 0
-        counted = [r.stopped_at is not None or len(r) >= top for r in runs]
+        counted = _counted(runs) if longest_only else [True] * len(runs)
         loaded[v] = [r for r, c in zip(runs, counted, strict=True) if c]
         seeds_of[v] = [ref.seed for ref, c in zip(refs, counted, strict=True) if c]
         behind[v] = {ref.seed: len(r) for ref, r, c in zip(refs, runs, counted, strict=True) if not c}
     ref = reference if reference is not None else next((r for r in REFERENCES if r in loaded), None)
     if ref is not None and ref not in loaded:
         raise UsageError(f"{env_id}: no runs of the reference variant {ref!r} (have {sorted(loaded)})")
-    going_ends = [int(r.episodes[-1]) for rs in loaded.values() for r in rs if r.stopped_at is None]
-    shortest = min(going_ends) if going_ends else max(int(r.episodes[-1]) for rs in loaded.values() for r in rs)
+    shortest = stats.common_horizon([r for rs in loaded.values() for r in rs])
     horizon = shortest if horizon is None else min(horizon, shortest)
     loaded = {v: [r.truncated(int(np.searchsorted(r.episodes, horizon, side="right"))) for r in rs]
               for v, rs in loaded.items()}
@@ -286,14 +283,19 @@ def stats_markdown(s: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _counted(runs: list[stats.Run]) -> list[bool]:
+    """Which runs count: those stopped at their target (finished) and those as long as the
+    longest run still going; shorter ones are in progress."""
+    top = max((len(r) for r in runs if r.stopped_at is None), default=0)
+    return [r.stopped_at is not None or len(r) >= top for r in runs]
+
+
 def _curves(refs: list[RunRef], horizon: int) -> tuple[np.ndarray, np.ndarray]:
     """(episodes, seeds x epochs smoothed success) over the epochs every counted run has, up to
     ``horizon``; a run stopped at its target holds its last value (:func:`herrank.stats.held_curve`)."""
     runs = [stats.load_run(r.path) for r in refs]
-    going = [len(r) for r in runs if r.stopped_at is None]
-    top = max(going) if going else 0
     runs = [r.truncated(int(np.searchsorted(r.episodes, horizon, side="right")))
-            for r in runs if r.stopped_at is not None or len(r) >= top]
+            for r, c in zip(runs, _counted(runs), strict=True) if c]
     n = stats.common_epochs(runs)
     full = next(r for r in runs if len(r) >= n)
     ys = np.array([[float(f) for f in stats.held_curve(r, n)] for r in runs])

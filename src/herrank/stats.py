@@ -162,6 +162,13 @@ def common_epochs(runs: list[Run]) -> int:
     return min(going) if going else max(len(r) for r in runs)
 
 
+def common_horizon(runs: list[Run]) -> int:
+    """The episodes every run covers: the last episode count of the shortest run that did not
+    stop at a target, or of the longest if all did (the default horizon of a comparison)."""
+    going = [int(r.episodes[-1]) for r in runs if r.stopped_at is None]
+    return min(going) if going else max(int(r.episodes[-1]) for r in runs)
+
+
 def held_curve(run: Run, n: int, window: int = WINDOW) -> list[Fraction]:
     """The smoothed success over ``n`` epochs; a run stopped at its target holds its last value."""
     s = smoothed(run.truncated(n), window)
@@ -279,6 +286,5 @@ def episodes_to_level(runs: list[Run], level: float, window: int = WINDOW,
                       horizon: int | None = None) -> list[Reach]:
     """Per-seed :func:`first_reach`, all censored at one horizon (default: the last epoch of the
     shortest run that did not stop at a target, so that every seed had the same chance)."""
-    going = [int(r.episodes[-1]) for r in runs if r.stopped_at is None]
-    h = (min(going) if going else max(int(r.episodes[-1]) for r in runs)) if horizon is None else horizon
+    h = common_horizon(runs) if horizon is None else horizon
     return [first_reach(r, level, window, h) for r in runs]
