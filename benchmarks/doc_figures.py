@@ -269,6 +269,50 @@ def near_baselines(c: dict[str, Any]) -> str:
             "interval's lower end above 1.5x.\n")
 
 
+def near_pickandplace() -> str | None:
+    """Near starts on FetchPickAndPlace-v4 (baselines preset) against DDPG+HER and EBP at 0.5."""
+    from summarize import near_pickandplace as summary
+
+    from herrank import stats
+
+    s = {ref: summary(ref) for ref in ("ddpg-her", "ddpg-her-ebp")}
+    if s["ddpg-her"] is None:
+        return None
+
+    def per(x: dict[str, Any]) -> str:
+        return ", ".join(f"{p['episodes']:,}" + ("*" if p["censored"] else "") for p in x["per_seed"])
+
+    def ratio(x: dict[str, Any]) -> str:
+        r = x["ratio_vs_reference"]
+        if r is None or r["low"] is None:
+            return "-"
+        e = stats.Estimate(r["value"], r["low"], r["high"])
+        return f"{e.text('{:.2f}')}x ({'excludes' if e.excludes(1.0) else 'includes'} 1.0x)"
+
+    rows = ["| variant | seeds | episodes to 0.5, per seed | IQM [95 % CI] | ratio vs DDPG+HER | ratio vs EBP |",
+            "|---|---|---|---|---|---|"]
+    near = s["ddpg-her"]["variants"]["ddpg-her-near"]["levels"]["0.5"]
+    for v, sm in (("ddpg-her", s["ddpg-her"]), ("ddpg-her-ebp", s["ddpg-her-ebp"])):
+        if sm is None:
+            continue
+        x = sm["variants"][v]["levels"]["0.5"]
+        rows.append(f"| {sm['variants'][v]['name']} | {len(x['per_seed'])} | {per(x)} | "
+                    f"{stats.Estimate(**x['iqm']).text()} | - | - |")
+    vs_ebp = "-" if s["ddpg-her-ebp"] is None else ratio(s["ddpg-her-ebp"]["variants"]["ddpg-her-near"]["levels"]["0.5"])
+    rows.append(f"| + near-object starts (rank-faded) | {len(near['per_seed'])} | {per(near)} | "
+                f"{stats.Estimate(**near['iqm']).text()} | {ratio(near)} | {vs_ebp} |")
+    return ("On FetchPickAndPlace-v4 in the same setting (`herrank sweep specs/ranking-near-baselines-pickandplace.toml "
+            "--out runs/ranking`, each seed stopping at a 5-epoch mean test success of 0.5, the level of the paper's "
+            "PickAndPlace claim of a third of the episodes), against DDPG+HER (the three committed 200-epoch seeds and "
+            "`specs/pickandplace-reference-to-half.toml`'s seeds 3-4) and the three committed EBP seeds, horizon "
+            f"{s['ddpg-her']['horizon_episodes']:,} episodes (`benchmarks/summarize.py`'s `near_pickandplace`, through "
+            "`herrank report`'s statistics; curves: `herrank report benchmarks/results/fetchpickandplace/ddpg-her "
+            "benchmarks/results/fetchpickandplace/ddpg-her-ebp benchmarks/results/sweeps/pickandplace-reference-to-half "
+            "benchmarks/results/sweeps/ranking-near-baselines-pickandplace --levels 0.5 --out "
+            "benchmarks/results/screen/near-pickandplace-report`):\n\n" + "\n".join(rows)
+            + "\n\n\\* censored at the horizon. The issue's PickAndPlace goal is an IQM ratio of at least 3x at 0.5.\n")
+
+
 def near_starts() -> str:
     """docs/ranking.md: what near-object starts change at the start of training
     (``near_starts_contact.json``) and on PointPush (``pointpush/ranking.json``)."""
@@ -303,6 +347,9 @@ def near_starts() -> str:
     nb = (_json("screen/screen.json") or {}).get("near_baselines")
     if nb is not None:
         out.append(near_baselines(nb))
+    pnp = near_pickandplace()
+    if pnp is not None:
+        out.append(pnp)
     pp = _json("pointpush/ranking.json")
     if pp is not None and "ddpg-her-near" in pp["summary"]:
         rows = ["| variant | seeds | epoch to median 0.5 | epoch to median 0.9 | mean success over epochs 1-10, median (IQR) |",

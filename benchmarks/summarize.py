@@ -896,6 +896,31 @@ def _goal_cell(env_id: str, level: float, e: stats.Estimate | None) -> str:
     return ("yes" if met else "no") + f" (IQM >= {least:g}x" + (f", lower end > {low:g}x" if low else "") + ")"
 
 
+def finished(run_dir: Path) -> bool:
+    """A run that stopped at its ``--target-success`` or logged every epoch of its config."""
+    cfg = json.loads((run_dir / "config.json").read_text())
+    return stats.load_run(run_dir).stopped_at is not None or n_epochs(run_dir) >= int(cfg["epochs"])
+
+
+#: Run roots of near-object starts on FetchPickAndPlace-v4 (baselines preset) and their references.
+PNP_NEAR_ROOTS = (("fetchpickandplace", "ddpg-her"), ("fetchpickandplace", "ddpg-her-ebp"),
+                  ("sweeps", "pickandplace-reference-to-half"), ("sweeps", "ranking-near-baselines-pickandplace"))
+
+
+def near_pickandplace(reference: str = "ddpg-her") -> dict[str, Any] | None:
+    """``herrank report``'s summary of near-object starts on FetchPickAndPlace-v4 at the baselines
+    preset against ``reference`` (DDPG+HER's five seeds, or EBP's three), at 0.5; None before a
+    near-start seed has finished."""
+    roots = [RES.joinpath(*p) for p in PNP_NEAR_ROOTS if RES.joinpath(*p).exists()]
+    found = report.discover(roots).get("FetchPickAndPlace-v4", {}) if roots else {}
+    found = {v: [r for r in refs if finished(r.path)] for v, refs in found.items()}
+    if not found.get(reference) or not found.get("ddpg-her-near"):
+        return None
+    s = report.summarize_env("FetchPickAndPlace-v4", {v: found[v] for v in (reference, "ddpg-her-near")},
+                             reference=reference, levels=(0.5,))
+    return s if s["variants"]["ddpg-her-near"]["levels"]["0.5"]["per_seed"] else None
+
+
 def ranking_answer() -> str:
     """docs/ranking.md's answer: every ranking variant measured on Fetch, each with its episode
     ratio against DDPG+HER at the same preset, its interval, and the goal it is held to."""
@@ -966,6 +991,22 @@ def ranking_answer() -> str:
         e = stats.ratio_ci(np.array([b for _, b in got], float), np.array([a for a, _ in got], float)) if len(got) >= 2 else None
         add(f"{name} on top of near starts, a screen", "fast", "FetchPush-v4", f"{len(got)} vs {len(got)} (same seeds)", 0.5, e,
             (seeds(vdir), seeds(fast_ref)))
+    for ref, label in (("ddpg-her", "+ near-object starts (rank-faded)"),
+                       ("ddpg-her-ebp", "+ near-object starts (rank-faded) against EBP")):
+        pnp = near_pickandplace(ref)
+        if pnp is None:
+            continue
+        x = pnp["variants"]["ddpg-her-near"]["levels"]["0.5"]
+        r = x["ratio_vs_reference"]
+        e = None if r is None else stats.Estimate(r["value"], r["low"], r["high"])
+        n = f"{len(x['per_seed'])} vs {len(pnp['variants'][ref]['levels']['0.5']['per_seed'])}"
+        if ref == "ddpg-her":
+            near_dir = RES / "sweeps" / "ranking-near-baselines-pickandplace" / "FetchPickAndPlace-v4" / "ddpg-her-near"
+            add(label, "baselines", "FetchPickAndPlace-v4", n, 0.5, e,
+                (seeds(near_dir), seeds(RES / "fetchpickandplace" / "ddpg-her")))
+        elif e is not None and e.low is not None:
+            rows.append(f"| {label} | baselines | FetchPickAndPlace-v4 | {n} | 0.5 | {e.text('{:.2f}')}x | "
+                        f"{'yes' if e.excludes(1.0) else 'no'} | ahead of EBP: {'yes' if e.low > 1.0 else 'not shown'} | - |")
     nb = screen.get("near_baselines") or {}
     ebp = longest_seeds(RES / "fetchpush" / "ddpg-her-ebp")[0]
     if nb and ebp:
