@@ -1096,7 +1096,7 @@ def headline() -> str:
         port = f"; {stats.Estimate(**hit['port_ratio']).text('{:.1f}')}x the baselines port's time here" if "port_ratio" in hit else ""
         wall = result("fast_wallclock.json")
         reached = [v for v in (wall or {}).get("seeds", {}).values() if v["reached"]]
-        if len(reached) >= 2:
+        if wall is not None and len(reached) >= 2:
             mins = np.array([v["process_s"] / 60 for v in reached], float)
             sb3 = ", ".join(f"{x:.0f}" for x in wall["sb3_steps_per_s"])
             m = stats.iqm_ci(mins)
@@ -1118,12 +1118,12 @@ def headline() -> str:
         if her and rank:
             a, b = runs_of(RES / task, her), runs_of(RES / task, rank)
             h = min(int(r.episodes[-1]) for r in a + b)
-            xa = np.array([r.episodes for r in stats.episodes_to_level(a, level, horizon=h)], float)
+            xa = np.array([q.episodes for q in stats.episodes_to_level(a, level, horizon=h)], float)
             xb = np.array([r.episodes for r in stats.episodes_to_level(b, level, horizon=h)], float)
-            r = stats.ratio_ci(xa, xb)
-            verdict = "excludes 1.0x" if r.excludes(1.0) else "includes 1.0x: no measured effect"
+            rr = stats.ratio_ci(xa, xb)
+            verdict = "excludes 1.0x" if rr.excludes(1.0) else "includes 1.0x: no measured effect"
             rows.append(f"| {env_id} oracle ranking (paper's filter) vs DDPG+HER: episode ratio at {level} | "
-                        f"{len(b)} vs {len(a)} | {r.text('{:.2f}')}x, interval {verdict} | [results](docs/results.md#{anchor}) |")
+                        f"{len(b)} vs {len(a)} | {rr.text('{:.2f}')}x, interval {verdict} | [results](docs/results.md#{anchor}) |")
     f4 = result("figure4", "summary.json")
     if f4 is not None:
         cells, seeds_txt = [], []
