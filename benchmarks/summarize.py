@@ -1117,9 +1117,9 @@ def headline() -> str:
         her, rank = longest_seeds(RES / task / "ddpg-her")[0], longest_seeds(RES / task / "ddpg-her-rank")[0]
         if her and rank:
             a, b = runs_of(RES / task, her), runs_of(RES / task, rank)
-            h = min(int(r.episodes[-1]) for r in a + b)
+            h = min(int(q.episodes[-1]) for q in a + b)
             xa = np.array([q.episodes for q in stats.episodes_to_level(a, level, horizon=h)], float)
-            xb = np.array([r.episodes for r in stats.episodes_to_level(b, level, horizon=h)], float)
+            xb = np.array([q.episodes for q in stats.episodes_to_level(b, level, horizon=h)], float)
             rr = stats.ratio_ci(xa, xb)
             verdict = "excludes 1.0x" if rr.excludes(1.0) else "includes 1.0x: no measured effect"
             rows.append(f"| {env_id} oracle ranking (paper's filter) vs DDPG+HER: episode ratio at {level} | "
