@@ -1116,14 +1116,14 @@ def headline() -> str:
                                          "experience-ranking-on-fetchpickandplace-v4")):
         her, rank = longest_seeds(RES / task / "ddpg-her")[0], longest_seeds(RES / task / "ddpg-her-rank")[0]
         if her and rank:
-            a, b = runs_of(RES / task, her), runs_of(RES / task, rank)
-            h = min(int(q.episodes[-1]) for q in a + b)
-            xa = np.array([q.episodes for q in stats.episodes_to_level(a, level, horizon=h)], float)
-            xb = np.array([q.episodes for q in stats.episodes_to_level(b, level, horizon=h)], float)
+            ra, rb = runs_of(RES / task, her), runs_of(RES / task, rank)
+            h = min(int(q.episodes[-1]) for q in ra + rb)
+            xa = np.array([q.episodes for q in stats.episodes_to_level(ra, level, horizon=h)], float)
+            xb = np.array([q.episodes for q in stats.episodes_to_level(rb, level, horizon=h)], float)
             rr = stats.ratio_ci(xa, xb)
             verdict = "excludes 1.0x" if rr.excludes(1.0) else "includes 1.0x: no measured effect"
             rows.append(f"| {env_id} oracle ranking (paper's filter) vs DDPG+HER: episode ratio at {level} | "
-                        f"{len(b)} vs {len(a)} | {rr.text('{:.2f}')}x, interval {verdict} | [results](docs/results.md#{anchor}) |")
+                        f"{len(rb)} vs {len(ra)} | {rr.text('{:.2f}')}x, interval {verdict} | [results](docs/results.md#{anchor}) |")
     f4 = result("figure4", "summary.json")
     if f4 is not None:
         cells, seeds_txt = [], []
