@@ -47,7 +47,7 @@ def vector_ms(venv: gym.vector.VectorEnv, rng: np.random.Generator, episodes: in
     """Milliseconds per ``venv.step`` over ``episodes`` episodes of 50 steps."""
     total = 0.0
     for _ in range(episodes):
-        venv.reset(seed=[int(s) for s in rng.integers(0, 2**31 - 1, venv.num_envs)])
+        venv.reset(seed=[int(s) for s in rng.integers(0, 2**31 - 1, venv.num_envs)])  # type: ignore[arg-type]  # a list per env is allowed
         tic = time.perf_counter()
         for _ in range(50):
             venv.step(rng.uniform(-1, 1, (venv.num_envs, 4)))

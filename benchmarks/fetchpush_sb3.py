@@ -25,6 +25,7 @@ import argparse
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import gymnasium_robotics
@@ -88,7 +89,7 @@ class EpochEval(BaseCallback):
         succ, rets = [], []
         for _ in range(self.n_test):
             obs, _ = self.test_env.reset(seed=int(self.rng.integers(2**31 - 1)))
-            ret, info = 0.0, {}
+            ret, info = 0.0, dict[str, Any]()
             for _ in range(50):
                 x = venv.normalize_obs(obs) if venv is not None else obs
                 action, _ = self.model.predict(x, deterministic=True)

@@ -20,6 +20,7 @@ import json
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -28,9 +29,9 @@ from herrank.config import TrainConfig
 from herrank.train import Trainer
 
 ENV = "herrank/PointPush-v0"
-SCHEDULE = {"n_cycles": 10, "n_batches": 80, "batch_size": 128, "hidden": 64, "n_test_rollouts": 20,
+SCHEDULE: dict[str, Any] = {"n_cycles": 10, "n_batches": 80, "batch_size": 128, "hidden": 64, "n_test_rollouts": 20,
             "buffer_size": 100_000}
-VARIANTS = {
+VARIANTS: dict[str, dict[str, Any]] = {
     "ddpg-her": {},
     "ddpg-her-rank": {"ranker": "oracle"},
     "ddpg-her-rank0": {"ranker": "oracle", "rank_threshold": 0},

@@ -34,6 +34,7 @@ import tempfile
 import time
 from datetime import datetime
 from pathlib import Path
+from typing import Any
 
 MPI_SHIM = '''"""One-process stand-in for mpi4py (rank 0 of 1)."""
 import numpy as np
@@ -104,7 +105,7 @@ def make(name):
 STAMP = re.compile(r"\[(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d\.\d+)\] epoch is: (\d+), eval success rate is: ([\d.]+)")
 
 
-def run_port(port: Path, epochs: int, seed: int, log: Path) -> dict[str, object]:
+def run_port(port: Path, epochs: int, seed: int, log: Path) -> dict[str, Any]:
     """Run the port's train.py for ``epochs`` epochs on FetchPush; per-epoch wall-clock."""
     with tempfile.TemporaryDirectory() as d:
         shims = Path(d) / "shims"

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import csv
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -33,7 +34,7 @@ def main() -> None:
     assert ranker is not None
     fields = ["run", "epoch", *(f"group_{g}" for g in range(N_GROUPS)), "filtered_frac",
               "final_distance_median_m", "moved_frac"]
-    rows = []
+    rows: list[dict[str, Any]] = []
     for run in args.runs:
         for chunk in sorted((run / "checkpoints" / "buffer").glob("epoch_*.npz")):
             with np.load(chunk) as z:

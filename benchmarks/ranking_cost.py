@@ -15,6 +15,7 @@ import json
 import statistics
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -53,7 +54,7 @@ def main() -> None:
         r["time/train_s"] + r["time/test_s"]
         for d in sorted((RES / "fetchpush" / "ddpg-her").glob("seed*"))
         for r in read_progress(d / "progress.csv"))
-    out: dict[str, object] = {"median_epoch_s_ddpg_her": epoch_s, "sizes": {}}
+    out: dict[str, Any] = {"median_epoch_s_ddpg_her": epoch_s, "sizes": {}}
     for n in (1_000, 10_000, 20_000):
         eps = {"observation": np.zeros((n, T + 1, 25), np.float32),
                "achieved_goal": rng.random((n, T + 1, 3)).astype(np.float32),

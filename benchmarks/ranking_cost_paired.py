@@ -36,6 +36,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -101,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     def med(key: str, on: bool) -> float:
         return float(np.median([r[key] for r in counted if r["on"] is on]))
 
-    summary = {
+    summary: dict[str, Any] = {
         "pairs": len(ratios),
         "epoch_s_on": dict(zip(("median", "q1", "q3"), quartiles(on_s), strict=True)),
         "epoch_s_off": dict(zip(("median", "q1", "q3"), quartiles(off_s), strict=True)),

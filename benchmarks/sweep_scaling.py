@@ -32,6 +32,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 from herrank.logger import read_progress
 
@@ -100,14 +101,14 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.storage_of:
         cfg = json.loads((args.storage_of[0] / "config.json").read_text())
-        out = {"runs": [str(d) for d in args.storage_of], "env_id": cfg["env_id"], "n_cycles": cfg["n_cycles"],
+        info: dict[str, Any] = {"runs": [str(d) for d in args.storage_of], "env_id": cfg["env_id"], "n_cycles": cfg["n_cycles"],
                "rollout_batch_size": cfg["rollout_batch_size"],
                "epochs_logged": [len(read_progress(d / "progress.csv")) for d in args.storage_of],
                **storage(args.storage_of),
                "command": "python benchmarks/sweep_scaling.py --storage-of " + " ".join(map(str, args.storage_of))}
         path = args.out or Path("benchmarks/results/sweep_storage.json")
-        path.write_text(json.dumps(out, indent=1) + "\n")
-        print(json.dumps(out, indent=1))
+        path.write_text(json.dumps(info, indent=1) + "\n")
+        print(json.dumps(info, indent=1))
         return 0
     args.out = args.out or Path("benchmarks/results/sweep_scaling.json")
     tmp = Path(tempfile.mkdtemp(prefix="sweep-scaling-"))

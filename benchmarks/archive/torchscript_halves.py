@@ -14,6 +14,7 @@ Results: ``benchmarks/results/torchscript_halves.json``.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import shlex
 import statistics
@@ -93,8 +94,8 @@ def main() -> None:
                                                    "actor_script_ms", "actor_eager_ms")}
     for _ in range(args.reps):
         for half, f in (("critic", critic), ("actor", actor)):
-            res[f"{half}_script_ms"].append(per_call_ms(lambda f=f: f(compiled)))
-            res[f"{half}_eager_ms"].append(per_call_ms(lambda f=f: f(eager)))
+            res[f"{half}_script_ms"].append(per_call_ms(functools.partial(f, compiled)))
+            res[f"{half}_eager_ms"].append(per_call_ms(functools.partial(f, eager)))
     ratios = {half: [e / s for s, e in zip(res[f"{half}_script_ms"], res[f"{half}_eager_ms"], strict=True)]
               for half in ("critic", "actor")}
     out = {
