@@ -25,6 +25,7 @@ import statistics
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -137,7 +138,7 @@ def compare(args: argparse.Namespace) -> None:
             t.setdefault("inference_batch2", []).append(median_ms(lambda r=r, imgs=imgs: predict(r.model, imgs[:2]), 10) / 2)
             t.setdefault("rank_call_batch2_total", []).append(
                 median_ms(lambda r=r: r.rank(episodes_of(states[:2])), 4) / 2)
-    models = []
+    models: list[dict[str, Any]] = []
     for i, r in enumerate(rankers):
         med = {k: statistics.median(v) for k, v in times[i].items()}
         models.append({"model": str(args.model[i]), "render_quality": r.quality, "view": r.view,

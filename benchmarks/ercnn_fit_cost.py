@@ -17,6 +17,7 @@ import json
 import statistics
 import time
 from pathlib import Path
+from typing import Any
 
 import torch
 from torch import nn
@@ -64,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.reps < 1 or args.threads < 1:
         p.error("--reps and --threads must be >= 1")
     torch.set_num_threads(args.threads)
-    rows = []
+    rows: list[dict[str, Any]] = []
     for preset, cfg in PRESETS.items():
         for task, n_classes in TASK_CLASSES.items():
             secs, cpu, n_params = step_seconds(preset, n_classes, args.reps)

@@ -24,6 +24,7 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -103,7 +104,7 @@ def main() -> None:
     f4 = 4
     episode_raw = buf.capacity * ((T + 1) * (OBS + GOAL) + T * (GOAL + ACT)) * f4
     transition_raw = 1_000_000 * (2 * OBS + 2 * GOAL + GOAL + ACT + 1 + 1) * f4
-    result = {
+    result: dict[str, Any] = {
         "command": "python benchmarks/memory.py"
                    + "".join(f" --from-run {r}" for r in args.from_run)
                    + (f" --door-detector --door-epochs {args.door_epochs} --door-cycles {args.door_cycles}"

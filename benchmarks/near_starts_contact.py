@@ -39,7 +39,7 @@ def moved(env_id: str, p: float, episodes: int, seed: int) -> tuple[int, float]:
             obs, _ = env.reset(seed=seed * 100_000 + ep, options={OPTION_KEY: p})
             reset_s += time.perf_counter() - tic
             start = np.array(obs["achieved_goal"])
-            for _ in range(env.spec.max_episode_steps):  # type: ignore[union-attr]
+            for _ in range(int(env.spec.max_episode_steps)):  # type: ignore[union-attr,arg-type]
                 if rng.random() < 0.3:
                     action = rng.uniform(-1.0, 1.0, 4)
                 else:

@@ -31,6 +31,12 @@ from herrank.rollout import RolloutWorker
 TASKS = ("FetchPush-v4", "FetchPickAndPlace-v4", "FetchSlide-v4")
 
 
+def _concat(parts: list[Episodes]) -> Episodes:
+    """One batch of the episodes of ``parts``, in order."""
+    return Episodes(np.concatenate([p.observation for p in parts]), np.concatenate([p.achieved_goal for p in parts]),
+                    np.concatenate([p.desired_goal for p in parts]), np.concatenate([p.action for p in parts]))
+
+
 def early_episodes(env_id: str, n: int, seed: int) -> Episodes:
     """``n`` episodes from a fresh (untrained) agent with exploration, as in epoch 1."""
     torch.manual_seed(seed)
@@ -46,8 +52,7 @@ def early_episodes(env_id: str, n: int, seed: int) -> Episodes:
         ep, _ = worker.generate(agent, True, rng)
         parts.append(ep)
     venv.close()
-    return Episodes(*(np.concatenate([getattr(p, f) for p in parts])
-                      for f in ("observation", "achieved_goal", "desired_goal", "action")))
+    return _concat(parts)
 
 
 def run_episodes(run_dir: Path, epochs: int) -> Episodes:
@@ -56,8 +61,7 @@ def run_episodes(run_dir: Path, epochs: int) -> Episodes:
     for e in range(1, epochs + 1):
         with np.load(run_dir / "checkpoints" / "buffer" / f"epoch_{e:05d}.npz") as z:
             parts.append(Episodes(z["observation"], z["achieved_goal"], z["desired_goal"], z["action"]))
-    return Episodes(*(np.concatenate([getattr(p, f) for p in parts])
-                      for f in ("observation", "achieved_goal", "desired_goal", "action")))
+    return _concat(parts)
 
 
 def stats(ep: Episodes) -> dict[str, object]:

@@ -120,8 +120,8 @@ def main(argv: list[str] | None = None) -> int:
             entry["rank_cpu_s_median"] = float(np.median(per[s]["rank_cpu_s"]))
             entry["cpu_share"] = (entry["rank_s_median"] + entry["rank_cpu_s_median"]) / none_med
         if s != "none":
-            r = ratio_ci(walls, none)
-            entry["added_share"] = {"value": r.value - 1, "low": r.low - 1, "high": r.high - 1}
+            rc = ratio_ci(walls, none)
+            entry["added_share"] = {"value": rc.value - 1, "low": rc.low - 1, "high": rc.high - 1}
             for key in ("agreement", "balanced_agreement"):
                 entry[f"{key}_median"] = float(np.median(per[s][key])) if per[s][key] else None
         summary[s] = entry

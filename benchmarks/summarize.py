@@ -219,13 +219,13 @@ def fetchpush() -> str:
                      "curves per step and per second in [peers.png](../benchmarks/results/fetchpush/peers.png) |")
     sb3 = seeds(base / "sb3-ddpg-her")
     if sb3:
-        r = read_progress(sb3[0] / "progress.csv")
-        best = max(x["test/success_rate"] for x in r)
-        lines.append(f"| earlier SB3 peer (tau 0.05 per step, no normaliser), seed 0 | {len(r)} evaluations up to "
-                     f"{int(r[-1]['env_steps']):,} steps; best test success {best:.2f}, last "
-                     f"{r[-1]['test/success_rate']:.2f} |")
-        k = min(len(r), len(med))
-        lines.append(f"| herrank `ddpg-her` median at the same {int(r[k - 1]['env_steps']):,} steps | {med[k - 1]:.2f} |")
+        log = read_progress(sb3[0] / "progress.csv")
+        best = max(x["test/success_rate"] for x in log)
+        lines.append(f"| earlier SB3 peer (tau 0.05 per step, no normaliser), seed 0 | {len(log)} evaluations up to "
+                     f"{int(log[-1]['env_steps']):,} steps; best test success {best:.2f}, last "
+                     f"{log[-1]['test/success_rate']:.2f} |")
+        k = min(len(log), len(med))
+        lines.append(f"| herrank `ddpg-her` median at the same {int(log[k - 1]['env_steps']):,} steps | {med[k - 1]:.2f} |")
     present = [(v, f"`{v}`") for v in ("ddpg-her", "ddpg-her-flush", "ddpg-her-xavier") if seeds(base / v)]
     lines += ["", per_seed_table(base, present, (0.5, 0.9))]
     groups = {"ddpg-her": done, "ddpg-her-flush": fl, "pooled": done + fl, "ddpg-her-xavier": xav, "ddpg-her-bf16": bf}
@@ -1074,7 +1074,7 @@ def headline() -> str:
     if "episode_ratio" in nb:
         e = stats.Estimate(**nb["episode_ratio"])
         least, low = RANKING_GOALS[("FetchPush-v4", 0.9)]
-        met = e.value >= least and e.low > low
+        met = e.value >= least and (low is None or (e.low is not None and e.low > low))
         rows.append(f"| FetchPush-v4 ranking that pays: near-object starts faded by the oracle's groups vs DDPG+HER, "
                     f"the paper's own setting (`baselines`): episode ratio at 0.9 | {sum(nb['finished'])} vs "
                     f"{len(nb['baselines_episodes'])} | {e.text('{:.2f}')}x; {stats.Estimate(**nb['episodes_iqm']).text()} "

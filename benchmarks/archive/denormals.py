@@ -101,7 +101,7 @@ def main() -> None:
                 a.load_state_dict(copy.deepcopy(tr.agent.state_dict()))  # Adam state is not copied otherwise
                 agents[flush] = a
             # the same batches for both learners: sampled once from the run's buffer
-            batches = [tr.agent.prepare(tr._sample()) for _ in range(40)]
+            batches = [tr.agent.prepare(tr.sampler.sample(tr.cfg.batch_size, tr.rng)) for _ in range(40)]
             res: dict[str, list[float]] = {k: [] for k in ("critic_adam_ieee_ms", "critic_adam_flush_ms",
                                                            "actor_adam_ieee_ms", "actor_adam_flush_ms",
                                                            "update_ieee_ms", "update_flush_ms")}
@@ -111,7 +111,7 @@ def main() -> None:
                     res[f"actor_adam_{tag}_ms"].append(adam_ms(tr.agent.actor_opt, flush))
                     it = iter(batches)
                     tic = time.perf_counter()
-                    agents[flush].update_batches(40, lambda it=it: next(it))
+                    agents[flush].update_batches(40, it.__next__)
                     res[f"update_{tag}_ms"].append(1e3 * (time.perf_counter() - tic) / 40)
             after = {("flush" if f else "ieee"): denormal_counts(a) for f, a in agents.items()}
         finally:

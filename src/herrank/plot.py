@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections import defaultdict
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,7 @@ from herrank.errors import UsageError
 from herrank.logger import read_progress
 
 
-def load_curves(run_dirs: list[str | Path], metric: str = "test/success_rate"
+def load_curves(run_dirs: Sequence[str | Path], metric: str = "test/success_rate"
                 ) -> dict[str, list[tuple[np.ndarray, np.ndarray]]]:
     """Group runs by their config's variant label: ``{label: [(episodes, metric), ...]}``."""
     groups: dict[str, list[tuple[np.ndarray, np.ndarray]]] = defaultdict(list)
@@ -37,7 +38,7 @@ def aggregate(curves: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, 
     return x, np.median(y, 0), np.percentile(y, 25, axis=0), np.percentile(y, 75, axis=0)
 
 
-def plot_runs(run_dirs: list[str | Path], out: str | Path, metric: str = "test/success_rate",
+def plot_runs(run_dirs: Sequence[str | Path], out: str | Path, metric: str = "test/success_rate",
               title: str | None = None, smooth: int = 1) -> Path:
     """Write a PNG of ``metric`` against episodes; one line (median) and band (IQR) per variant."""
     import matplotlib
