@@ -289,6 +289,9 @@ def near_pickandplace() -> str | None:
         e = stats.Estimate(r["value"], r["low"], r["high"])
         return f"{e.text('{:.2f}')}x ({'excludes' if e.excludes(1.0) else 'includes'} 1.0x)"
 
+    def iqm(d: dict[str, Any]) -> str:
+        return f"{d['value']:,.0f} (one seed)" if d["low"] is None else stats.Estimate(**d).text()
+
     rows = ["| variant | seeds | episodes to 0.5, per seed | IQM [95 % CI] | ratio vs DDPG+HER | ratio vs EBP |",
             "|---|---|---|---|---|---|"]
     near = s["ddpg-her"]["variants"]["ddpg-her-near"]["levels"]["0.5"]
@@ -297,10 +300,10 @@ def near_pickandplace() -> str | None:
             continue
         x = sm["variants"][v]["levels"]["0.5"]
         rows.append(f"| {sm['variants'][v]['name']} | {len(x['per_seed'])} | {per(x)} | "
-                    f"{stats.Estimate(**x['iqm']).text()} | - | - |")
+                    f"{iqm(x['iqm'])} | - | - |")
     vs_ebp = "-" if s["ddpg-her-ebp"] is None else ratio(s["ddpg-her-ebp"]["variants"]["ddpg-her-near"]["levels"]["0.5"])
     rows.append(f"| + near-object starts (rank-faded) | {len(near['per_seed'])} | {per(near)} | "
-                f"{stats.Estimate(**near['iqm']).text()} | {ratio(near)} | {vs_ebp} |")
+                f"{iqm(near['iqm'])} | {ratio(near)} | {vs_ebp} |")
     return ("On FetchPickAndPlace-v4 in the same setting (`herrank sweep specs/ranking-near-baselines-pickandplace.toml "
             "--out runs/ranking`, each seed stopping at a 5-epoch mean test success of 0.5, the level of the paper's "
             "PickAndPlace claim of a third of the episodes), against DDPG+HER (the three committed 200-epoch seeds and "

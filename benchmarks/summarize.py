@@ -1081,6 +1081,17 @@ def headline() -> str:
                     f"episodes against {stats.Estimate(**nb['baselines_iqm']).text()}; "
                     f"{'meets' if met else 'misses'} the paper's 2x (IQM >= {least:g}x, lower end > {low:g}x) "
                     f"| [ranking](docs/ranking.md#the-answer) |")
+        pnp = near_pickandplace()
+        pn = None if pnp is None else pnp["variants"]["ddpg-her-near"]["levels"]["0.5"]
+        if pnp is not None and pn is not None and pn["ratio_vs_reference"] and pn["ratio_vs_reference"]["low"] is not None:
+            r, ref = pn["ratio_vs_reference"], pnp["variants"]["ddpg-her"]["levels"]["0.5"]
+            e = stats.Estimate(r["value"], r["low"], r["high"])
+            least3 = RANKING_GOALS[("FetchPickAndPlace-v4", 0.5)][0]
+            rows.append(f"| FetchPickAndPlace-v4 near-object starts faded by the oracle's groups vs DDPG+HER (`baselines`): "
+                        f"episode ratio at 0.5 | {len(pn['per_seed'])} vs {len(ref['per_seed'])} | {e.text('{:.2f}')}x; "
+                        f"{stats.Estimate(**pn['iqm']).text()} episodes against {stats.Estimate(**ref['iqm']).text()}; "
+                        f"{'meets' if e.value >= least3 else 'misses'} the paper's 3x (IQM >= {least3:g}x) "
+                        f"| [ranking](docs/ranking.md#the-answer) |")
     elif near is not None:
         a, b, e, cap = near
         rows.append(f"| FetchPush-v4 ranking that pays: near-object starts faded by the oracle's groups vs the same "
