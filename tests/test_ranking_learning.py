@@ -71,7 +71,9 @@ def test_the_schedule_is_the_benchmarks() -> None:
 
     src = (Path(__file__).resolve().parent.parent / "benchmarks" / "pointpush_ranking.py").read_text()
     tree = ast.parse(src)
-    values = {t.id: ast.literal_eval(node.value) for node in tree.body if isinstance(node, ast.Assign)
-              for t in node.targets if isinstance(t, ast.Name) and t.id in ("SCHEDULE", "VARIANTS", "ENV")}
+    assigned = [(t, node.value) for node in tree.body if isinstance(node, ast.Assign) for t in node.targets]
+    assigned += [(node.target, node.value) for node in tree.body if isinstance(node, ast.AnnAssign) and node.value]
+    values = {t.id: ast.literal_eval(v) for t, v in assigned
+              if isinstance(t, ast.Name) and t.id in ("SCHEDULE", "VARIANTS", "ENV")}
     assert values["SCHEDULE"] == SCHEDULE and values["ENV"] == ENV
     assert all(values["VARIANTS"][v] == VARIANTS[v] for v in VARIANTS)
