@@ -25,6 +25,7 @@ from sb3_peer import SB3_TAU
 from herrank import report, stats
 from herrank.logger import read_progress
 from herrank.plot import plot_runs
+from herrank.sweep import run_done
 
 ROOT = Path(__file__).resolve().parent.parent
 RES = ROOT / "benchmarks" / "results"
@@ -896,12 +897,6 @@ def _goal_cell(env_id: str, level: float, e: stats.Estimate | None) -> str:
     return ("yes" if met else "no") + f" (IQM >= {least:g}x" + (f", lower end > {low:g}x" if low else "") + ")"
 
 
-def finished(run_dir: Path) -> bool:
-    """A run that stopped at its ``--target-success`` or logged every epoch of its config."""
-    cfg = json.loads((run_dir / "config.json").read_text())
-    return stats.load_run(run_dir).stopped_at is not None or n_epochs(run_dir) >= int(cfg["epochs"])
-
-
 #: Run roots of near-object starts on FetchPickAndPlace-v4 (baselines preset) and their references.
 PNP_NEAR_ROOTS = (("fetchpickandplace", "ddpg-her"), ("fetchpickandplace", "ddpg-her-ebp"),
                   ("sweeps", "pickandplace-reference-to-half"), ("sweeps", "ranking-near-baselines-pickandplace"))
@@ -913,7 +908,8 @@ def near_pickandplace(reference: str = "ddpg-her") -> dict[str, Any] | None:
     near-start seed has finished."""
     roots = [RES.joinpath(*p) for p in PNP_NEAR_ROOTS if RES.joinpath(*p).exists()]
     found = report.discover(roots).get("FetchPickAndPlace-v4", {}) if roots else {}
-    found = {v: [r for r in refs if finished(r.path)] for v, refs in found.items()}
+    found = {v: [r for r in refs if run_done(r.path, int(json.loads((r.path / "config.json").read_text())["epochs"]))]
+             for v, refs in found.items()}
     if not found.get(reference) or not found.get("ddpg-her-near"):
         return None
     s = report.summarize_env("FetchPickAndPlace-v4", {v: found[v] for v in (reference, "ddpg-her-near")},
@@ -935,6 +931,11 @@ def ranking_answer() -> str:
              for d in dirs for r in read_progress(d / "progress.csv")
              if "time/rank_s" in r and "time/sample_s" in r and float(r.get("time/train_s") or 0) > 0]
         return float(np.median(x)) if x else None
+
+    def add_vs_ebp(env_id: str, n: str, level: float | str, e: stats.Estimate) -> None:
+        rows.append(f"| + near-object starts (rank-faded) against EBP | baselines | {env_id} | {n} | {level} | "
+                    f"{e.text('{:.2f}')}x | {'yes' if e.excludes(1.0) else 'no'} | "
+                    f"ahead of EBP: {'yes' if e.low is not None and e.low > 1.0 else 'not shown'} | - |")
 
     def add(name: str, preset: str, env_id: str, n: str, level: float, e: stats.Estimate | None,
             cost: tuple[list[Path], list[Path]] = ([], [])) -> None:
@@ -991,8 +992,7 @@ def ranking_answer() -> str:
         e = stats.ratio_ci(np.array([b for _, b in got], float), np.array([a for a, _ in got], float)) if len(got) >= 2 else None
         add(f"{name} on top of near starts, a screen", "fast", "FetchPush-v4", f"{len(got)} vs {len(got)} (same seeds)", 0.5, e,
             (seeds(vdir), seeds(fast_ref)))
-    for ref, label in (("ddpg-her", "+ near-object starts (rank-faded)"),
-                       ("ddpg-her-ebp", "+ near-object starts (rank-faded) against EBP")):
+    for ref in ("ddpg-her", "ddpg-her-ebp"):
         pnp = near_pickandplace(ref)
         if pnp is None:
             continue
@@ -1002,11 +1002,10 @@ def ranking_answer() -> str:
         n = f"{len(x['per_seed'])} vs {len(pnp['variants'][ref]['levels']['0.5']['per_seed'])}"
         if ref == "ddpg-her":
             near_dir = RES / "sweeps" / "ranking-near-baselines-pickandplace" / "FetchPickAndPlace-v4" / "ddpg-her-near"
-            add(label, "baselines", "FetchPickAndPlace-v4", n, 0.5, e,
+            add("+ near-object starts (rank-faded)", "baselines", "FetchPickAndPlace-v4", n, 0.5, e,
                 (seeds(near_dir), seeds(RES / "fetchpickandplace" / "ddpg-her")))
         elif e is not None and e.low is not None:
-            rows.append(f"| {label} | baselines | FetchPickAndPlace-v4 | {n} | 0.5 | {e.text('{:.2f}')}x | "
-                        f"{'yes' if e.excludes(1.0) else 'no'} | ahead of EBP: {'yes' if e.low > 1.0 else 'not shown'} | - |")
+            add_vs_ebp("FetchPickAndPlace-v4", n, 0.5, e)
     nb = screen.get("near_baselines") or {}
     ebp = longest_seeds(RES / "fetchpush" / "ddpg-her-ebp")[0]
     if nb and ebp:
@@ -1016,9 +1015,7 @@ def ranking_answer() -> str:
             if len(done) >= 2:
                 xe = np.array([r.episodes for r in stats.episodes_to_level(ebp_runs, float(lv), horizon=nb["horizon"])], float)
                 e = stats.ratio_ci(xe, np.array(done, float))
-                rows.append(f"| + near-object starts (rank-faded) against EBP | baselines | FetchPush-v4 | "
-                            f"{len(done)} vs {len(xe)} | {lv} | {e.text('{:.2f}')}x | {'yes' if e.excludes(1.0) else 'no'} | "
-                            "ahead of EBP: " + ("yes" if e.low > 1.0 else "not shown") + " | - |")
+                add_vs_ebp("FetchPush-v4", f"{len(done)} vs {len(xe)}", lv, e)
     measured = {v for v, _ in RANK_VARIANTS if seeds(RES / "fetchpush" / v)}
     missing = [f"`{v}`" for v in ("ddpg-her-transition-filter", "ddpg-her-goal-filter", "ddpg-her-rank0", "ddpg-her-soft",
                                   "ddpg-her-rank-ebp") if v not in measured]
