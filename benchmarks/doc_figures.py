@@ -227,6 +227,38 @@ def rl_cost() -> str:
             + "\n".join(rows) + "\n")
 
 
+def paired_cost() -> str:
+    """The background ER-CNN ranker's added share of an epoch from paired epochs of one run
+    (``ercnn/<task>/cost_paired.json``, ``benchmarks/ranking_cost_paired.py``)."""
+    rows = ["| task | model (view, render, image -> input) | pairs | epoch off (s), median [IQR] | epoch on (s), median [IQR] "
+            "| added share, IQM [95 % CI] | under 2 % (upper end of the interval) | on the learner's path | ranker CPU (s / epoch) "
+            "| 1-minute load after |", "|---|---|---|---|---|---|---|---|---|---|"]
+    notes = []
+    for task in ("door", "fetchpush"):
+        d = _json(f"ercnn/{task}/cost_paired.json")
+        if d is None:
+            continue
+        m, sm = d.get("model_info", {}), d["summary"]
+        add, off, on = sm["added_share"], sm["epoch_s_off"], sm["epoch_s_on"]
+        desc = (f"{m['view']}, {m['render_quality']}, {m['image_size']} -> {m['input_size']} px" if m else Path(d["model"]).parent.name)
+        rows.append(f"| {task} | {desc} | {sm['pairs']} | {off['median']:.2f} [{off['q1']:.2f}, {off['q3']:.2f}] | "
+                    f"{on['median']:.2f} [{on['q1']:.2f}, {on['q3']:.2f}] | {100 * add['iqm']:+.2f} % "
+                    f"[{100 * add['low']:+.2f}, {100 * add['high']:+.2f}] | {'yes' if add['high'] < 0.02 else 'no'} | "
+                    f"{100 * sm['on_path_share']:.2f} % | {sm['rank_cpu_s_on_median']:.2f} | {d['load_1min_after']:.1f} |")
+        notes.append(f"`{d['command']}` ({d['blocks']} ABBA blocks after {d['warmup']} warm-up epochs, {d['n_cycles']} cycles "
+                     f"an epoch, ranker priority {d['ranker_priority']}"
+                     + (f"; model: {m['note']}" if m.get("note") else "") + ")")
+    if not notes:
+        return ("Not run yet on an otherwise idle host: `python benchmarks/ranking_cost_paired.py --task door|fetchpush "
+                "--model MODEL`.\n")
+    return ("Measured by " + "; ".join(notes) + ". One `--rank-async` trainer on both cores (`--parallel-update "
+            "--vector-mode episodes`, one torch thread a process), nothing else running; the CNN ranker is switched on "
+            "and off between adjacent epochs (off: the oracle ranks in the learner's process). Added share = IQM over "
+            "pairs of (epoch on / epoch off) - 1, with a 95 % stratified-bootstrap interval (rliable); on the learner's "
+            "path = the median on-epoch `time/rank_s` (which includes `time/rank_wait_s`) less the off-epoch one, over "
+            "the median off epoch:\n\n" + "\n".join(rows) + "\n")
+
+
 def startup() -> str:
     """The learner's set-up with and without the dynamo wrappers (``startup.json``)."""
     d = _json("startup.json")
@@ -375,7 +407,7 @@ BLOCKS = (("throughput.md", "denormal-figures", denormal_figures), ("throughput.
           ("throughput.md", "env-step-figures", env_step_figures), ("throughput.md", "actor-rounding", actor_rounding),
           ("throughput.md", "bf16-figures", bf16_figures), ("throughput.md", "cost-breakdown", cost_breakdown),
           ("throughput.md", "startup", startup), ("ercnn.md", "fit-cost", fit_cost), ("ercnn.md", "render-cost", render_cost),
-          ("ercnn.md", "rl-cost", rl_cost),
+          ("ercnn.md", "rl-cost", rl_cost), ("ercnn.md", "paired-cost", paired_cost),
           ("handle.md", "handle-rule150", handle_rule150), ("ranking.md", "near-starts", near_starts))
 
 

@@ -59,6 +59,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--n-cycles", type=int, default=0, help="cycles per epoch (0: the preset's)")
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--model-note", default="",
+                    help="what the model is, for the docs (the cost depends on its architecture, views, render and "
+                         "input size, not on its weights)")
     args = ap.parse_args(argv)
     if not Path(args.model).is_file():
         ap.error(f"no model at {args.model}")
@@ -112,7 +115,13 @@ def main(argv: list[str] | None = None) -> int:
         "rank_wait_s_on_median": med("rank_wait_s", True),
         "rank_cpu_s_on_median": med("rank_cpu_s", True),
     }
-    result = {"task": args.task, "env": env, "model": args.model, "n_cycles": cfg.n_cycles, "seed": args.seed,
+    from herrank.vision.ranker import CNNRanker
+
+    probe = CNNRanker(args.model, env)
+    model = {"path": args.model, "note": args.model_note, "view": probe.view, "render_quality": probe.quality,
+             "image_size": probe.image_size, "input_size": probe.input_size}
+    probe.close()
+    result = {"task": args.task, "env": env, "model": args.model, "model_info": model, "n_cycles": cfg.n_cycles, "seed": args.seed,
               "blocks": args.blocks, "warmup": args.warmup, "ranker_priority": "idle" if IDLE_BY_DEFAULT else "normal",
               "load_1min_after": os.getloadavg()[0], "epochs": rows, "summary": summary,
               "command": "python benchmarks/ranking_cost_paired.py " + " ".join(argv if argv is not None else sys.argv[1:])

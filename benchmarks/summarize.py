@@ -917,6 +917,24 @@ def near_pickandplace(reference: str = "ddpg-her") -> dict[str, Any] | None:
     return s if s["variants"]["ddpg-her-near"]["levels"]["0.5"]["per_seed"] else None
 
 
+def filter_confirm() -> dict[str, Any] | None:
+    """``herrank report``'s summary of the authors' transition filter on top of near starts
+    (the `fast` flags) against `nstep3-near` on the seeds both have finished, at 0.5 and 0.9
+    (specs/fast-near-push.toml); None before two seeds of each have finished."""
+    root = RES / "sweeps" / "fast-near-push"
+    found = report.discover([root]).get("FetchPush-v4", {}) if root.exists() else {}
+    done = {v: {r.seed: r for r in refs if run_done(r.path, int(json.loads((r.path / "config.json").read_text())["epochs"]),
+                                                   0.9)}
+            for v, refs in found.items()}
+    a, b = done.get("nstep3-near", {}), done.get("fast-transition-filter", {})
+    both = sorted(set(a) & set(b))
+    if len(both) < 2:
+        return None
+    return report.summarize_env("FetchPush-v4", {"nstep3-near": [a[k] for k in both],
+                                                 "fast-transition-filter": [b[k] for k in both]},
+                                reference="nstep3-near", levels=(0.5, 0.9), longest_only=False)
+
+
 def ranking_answer() -> str:
     """docs/ranking.md's answer: every ranking variant measured on Fetch, each with its episode
     ratio against DDPG+HER at the same preset, its interval, and the goal it is held to."""
@@ -992,6 +1010,16 @@ def ranking_answer() -> str:
         e = stats.ratio_ci(np.array([b for _, b in got], float), np.array([a for a, _ in got], float)) if len(got) >= 2 else None
         add(f"{name} on top of near starts, a screen", "fast", "FetchPush-v4", f"{len(got)} vs {len(got)} (same seeds)", 0.5, e,
             (seeds(vdir), seeds(fast_ref)))
+    conf = filter_confirm()
+    if conf is not None:
+        v = conf["variants"]["fast-transition-filter"]
+        for lv, x in v["levels"].items():
+            r = x["ratio_vs_reference"]
+            e = None if r is None else stats.Estimate(r["value"], r["low"], r["high"])
+            add("+ the authors' transition filter on top of near starts", "fast", "FetchPush-v4",
+                f"{len(v['seeds'])} vs {len(v['seeds'])} (same seeds)", float(lv), e,
+                ([RES / "sweeps" / "fast-near-push" / "FetchPush-v4" / "fast-transition-filter" / f"seed{k}" for k in v["seeds"]],
+                 [fast_ref / f"seed{k}" for k in v["seeds"]]))
     for ref in ("ddpg-her", "ddpg-her-ebp"):
         pnp = near_pickandplace(ref)
         if pnp is None:
@@ -1132,6 +1160,16 @@ def headline() -> str:
             verdict = "excludes 1.0x" if rr.excludes(1.0) else "includes 1.0x: no measured effect"
             rows.append(f"| {env_id} oracle ranking (paper's filter) vs DDPG+HER: episode ratio at {level} | "
                         f"{len(rb)} vs {len(ra)} | {rr.text('{:.2f}')}x, interval {verdict} | [results](docs/results.md#{anchor}) |")
+    conf = filter_confirm()
+    if conf is not None:
+        v = conf["variants"]["fast-transition-filter"]
+        r = v["levels"]["0.9"]["ratio_vs_reference"]
+        if r is not None and r["low"] is not None:
+            e = stats.Estimate(r["value"], r["low"], r["high"])
+            verdict = "excludes 1.0x" if e.excludes(1.0) else "includes 1.0x: no measured effect"
+            rows.append(f"| FetchPush-v4 the authors' released transition filter on top of near starts (`fast`) vs `fast` "
+                        f"alone, same seeds: episode ratio at 0.9 | {len(v['seeds'])} vs {len(v['seeds'])} | "
+                        f"{e.text('{:.2f}')}x, interval {verdict} | [ranking](docs/ranking.md#what-the-authors-ran-and-goal-level-ranking) |")
     f4 = result("figure4", "summary.json")
     if f4 is not None:
         cells, seeds_txt = [], []
