@@ -32,6 +32,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import sys
 import tempfile
 import time
@@ -124,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
     result = {"task": args.task, "env": env, "model": args.model, "model_info": model, "n_cycles": cfg.n_cycles, "seed": args.seed,
               "blocks": args.blocks, "warmup": args.warmup, "ranker_priority": "idle" if IDLE_BY_DEFAULT else "normal",
               "load_1min_after": os.getloadavg()[0], "epochs": rows, "summary": summary,
-              "command": "python benchmarks/ranking_cost_paired.py " + " ".join(argv if argv is not None else sys.argv[1:])
+              "command": "python benchmarks/ranking_cost_paired.py " + shlex.join(argv if argv is not None else sys.argv[1:])
               + ("" if args.out else f" --out {out}")}
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=1) + "\n")
