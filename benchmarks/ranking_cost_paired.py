@@ -80,6 +80,9 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         tr = Trainer(cfg, Path(tmp) / "run", progress=False, tensorboard=False)
         background, cnn = tr.background, tr.monitor
+        model = {"path": args.model, "note": args.model_note, "view": getattr(cnn, "view", "scene"),
+                 "render_quality": getattr(cnn, "quality", None), "image_size": getattr(cnn, "image_size", None),
+                 "input_size": getattr(cnn, "input_size", None)}
         try:
             for epoch, on in enumerate(order):
                 # every pending group is taken at an epoch's end, so switching here is clean
@@ -116,12 +119,6 @@ def main(argv: list[str] | None = None) -> int:
         "rank_wait_s_on_median": med("rank_wait_s", True),
         "rank_cpu_s_on_median": med("rank_cpu_s", True),
     }
-    from herrank.vision.ranker import CNNRanker
-
-    probe = CNNRanker(args.model, env)
-    model = {"path": args.model, "note": args.model_note, "view": probe.view, "render_quality": probe.quality,
-             "image_size": probe.image_size, "input_size": probe.input_size}
-    probe.close()
     result = {"task": args.task, "env": env, "model": args.model, "model_info": model, "n_cycles": cfg.n_cycles, "seed": args.seed,
               "blocks": args.blocks, "warmup": args.warmup, "ranker_priority": "idle" if IDLE_BY_DEFAULT else "normal",
               "load_1min_after": os.getloadavg()[0], "epochs": rows, "summary": summary,

@@ -897,6 +897,16 @@ def _goal_cell(env_id: str, level: float, e: stats.Estimate | None) -> str:
     return ("yes" if met else "no") + f" (IQM >= {least:g}x" + (f", lower end > {low:g}x" if low else "") + ")"
 
 
+def finished(run_dir: Path, target: float = 0.0) -> bool:
+    """``herrank.sweep.run_done`` at the run's own configured epochs."""
+    return run_done(run_dir, int(json.loads((run_dir / "config.json").read_text())["epochs"]), target)
+
+
+def ratio_estimate(r: dict[str, Any] | None) -> stats.Estimate | None:
+    """A ``herrank report`` ratio (``ratio_vs_reference``) as an :class:`~herrank.stats.Estimate`."""
+    return None if r is None else stats.Estimate(r["value"], r["low"], r["high"])
+
+
 #: Run roots of near-object starts on FetchPickAndPlace-v4 (baselines preset) and their references.
 PNP_NEAR_ROOTS = (("fetchpickandplace", "ddpg-her"), ("fetchpickandplace", "ddpg-her-ebp"),
                   ("sweeps", "pickandplace-reference-to-half"), ("sweeps", "ranking-near-baselines-pickandplace"))
@@ -908,8 +918,7 @@ def near_pickandplace(reference: str = "ddpg-her") -> dict[str, Any] | None:
     near-start seed has finished."""
     roots = [RES.joinpath(*p) for p in PNP_NEAR_ROOTS if RES.joinpath(*p).exists()]
     found = report.discover(roots).get("FetchPickAndPlace-v4", {}) if roots else {}
-    found = {v: [r for r in refs if run_done(r.path, int(json.loads((r.path / "config.json").read_text())["epochs"]))]
-             for v, refs in found.items()}
+    found = {v: [r for r in refs if finished(r.path)] for v, refs in found.items()}
     if not found.get(reference) or not found.get("ddpg-her-near"):
         return None
     s = report.summarize_env("FetchPickAndPlace-v4", {v: found[v] for v in (reference, "ddpg-her-near")},
@@ -923,9 +932,7 @@ def filter_confirm() -> dict[str, Any] | None:
     (specs/fast-near-push.toml); None before two seeds of each have finished."""
     root = RES / "sweeps" / "fast-near-push"
     found = report.discover([root]).get("FetchPush-v4", {}) if root.exists() else {}
-    done = {v: {r.seed: r for r in refs if run_done(r.path, int(json.loads((r.path / "config.json").read_text())["epochs"]),
-                                                   0.9)}
-            for v, refs in found.items()}
+    done = {v: {r.seed: r for r in refs if finished(r.path, 0.9)} for v, refs in found.items()}
     a, b = done.get("nstep3-near", {}), done.get("fast-transition-filter", {})
     both = sorted(set(a) & set(b))
     if len(both) < 2:
@@ -976,7 +983,7 @@ def ranking_answer() -> str:
                 continue
             for lv, x in d["levels"].items():
                 r = x["ratio_vs_reference"]
-                e = None if r is None else stats.Estimate(r["value"], r["low"], r["high"])
+                e = ratio_estimate(r)
                 add(d["name"], "baselines", env_id, f"{len(d['seeds'])} vs {len(sm['variants']['ddpg-her']['seeds'])}",
                     float(lv), e, ([r.path for r in refs[v]], [r.path for r in refs["ddpg-her"]]))
     screen = result("screen", "screen.json") or {}
@@ -1015,7 +1022,7 @@ def ranking_answer() -> str:
         v = conf["variants"]["fast-transition-filter"]
         for lv, x in v["levels"].items():
             r = x["ratio_vs_reference"]
-            e = None if r is None else stats.Estimate(r["value"], r["low"], r["high"])
+            e = ratio_estimate(r)
             add("+ the authors' transition filter on top of near starts", "fast", "FetchPush-v4",
                 f"{len(v['seeds'])} vs {len(v['seeds'])} (same seeds)", float(lv), e,
                 ([RES / "sweeps" / "fast-near-push" / "FetchPush-v4" / "fast-transition-filter" / f"seed{k}" for k in v["seeds"]],
@@ -1026,7 +1033,7 @@ def ranking_answer() -> str:
             continue
         x = pnp["variants"]["ddpg-her-near"]["levels"]["0.5"]
         r = x["ratio_vs_reference"]
-        e = None if r is None else stats.Estimate(r["value"], r["low"], r["high"])
+        e = ratio_estimate(r)
         n = f"{len(x['per_seed'])} vs {len(pnp['variants'][ref]['levels']['0.5']['per_seed'])}"
         if ref == "ddpg-her":
             near_dir = RES / "sweeps" / "ranking-near-baselines-pickandplace" / "FetchPickAndPlace-v4" / "ddpg-her-near"
@@ -1163,13 +1170,12 @@ def headline() -> str:
     conf = filter_confirm()
     if conf is not None:
         v = conf["variants"]["fast-transition-filter"]
-        r = v["levels"]["0.9"]["ratio_vs_reference"]
-        if r is not None and r["low"] is not None:
-            e = stats.Estimate(r["value"], r["low"], r["high"])
-            verdict = "excludes 1.0x" if e.excludes(1.0) else "includes 1.0x: no measured effect"
+        fe = ratio_estimate(v["levels"]["0.9"]["ratio_vs_reference"])
+        if fe is not None and fe.low is not None:
+            verdict = "excludes 1.0x" if fe.excludes(1.0) else "includes 1.0x: no measured effect"
             rows.append(f"| FetchPush-v4 the authors' released transition filter on top of near starts (`fast`) vs `fast` "
                         f"alone, same seeds: episode ratio at 0.9 | {len(v['seeds'])} vs {len(v['seeds'])} | "
-                        f"{e.text('{:.2f}')}x, interval {verdict} | [ranking](docs/ranking.md#what-the-authors-ran-and-goal-level-ranking) |")
+                        f"{fe.text('{:.2f}')}x, interval {verdict} | [ranking](docs/ranking.md#what-the-authors-ran-and-goal-level-ranking) |")
     f4 = result("figure4", "summary.json")
     if f4 is not None:
         cells, seeds_txt = [], []
