@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 
 from herrank.cli import main
-from herrank.envs.assist import FETCH_RADIUS, INFO_KEY, OPTION_KEY
+from herrank.envs.assist import (
+    FETCH_RADIUS,
+    GRASP_INFO_KEY,
+    GRASP_LIFT,
+    GRASP_OPTION_KEY,
+    INFO_KEY,
+    OPTION_KEY,
+)
 from herrank.envs.make import make_env_fns
 
 FETCH_OBJECT_TASKS = ("FetchPush-v4", "FetchSlide-v4", "FetchPickAndPlace-v4")
@@ -65,6 +72,45 @@ def test_fetch_start_is_beside_the_object_which_does_not_move(env_id: str) -> No
         helped.close()
 
 
+def test_grasped_start_holds_the_object_and_a_closed_lift_carries_it() -> None:
+    stock, helped = _pair("FetchPickAndPlace-v4")
+    try:
+        for seed in range(12):
+            ref, _ = stock.reset(seed=seed)
+            obs, _ = helped.reset(seed=seed, options={OPTION_KEY: 1.0, GRASP_OPTION_KEY: 1.0})
+            np.testing.assert_array_equal(obs["desired_goal"], ref["desired_goal"])
+            o = obs["observation"]
+            assert float(np.linalg.norm(o[6:9])) < 0.01, seed  # the object is between the fingers
+            np.testing.assert_allclose(o[3:5], ref["observation"][3:5], atol=0.01)  # not pushed away
+            lift = float(o[5] - ref["observation"][5])
+            assert -0.005 <= lift <= GRASP_LIFT + 0.005, (seed, lift)
+            assert float(o[9] + o[10]) < 0.055  # the fingers are shut on the 5 cm cube
+            for _ in range(6):  # up 5 cm a step with the gripper closed: the object comes along
+                obs, _, _, _, info = helped.step(np.array([0.0, 0.0, 1.0, -1.0], dtype=np.float32))
+            assert float(obs["observation"][5] - o[5]) > 0.08, seed
+            for _ in range(helped.spec.max_episode_steps):
+                _, _, term, trunc, info = helped.step(np.zeros(4, dtype=np.float32))
+                if term or trunc:
+                    break
+            assert info[INFO_KEY] == 1.0 and info[GRASP_INFO_KEY] == 1.0
+    finally:
+        stock.close()
+        helped.close()
+
+
+def test_grasp_probability_zero_is_the_near_start_bit_for_bit() -> None:
+    a_env, b_env = (make_env_fns("FetchPickAndPlace-v4", 1, near_starts=True)[0]() for _ in range(2))
+    try:
+        for seed in range(4):
+            a, _ = a_env.reset(seed=seed, options={OPTION_KEY: 1.0})
+            b, _ = b_env.reset(seed=seed, options={OPTION_KEY: 1.0, GRASP_OPTION_KEY: 0.0})
+            for k in a:
+                np.testing.assert_array_equal(a[k], b[k])
+    finally:
+        a_env.close()
+        b_env.close()
+
+
 def test_decision_follows_seed_and_probability() -> None:
     env = make_env_fns("herrank/PointPush-v0", 1, near_starts=True)[0]()
     try:
@@ -119,6 +165,8 @@ def test_test_episodes_and_plain_batches_are_never_helped(tmp_path) -> None:
 @pytest.mark.parametrize("args, message", [
     (["--env", "FetchReach-v4", "--near-starts", "0.5"], "no near-object start"),
     (["--env", "herrank/PointPush-v0", "--near-starts", "1.5"], "near-starts"),
+    (["--env", "FetchPickAndPlace-v4", "--grasp-starts", "0.5"], "give --near-starts"),
+    (["--env", "FetchPush-v4", "--near-starts", "0.5", "--grasp-starts", "0.5"], "gripper is blocked"),
 ])
 def test_bad_near_starts_fail_before_any_run(tmp_path, capsys, args, message) -> None:
     run = tmp_path / "bad"

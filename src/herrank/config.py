@@ -114,6 +114,10 @@ class TrainConfig:
                             "own-start episodes, by the ranker's groups, or the oracle's without "
                             "--ranker), so the help fades as the policy pushes by itself; test "
                             "episodes always start as the env does (0: off)")
+    grasp_starts: float = _f(0.0, "with --near-starts: this fraction of the helped episodes starts "
+                             "instead with the object held and lifted by up to 0.1 m (grasped "
+                             "starts; Fetch tasks whose gripper opens: FetchPickAndPlace), so "
+                             "grasps and lifts need no exploration to be found (0: off)")
     log_episodes: bool = _f(False, "record every training episode's final sim state, distance, "
                             "opening and oracle group under RUN_DIR/episodes/ (what 'herrank "
                             "dataset' replays); door and Fetch envs")
@@ -192,9 +196,11 @@ class TrainConfig:
         for name in ("transition_filter", "goal_filter"):
             if getattr(self, name) < 0:
                 raise UsageError(f"--{name.replace('_', '-')} must be >= 0 (0: off), got {getattr(self, name)}")
-        for name in ("polyak", "random_eps", "target_success", "near_starts"):
+        for name in ("polyak", "random_eps", "target_success", "near_starts", "grasp_starts"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise UsageError(f"--{name.replace('_', '-')} must be in [0, 1]")
+        if self.grasp_starts > 0 and self.near_starts <= 0:
+            raise UsageError("--grasp-starts is a fraction of the near starts: give --near-starts too")
         if not 0.0 <= self.gamma < 1.0:
             raise UsageError(f"--gamma must be in [0, 1) (0 = 1 - 1/T), got {self.gamma}")
         for name in ("lr_actor", "lr_critic", "norm_eps", "norm_clip", "clip_obs"):

@@ -27,9 +27,14 @@ from herrank.checkpoint import STATE, RunStore
 from herrank.config import RESUME_MAY_CHANGE, TrainConfig
 from herrank.core.episode import Episodes
 from herrank.core.runtime import set_torch_threads, torch_threads
+from herrank.envs.assist import (
+    GRASP_INFO_KEY,
+    GRASP_OPTION_KEY,
+    supports_grasp_starts,
+    supports_near_starts,
+)
 from herrank.envs.assist import INFO_KEY as NEAR_INFO_KEY
 from herrank.envs.assist import OPTION_KEY as NEAR_OPTION_KEY
-from herrank.envs.assist import supports_near_starts
 from herrank.envs.make import Wrapper, env_info, make_env_fns, make_goal_env, make_vector_env
 from herrank.envs.state import SIM_STATE_KEY, supports_sim_state
 from herrank.errors import UsageError
@@ -118,6 +123,9 @@ class Trainer:
                 reward_env.close()
                 raise UsageError(f"--near-starts needs groups: give --ranker, or use an env with an "
                                  f"oracle ranker ({cfg.env_id} has none)")
+            if cfg.grasp_starts > 0 and not supports_grasp_starts(reward_env):
+                reward_env.close()
+                raise UsageError(f"--grasp-starts: {cfg.env_id}'s gripper is blocked (FetchPickAndPlace's opens)")
         #: this epoch's near-start probability (cfg.near_starts times 1 - the last own-start group-0 share)
         self.near_p = cfg.near_starts
         self.detector = None
@@ -282,6 +290,8 @@ class Trainer:
                 st["helped"] += int(np.sum(~own))
                 st["own"] += int(np.sum(own))
                 st["own_group_0"] += int(np.sum(rank[own] == 0))
+                if self.cfg.grasp_starts > 0:
+                    st["grasped"] += int(np.sum(np.asarray(episodes.final_info[GRASP_INFO_KEY]) > 0))
             st["filtered"] += int(np.sum(~self.scheme.passes(rank))) if self.ranker is not None else 0
         # baselines: update the normalisers with HER-sampled transitions of the new episodes
         # (with the filter, only passing episodes have hindsight copies to sample).
@@ -329,6 +339,8 @@ class Trainer:
         if self.cfg.near_starts > 0:
             row["rank/near_start_p"] = self.near_p
             row["rank/near_start_frac"] = st["helped"] / n
+            if self.cfg.grasp_starts > 0:
+                row["rank/grasp_start_frac"] = st["grasped"] / n
             if st["own"]:
                 share = st["own_group_0"] / st["own"]
                 row["rank/own_start_group_0"] = share
@@ -413,6 +425,8 @@ class Trainer:
         """Reset options of a training batch (``--near-starts``: this epoch's probability)."""
         if self.cfg.near_starts <= 0:
             return None
+        if self.cfg.grasp_starts > 0:
+            return {NEAR_OPTION_KEY: self.near_p, GRASP_OPTION_KEY: self.cfg.grasp_starts}
         return {NEAR_OPTION_KEY: self.near_p}
 
     def _detect(self, episodes: Episodes) -> None:
