@@ -326,16 +326,19 @@ def near_pickandplace() -> str | None:
 
     rows = ["| variant | seeds | episodes to 0.5, per seed | IQM [95 % CI] | ratio vs DDPG+HER | ratio vs EBP |",
             "|---|---|---|---|---|---|"]
-    near = s["ddpg-her"]["variants"]["ddpg-her-near"]["levels"]["0.5"]
     for v, sm in (("ddpg-her", s["ddpg-her"]), ("ddpg-her-ebp", s["ddpg-her-ebp"])):
         if sm is None:
             continue
         x = sm["variants"][v]["levels"]["0.5"]
         rows.append(f"| {sm['variants'][v]['name']} | {len(x['per_seed'])} | {per(x)} | "
                     f"{iqm(x['iqm'])} | - | - |")
-    vs_ebp = "-" if s["ddpg-her-ebp"] is None else ratio(s["ddpg-her-ebp"]["variants"]["ddpg-her-near"]["levels"]["0.5"])
-    rows.append(f"| + near-object starts (rank-faded) | {len(near['per_seed'])} | {per(near)} | "
-                f"{iqm(near['iqm'])} | {ratio(near)} | {vs_ebp} |")
+    for pv, sv in s["ddpg-her"]["variants"].items():
+        if pv == "ddpg-her":
+            continue
+        x = sv["levels"]["0.5"]
+        ebp = s["ddpg-her-ebp"]
+        vs_ebp = "-" if ebp is None or pv not in ebp["variants"] else ratio(ebp["variants"][pv]["levels"]["0.5"])
+        rows.append(f"| {sv['name']} | {len(x['per_seed'])} | {per(x)} | {iqm(x['iqm'])} | {ratio(x)} | {vs_ebp} |")
     return ("On FetchPickAndPlace-v4 in the same setting (`herrank sweep specs/ranking-near-baselines-pickandplace.toml "
             "--out runs/ranking`, each seed stopping at a 5-epoch mean test success of 0.5, the level of the paper's "
             "PickAndPlace claim of a third of the episodes), against DDPG+HER (the three committed 200-epoch seeds and "
@@ -345,7 +348,9 @@ def near_pickandplace() -> str | None:
             "benchmarks/results/fetchpickandplace/ddpg-her-ebp benchmarks/results/sweeps/pickandplace-reference-to-half "
             "benchmarks/results/sweeps/ranking-near-baselines-pickandplace --levels 0.5 --out "
             "benchmarks/results/screen/near-pickandplace-report`):\n\n" + "\n".join(rows)
-            + "\n\n\\* censored at the horizon. The issue's PickAndPlace goal is an IQM ratio of at least 3x at 0.5.\n")
+            + "\n\n\\* censored at the horizon. The issue's PickAndPlace goal is an IQM ratio of at least 3x at 0.5. "
+            "Near and grasped starts are `--near-starts 0.5 --grasp-starts 0.5`: half of the helped episodes start with "
+            "the cube held (the spec's `ddpg-her-grasp`).\n")
 
 
 def near_starts() -> str:
@@ -354,16 +359,19 @@ def near_starts() -> str:
     d = _json("near_starts_contact.json")
     out = []
     if d is not None:
-        rows = ["| task | episodes | moved the object, env's own starts | moved the object, near starts | reset (ms), own / near |",
-                "|---|---|---|---|---|"]
-        by = {(r["env"], r["near_start_prob"]): r for r in d["rows"]}
-        for env in dict.fromkeys(r["env"] for r in d["rows"]):
-            own, near = by[(env, 0.0)], by[(env, 1.0)]
-            rows.append(f"| {env} | {own['episodes']} | {own['moved']} ({100 * own['moved'] / own['episodes']:.0f} %) | "
-                        f"{near['moved']} ({100 * near['moved'] / near['episodes']:.0f} %) | "
-                        f"{own['reset_ms']:.1f} / {near['reset_ms']:.1f} |")
+        rows = ["| task | starts | episodes | moved the object | with the object in the air | steps with the object in the air | reset (ms) |",
+                "|---|---|---|---|---|---|---|"]
+        kinds = {(0.0, 0.0): "env's own", (1.0, 0.0): "near", (1.0, 1.0): "grasped"}
+        for r in d["rows"]:
+            n = r["episodes"]
+            air = (f"{r['air_episodes']} ({100 * r['air_episodes'] / n:.0f} %) | {100 * r['air_step_frac']:.1f} %"
+                   if "air_episodes" in r else "- | -")
+            rows.append(f"| {r['env']} | {kinds[(r['near_start_prob'], r.get('grasp_start_prob', 0.0))]} | {n} | "
+                        f"{r['moved']} ({100 * r['moved'] / n:.0f} %) | {air} | {r['reset_ms']:.1f} |")
         out.append(f"The exploring, untrained policy (`{d['command']}`, `benchmarks/results/near_starts_contact.json`; "
-                   "baselines' exploration around a zero action), episodes that moved the object by more than 0.02 m:\n\n"
+                   "baselines' exploration around a zero action): episodes that moved the object by more than 0.02 m, "
+                   "and episodes and steps (after the first) with the object more than 0.03 m above its resting "
+                   "height, the only steps that give HER's relabelling a goal in the air:\n\n"
                    + "\n".join(rows) + "\n")
     from summarize import near_vs_nstep3
 

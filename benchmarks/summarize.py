@@ -912,33 +912,43 @@ PNP_NEAR_ROOTS = (("fetchpickandplace", "ddpg-her"), ("fetchpickandplace", "ddpg
                   ("sweeps", "pickandplace-reference-to-half"), ("sweeps", "ranking-near-baselines-pickandplace"))
 
 
+#: Start-changing variants on FetchPickAndPlace-v4 (specs/ranking-near-baselines-pickandplace.toml).
+PNP_START_VARIANTS = ("ddpg-her-near", "ddpg-her-grasp")
+
+
 def near_pickandplace(reference: str = "ddpg-her") -> dict[str, Any] | None:
-    """``herrank report``'s summary of near-object starts on FetchPickAndPlace-v4 at the baselines
-    preset against ``reference`` (DDPG+HER's five seeds, or EBP's three), at 0.5; None before a
-    near-start seed has finished."""
+    """``herrank report``'s summary of near-object starts, and of near and grasped starts where
+    seeds of them have finished, on FetchPickAndPlace-v4 at the baselines preset against
+    ``reference`` (DDPG+HER's five seeds, or EBP's three), at 0.5; None before a near-start seed
+    has finished."""
     roots = [RES.joinpath(*p) for p in PNP_NEAR_ROOTS if RES.joinpath(*p).exists()]
     found = report.discover(roots).get("FetchPickAndPlace-v4", {}) if roots else {}
     found = {v: [r for r in refs if finished(r.path)] for v, refs in found.items()}
     if not found.get(reference) or not found.get("ddpg-her-near"):
         return None
-    s = report.summarize_env("FetchPickAndPlace-v4", {v: found[v] for v in (reference, "ddpg-her-near")},
+    s = report.summarize_env("FetchPickAndPlace-v4",
+                             {v: found[v] for v in (reference, *PNP_START_VARIANTS) if found.get(v)},
                              reference=reference, levels=(0.5,))
     return s if s["variants"]["ddpg-her-near"]["levels"]["0.5"]["per_seed"] else None
 
 
-def filter_confirm() -> dict[str, Any] | None:
-    """``herrank report``'s summary of the authors' transition filter on top of near starts
-    (the `fast` flags) against `nstep3-near` on the seeds both have finished, at 0.5 and 0.9
-    (specs/fast-near-push.toml); None before two seeds of each have finished."""
+#: Ranking variants confirmed on top of near starts (specs/fast-near-push.toml) and their names.
+NEAR_CONFIRM = (("fast-transition-filter", "+ the authors' transition filter on top of near starts"),
+                ("fast-soft", "+ soft rank priority (weights 16,4,2,1,1) on top of near starts"))
+
+
+def near_confirm(variant: str = "fast-transition-filter") -> dict[str, Any] | None:
+    """``herrank report``'s summary of a ranking variant on top of near starts (the `fast`
+    flags, specs/fast-near-push.toml) against `nstep3-near` on the seeds both have finished, at
+    0.5 and 0.9; None before two seeds of each have finished."""
     root = RES / "sweeps" / "fast-near-push"
     found = report.discover([root]).get("FetchPush-v4", {}) if root.exists() else {}
     done = {v: {r.seed: r for r in refs if finished(r.path, 0.9)} for v, refs in found.items()}
-    a, b = done.get("nstep3-near", {}), done.get("fast-transition-filter", {})
+    a, b = done.get("nstep3-near", {}), done.get(variant, {})
     both = sorted(set(a) & set(b))
     if len(both) < 2:
         return None
-    return report.summarize_env("FetchPush-v4", {"nstep3-near": [a[k] for k in both],
-                                                 "fast-transition-filter": [b[k] for k in both]},
+    return report.summarize_env("FetchPush-v4", {"nstep3-near": [a[k] for k in both], variant: [b[k] for k in both]},
                                 reference="nstep3-near", levels=(0.5, 0.9), longest_only=False)
 
 
@@ -957,8 +967,9 @@ def ranking_answer() -> str:
              if "time/rank_s" in r and "time/sample_s" in r and float(r.get("time/train_s") or 0) > 0]
         return float(np.median(x)) if x else None
 
-    def add_vs_ebp(env_id: str, n: str, level: float | str, e: stats.Estimate) -> None:
-        rows.append(f"| + near-object starts (rank-faded) against EBP | baselines | {env_id} | {n} | {level} | "
+    def add_vs_ebp(env_id: str, n: str, level: float | str, e: stats.Estimate,
+                   name: str = "+ near-object starts (rank-faded)") -> None:
+        rows.append(f"| {name} against EBP | baselines | {env_id} | {n} | {level} | "
                     f"{e.text('{:.2f}')}x | {'yes' if e.excludes(1.0) else 'no'} | "
                     f"ahead of EBP: {'yes' if e.low is not None and e.low > 1.0 else 'not shown'} | - |")
 
@@ -1017,30 +1028,34 @@ def ranking_answer() -> str:
         e = stats.ratio_ci(np.array([b for _, b in got], float), np.array([a for a, _ in got], float)) if len(got) >= 2 else None
         add(f"{name} on top of near starts, a screen", "fast", "FetchPush-v4", f"{len(got)} vs {len(got)} (same seeds)", 0.5, e,
             (seeds(vdir), seeds(fast_ref)))
-    conf = filter_confirm()
-    if conf is not None:
-        v = conf["variants"]["fast-transition-filter"]
+    for variant, label in NEAR_CONFIRM:
+        conf = near_confirm(variant)
+        if conf is None:
+            continue
+        v = conf["variants"][variant]
         for lv, x in v["levels"].items():
             r = x["ratio_vs_reference"]
             e = ratio_estimate(r)
-            add("+ the authors' transition filter on top of near starts", "fast", "FetchPush-v4",
-                f"{len(v['seeds'])} vs {len(v['seeds'])} (same seeds)", float(lv), e,
-                ([RES / "sweeps" / "fast-near-push" / "FetchPush-v4" / "fast-transition-filter" / f"seed{k}" for k in v["seeds"]],
+            add(label, "fast", "FetchPush-v4", f"{len(v['seeds'])} vs {len(v['seeds'])} (same seeds)", float(lv), e,
+                ([RES / "sweeps" / "fast-near-push" / "FetchPush-v4" / variant / f"seed{k}" for k in v["seeds"]],
                  [fast_ref / f"seed{k}" for k in v["seeds"]]))
     for ref in ("ddpg-her", "ddpg-her-ebp"):
         pnp = near_pickandplace(ref)
         if pnp is None:
             continue
-        x = pnp["variants"]["ddpg-her-near"]["levels"]["0.5"]
-        r = x["ratio_vs_reference"]
-        e = ratio_estimate(r)
-        n = f"{len(x['per_seed'])} vs {len(pnp['variants'][ref]['levels']['0.5']['per_seed'])}"
-        if ref == "ddpg-her":
-            near_dir = RES / "sweeps" / "ranking-near-baselines-pickandplace" / "FetchPickAndPlace-v4" / "ddpg-her-near"
-            add("+ near-object starts (rank-faded)", "baselines", "FetchPickAndPlace-v4", n, 0.5, e,
-                (seeds(near_dir), seeds(RES / "fetchpickandplace" / "ddpg-her")))
-        elif e is not None and e.low is not None:
-            add_vs_ebp("FetchPickAndPlace-v4", n, 0.5, e)
+        for pv in PNP_START_VARIANTS:
+            if pv not in pnp["variants"]:
+                continue
+            x = pnp["variants"][pv]["levels"]["0.5"]
+            r = x["ratio_vs_reference"]
+            e = ratio_estimate(r)
+            n = f"{len(x['per_seed'])} vs {len(pnp['variants'][ref]['levels']['0.5']['per_seed'])}"
+            if ref == "ddpg-her":
+                near_dir = RES / "sweeps" / "ranking-near-baselines-pickandplace" / "FetchPickAndPlace-v4" / pv
+                add(report.name_of(pv), "baselines", "FetchPickAndPlace-v4", n, 0.5, e,
+                    (seeds(near_dir), seeds(RES / "fetchpickandplace" / "ddpg-her")))
+            elif e is not None and e.low is not None:
+                add_vs_ebp("FetchPickAndPlace-v4", n, 0.5, e, report.name_of(pv))
     nb = screen.get("near_baselines") or {}
     ebp = longest_seeds(RES / "fetchpush" / "ddpg-her-ebp")[0]
     if nb and ebp:
@@ -1114,12 +1129,17 @@ def headline() -> str:
                     f"{'meets' if met else 'misses'} the paper's 2x (IQM >= {least:g}x, lower end > {low:g}x) "
                     f"| [ranking](docs/ranking.md#the-answer) |")
         pnp = near_pickandplace()
-        pn = None if pnp is None else pnp["variants"]["ddpg-her-near"]["levels"]["0.5"]
+        # the start-changing variant with the most seeds finished, the later one on a tie
+        pv = None if pnp is None else max((v for v in PNP_START_VARIANTS if v in pnp["variants"]),
+                                          key=lambda v: (len(pnp["variants"][v]["levels"]["0.5"]["per_seed"]),
+                                                         PNP_START_VARIANTS.index(v)))
+        pn = None if pnp is None or pv is None else pnp["variants"][pv]["levels"]["0.5"]
         if pnp is not None and pn is not None and pn["ratio_vs_reference"] and pn["ratio_vs_reference"]["low"] is not None:
             r, ref = pn["ratio_vs_reference"], pnp["variants"]["ddpg-her"]["levels"]["0.5"]
             e = stats.Estimate(r["value"], r["low"], r["high"])
             least3 = RANKING_GOALS[("FetchPickAndPlace-v4", 0.5)][0]
-            rows.append(f"| FetchPickAndPlace-v4 near-object starts faded by the oracle's groups vs DDPG+HER (`baselines`): "
+            what = {"ddpg-her-near": "near-object starts", "ddpg-her-grasp": "near-object and grasped starts"}[str(pv)]
+            rows.append(f"| FetchPickAndPlace-v4 {what} faded by the oracle's groups vs DDPG+HER (`baselines`): "
                         f"episode ratio at 0.5 | {len(pn['per_seed'])} vs {len(ref['per_seed'])} | {e.text('{:.2f}')}x; "
                         f"{stats.Estimate(**pn['iqm']).text()} episodes against {stats.Estimate(**ref['iqm']).text()}; "
                         f"{'meets' if e.value >= least3 else 'misses'} the paper's 3x (IQM >= {least3:g}x) "
@@ -1167,7 +1187,7 @@ def headline() -> str:
             verdict = "excludes 1.0x" if rr.excludes(1.0) else "includes 1.0x: no measured effect"
             rows.append(f"| {env_id} oracle ranking (paper's filter) vs DDPG+HER: episode ratio at {level} | "
                         f"{len(rb)} vs {len(ra)} | {rr.text('{:.2f}')}x, interval {verdict} | [results](docs/results.md#{anchor}) |")
-    conf = filter_confirm()
+    conf = near_confirm("fast-transition-filter")
     if conf is not None:
         v = conf["variants"]["fast-transition-filter"]
         fe = ratio_estimate(v["levels"]["0.9"]["ratio_vs_reference"])

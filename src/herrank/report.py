@@ -46,7 +46,8 @@ NAMES = {"ddpg-her": "DDPG+HER", "her": "DDPG+HER", "ddpg-her-rank": "+ ranking 
          "ddpg-her-ebp": "+ EBP", "ddpg-her-soft": "+ soft rank priority",
          "ddpg-her-rank-ebp": "+ ranking + EBP", "ddpg-her-rank0": "+ ranking (oracle, threshold 0)",
          "ddpg-her-transition-filter": "+ the authors' transition filter",
-         "ddpg-her-goal-filter": "+ goal-level filter", "ddpg-her-near": "+ near-object starts (rank-faded)"}
+         "ddpg-her-goal-filter": "+ goal-level filter", "ddpg-her-near": "+ near-object starts (rank-faded)",
+         "ddpg-her-grasp": "+ near-object and grasped starts (rank-faded)"}
 #: Reference variants, in order of preference, when none is named.
 REFERENCES = ("ddpg-her", "her")
 LEVELS = (0.5, 0.9)
