@@ -40,7 +40,7 @@ def moved(env_id: str, p: float, episodes: int, seed: int, q: float = 0.0) -> di
     env = make_env_fns(env_id, 1, near_starts=True)[0]()
     rng = np.random.default_rng(seed)
     count, air_steps, air_episodes, reset_s, steps = 0, 0, 0, 0.0, 0
-    options = {OPTION_KEY: p, GRASP_OPTION_KEY: q} if q > 0 else {OPTION_KEY: p}
+    options = {OPTION_KEY: p, GRASP_OPTION_KEY: q}  # q = 0 draws nothing: near starts bit for bit
     try:
         for ep in range(episodes):
             tic = time.perf_counter()

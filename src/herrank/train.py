@@ -425,9 +425,8 @@ class Trainer:
         """Reset options of a training batch (``--near-starts``: this epoch's probability)."""
         if self.cfg.near_starts <= 0:
             return None
-        if self.cfg.grasp_starts > 0:
-            return {NEAR_OPTION_KEY: self.near_p, GRASP_OPTION_KEY: self.cfg.grasp_starts}
-        return {NEAR_OPTION_KEY: self.near_p}
+        # a grasp probability of 0 draws nothing: the near starts' episodes bit for bit
+        return {NEAR_OPTION_KEY: self.near_p, GRASP_OPTION_KEY: self.cfg.grasp_starts}
 
     def _detect(self, episodes: Episodes) -> None:
         """Feed the episodes' labelled end-effector frames to the handle detector (and train it)."""
