@@ -74,3 +74,20 @@ def test_a_raised_target_resumes_a_run_stopped_at_a_lower_one(tmp_path) -> None:
     cmd = train_cmd(run)
     assert cmd[cmd.index("--resume") + 1] == str(run_dir)
     assert cmd[-2:] == ["--target-success", "0.9"]
+
+
+def test_variant_flags_are_checked_with_each_env_of_the_grid(tmp_path) -> None:
+    """A preset's fields depend on the env: `--preset fast` gives near starts on PickAndPlace, so
+    `--grasp-starts` is valid there, and not on FetchReach, where the preset gives none."""
+    from herrank.cli import _check_train_flags
+    from herrank.errors import UsageError
+    from herrank.sweep import load_spec
+
+    text = '[sweep]\nenvs = [{envs}]\nseeds = [0]\nepochs = 1\n[variants]\ng = "--preset fast --grasp-starts 0.5"\n'
+    ok = tmp_path / "ok.toml"
+    ok.write_text(text.format(envs='"FetchPickAndPlace-v4"'))
+    assert len(load_spec(ok, check_flags=_check_train_flags).runs(tmp_path / "r", tmp_path / "x")) == 1
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.format(envs='"FetchPickAndPlace-v4", "FetchReach-v4"'))
+    with pytest.raises(UsageError, match="variant 'g' on FetchReach-v4: --grasp-starts"):
+        load_spec(bad, check_flags=_check_train_flags)

@@ -154,12 +154,13 @@ def load_spec(path: Path, check_env: Callable[[str], None] | None = None,
     for env_id in envs:
         if check_env is not None:
             check_env(env_id)
-    if check_flags is not None:
-        for name, flags in variants.items():
-            try:
-                check_flags([*common, *flags])
-            except UsageError as exc:
-                raise UsageError(f"{path}: variant {name!r}: {exc}") from None
+    if check_flags is not None:  # per env: a preset's fields depend on the env (near starts)
+        for env_id in envs:
+            for name, flags in variants.items():
+                try:
+                    check_flags([*common, "--env", env_id, *flags])
+                except UsageError as exc:
+                    raise UsageError(f"{path}: variant {name!r} on {env_id}: {exc}") from None
     return Spec(tuple(envs), tuple(seeds), epochs, variants, common, Path(path).stem,
                 seed_major=order == "seeds")
 
