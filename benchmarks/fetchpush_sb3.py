@@ -61,12 +61,15 @@ class EpochEval(BaseCallback):
 
     def checkpoint(self, epoch: int, wall: float) -> None:
         """Model, replay buffer, normaliser and this callback's state; the state file is last."""
+        from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
         d = self.run_dir
+        assert isinstance(self.model, OffPolicyAlgorithm)
         self.model.save(d / "sb3_model.tmp.zip")
         self.model.save_replay_buffer(d / "sb3_buffer.tmp.pkl")
         venv = self.model.get_vec_normalize_env()
         if venv is not None:
-            venv.save(d / "sb3_vecnormalize.tmp.pkl")
+            venv.save(str(d / "sb3_vecnormalize.tmp.pkl"))
             (d / "sb3_vecnormalize.tmp.pkl").replace(d / "sb3_vecnormalize.pkl")
         (d / "sb3_model.tmp.zip").replace(d / "sb3_model.zip")
         (d / "sb3_buffer.tmp.pkl").replace(d / "sb3_buffer.pkl")

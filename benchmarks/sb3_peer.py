@@ -44,10 +44,10 @@ FAIR_PEER_TABLE: list[tuple[str, str, str]] = [
 def make_vec_env(env_id: str, seed: int, normalize: bool) -> Any:  # noqa: ANN401 - SB3 type
     """One ``env_id`` env in a ``DummyVecEnv``, with SB3's observation normaliser if asked."""
     import gymnasium_robotics
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
 
     gym.register_envs(gymnasium_robotics)
-    venv = DummyVecEnv([lambda: gym.make(env_id)])
+    venv: VecEnv = DummyVecEnv([lambda: gym.make(env_id)])
     venv.seed(seed)
     if normalize:
         venv = VecNormalize(venv, norm_obs=True, norm_reward=False, norm_obs_keys=NORM_KEYS,

@@ -47,7 +47,9 @@ NAMES = {"ddpg-her": "DDPG+HER", "her": "DDPG+HER", "ddpg-her-rank": "+ ranking 
          "ddpg-her-rank-ebp": "+ ranking + EBP", "ddpg-her-rank0": "+ ranking (oracle, threshold 0)",
          "ddpg-her-transition-filter": "+ the authors' transition filter",
          "ddpg-her-goal-filter": "+ goal-level filter", "ddpg-her-near": "+ near-object starts (rank-faded)",
-         "ddpg-her-grasp": "+ near-object and grasped starts (rank-faded)"}
+         "ddpg-her-grasp": "+ near-object and grasped starts (rank-faded)",
+         "fast": "`fast` preset (3-step returns + near-object starts)",
+         "fast-grasp": "`fast` preset + grasped starts"}
 #: Reference variants, in order of preference, when none is named.
 REFERENCES = ("ddpg-her", "her")
 LEVELS = (0.5, 0.9)

@@ -1,0 +1,233 @@
+"""The `fast` preset on the other object tasks: episodes and minutes to a 5-epoch mean test
+success of 0.5 and 0.9 on FetchPickAndPlace-v4, against the `baselines` preset.
+
+Runs: ``herrank sweep specs/fast-pickandplace.toml --out runs/fast`` (variants ``fast`` and
+``fast-grasp``, 3 seeds each, stopping at 0.9 or at 200 epochs). References, all on the
+`baselines` preset: DDPG+HER's five committed seeds (``fetchpickandplace/ddpg-her``, 200 epochs,
+and ``sweeps/pickandplace-reference-to-half``, stopped at 0.5) and the grasped starts
+(``sweeps/ranking-near-baselines-pickandplace``, stopped at 0.5). Minutes: each run's own clock
+for the `fast` runs; for the references, their episodes priced at the seconds per epoch of a
+baselines run timed on this host beside a `fast` run (``specs/fast-pickandplace-timing.toml``),
+since the committed references ran on other hosts and loads.
+
+    python benchmarks/fast_objects.py
+
+Writes ``benchmarks/results/screen/fast_objects.json``, ``fast_objects.png`` and the
+``fast-objects`` block of ``docs/fast.md``. Every figure is computed with :mod:`herrank.stats`
+(through ``herrank.report``) from the committed CSVs.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+RES = HERE / "results"
+SCREEN = RES / "screen"
+ENV = "FetchPickAndPlace-v4"
+LEVELS = (0.5, 0.9)
+HORIZON = 20_000  #: episodes: 200 epochs, the spec's cap and the 200-epoch references' length
+#: Result roots and the variants read from each.
+ROOTS = (("fetchpickandplace", "ddpg-her"), ("sweeps", "pickandplace-reference-to-half"),
+         ("sweeps", "ranking-near-baselines-pickandplace"), ("sweeps", "fast-pickandplace"))
+VARIANTS = ("ddpg-her", "ddpg-her-grasp", "fast", "fast-grasp")
+#: Each `fast` variant's reference on the `baselines` preset (the same starts, one-step returns).
+PAIRS = (("fast", "ddpg-her"), ("fast-grasp", "ddpg-her"), ("fast-grasp", "ddpg-her-grasp"))
+TIMING = SCREEN / "timing-pickandplace" / ENV
+
+sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(ROOT / "src"))
+
+from herrank import report, stats  # noqa: E402
+
+
+def timed_epoch_s(variant: str) -> float | None:
+    """Median seconds per epoch of ``variant``'s timing run (specs/fast-pickandplace-timing.toml)."""
+    dirs = sorted((TIMING / variant).glob("seed*"))
+    if not dirs:
+        return None
+    return float(np.median(np.concatenate([np.diff(np.concatenate([[0.0], stats.load_run(d).wall_s]))
+                                           for d in dirs])))
+
+
+def found_runs() -> dict[str, list[report.RunRef]]:
+    """The finished runs of :data:`VARIANTS`, by variant."""
+    from summarize import finished
+
+    roots = [RES.joinpath(*p) for p in ROOTS if RES.joinpath(*p).exists()]
+    found = report.discover(roots, list(VARIANTS)).get(ENV, {})
+    return {v: [r for r in refs if finished(r.path)] for v, refs in found.items()}
+
+
+def minutes_to(run: stats.Run, level: float) -> float | None:
+    """The run's own clock (minutes) at the epoch its smoothed success first reaches ``level``."""
+    reach = stats.first_reach(run, level, horizon=HORIZON)
+    return None if reach.censored or reach.epoch is None else float(run.wall_s[reach.epoch - 1]) / 60
+
+
+def summary() -> dict[str, Any] | None:
+    """Episodes (``herrank report``'s statistics) and minutes per variant and level, and the ratios
+    of each `fast` variant to its `baselines` reference; None before a `fast` run has finished."""
+    found = found_runs()
+    if not any(found.get(v) for v in ("fast", "fast-grasp")) or not found.get("ddpg-her"):
+        return None
+    base_s = timed_epoch_s("baselines")
+    out: dict[str, Any] = {"env_id": ENV, "horizon": HORIZON, "baselines_epoch_s_here": base_s,
+                           "timed_epoch_s": {v: timed_epoch_s(v) for v in ("baselines", "fast", "fast-grasp")},
+                           "pairs": []}
+    for v, ref in PAIRS:
+        if not found.get(v) or not found.get(ref):
+            continue
+        s = report.summarize_env(ENV, {ref: found[ref], v: found[v]}, reference=ref, levels=LEVELS,
+                                 horizon=HORIZON)
+        runs = {v: [stats.load_run(r.path) for r in found[v]]}
+        pair: dict[str, Any] = {"variant": v, "reference": ref, "levels": {}}
+        for lv in LEVELS:
+            row = s["variants"][v]["levels"][str(lv)]
+            ref_row = s["variants"][ref]["levels"][str(lv)]
+            mins = [minutes_to(r, lv) for r in runs[v]]
+            entry: dict[str, Any] = {"variant": row, "reference": ref_row, "minutes": mins}
+            reached = np.array([m for m in mins if m is not None], float)
+            ref_ep = np.array([p["episodes"] for p in ref_row["per_seed"]], float)
+            censored = row["censored"] + ref_row["censored"]
+            if len(reached) >= 2 and len(reached) == len(mins) and len(ref_ep) >= 2:
+                entry["minutes_iqm"] = asdict(stats.iqm_ci(reached))
+                if base_s:
+                    ref_min = ref_ep * base_s / 100 / 60
+                    entry["reference_minutes_iqm"] = asdict(stats.iqm_ci(ref_min))
+                    entry["minute_ratio"] = asdict(stats.ratio_ci(ref_min, reached))
+            entry["any_censored"] = bool(censored)
+            pair["levels"][str(lv)] = entry
+        pair["epoch_s"] = float(np.median(np.concatenate([np.diff(np.concatenate([[0.0], r.wall_s])) for r in runs[v]])))
+        out["pairs"].append(pair)
+    return out
+
+
+def _per_seed(row: dict[str, Any], minutes: list[float | None] | None = None) -> str:
+    cells = []
+    for i, p in enumerate(row["per_seed"]):
+        cell = f"{p['episodes']:,}" + ("*" if p["censored"] else "")
+        if minutes is not None and minutes[i] is not None:
+            cell += f" ({minutes[i]:.0f} min)"
+        cells.append(cell)
+    cells += [f"seed {s}: stopped below" for s in row["stopped_below"]]
+    return ", ".join(cells) or "-"
+
+
+def _est_text(e: dict[str, Any] | None, fmt: str = "{:,.0f}", suffix: str = "") -> str:
+    if not e or e.get("value") is None:
+        return "-"
+    if e.get("low") is None:
+        return fmt.format(e["value"]) + suffix + " (no interval)"
+    return stats.Estimate(e["value"], e["low"], e["high"]).text(fmt) + suffix
+
+
+def markdown(d: dict[str, Any] | None) -> str:
+    """docs/fast.md's ``fast-objects`` block."""
+    if d is None:
+        return "Not run yet: `herrank sweep specs/fast-pickandplace.toml --out runs/fast`.\n"
+    base_s = d["baselines_epoch_s_here"]
+    head = ("`herrank sweep specs/fast-pickandplace.toml --out runs/fast` (two runs side by side, one core and one torch "
+            "thread each), each run stopping at a 5-epoch mean test success of 0.9 or at 200 epochs "
+            f"({d['horizon']:,} episodes). Episodes are exact counts (`herrank.stats`); IQM over seeds with 95 % "
+            "stratified-bootstrap intervals; a ratio above 1 is fewer episodes (or minutes) than the reference. "
+            "The `fast` runs' minutes are their own clocks (in brackets per seed); the references' minutes are their "
+            "episodes priced at "
+            + (f"{base_s:.1f} s per baselines epoch, timed on this host beside a `fast` run "
+               "(`herrank sweep specs/fast-pickandplace-timing.toml --out runs/timing --workers 1`)" if base_s
+               else "a baselines epoch timed here (not timed yet)")
+            + ". \\* censored at the horizon; \"stopped below\": a reference seed that stopped at 0.5, so it says "
+            "nothing about 0.9.\n")
+    rows = ["| variant | reference (`baselines` preset) | level | variant per seed: episodes (minutes) | "
+            "variant episodes: median (IQR); IQM [95 % CI] | reference per seed | reference IQM [95 % CI] | "
+            "episode ratio [95 % CI] | minutes: IQM [95 % CI] | reference minutes here | minute ratio [95 % CI] |",
+            "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for p in d["pairs"]:
+        for lv, e in p["levels"].items():
+            row, ref = e["variant"], e["reference"]
+            if not row["per_seed"]:
+                continue
+            med = f"{row['median']:,.0f} ({row['q1']:,.0f}-{row['q3']:,.0f}); {_est_text(row['iqm'])}"
+            rows.append(f"| {report.name_of(p['variant'])} | {report.name_of(p['reference'])} | {lv} | "
+                        f"{_per_seed(row, e['minutes'])} | {med} | {_per_seed(ref)} | {_est_text(ref['iqm'])} | "
+                        f"{_est_text(row['ratio_vs_reference'], '{:.2f}', 'x')} | {_est_text(e.get('minutes_iqm'), '{:.1f}')} | "
+                        f"{_est_text(e.get('reference_minutes_iqm'), '{:.0f}')} | {_est_text(e.get('minute_ratio'), '{:.1f}', 'x')} |")
+    epochs = ", ".join(f"`{p['variant']}` {p['epoch_s']:.1f} s" for p in d["pairs"]
+                       if p["reference"] == "ddpg-her")
+    tail = (f"\nMedian seconds per epoch of the `fast` runs: {epochs}. A ratio with censored seeds on either side "
+            "counts them at the horizon, so it understates the faster side's lead. Curves (median and IQR, in "
+            "episodes and minutes): ![fast-objects](../benchmarks/results/screen/fast_objects.png)\n")
+    return head + "\n" + "\n".join(rows) + "\n" + tail
+
+
+def plot(out: Path) -> None:
+    """Median and IQR of the smoothed test success per variant, against episodes and minutes
+    (the references' minutes at the timed baselines epoch cost)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    found = found_runs()
+    base_s = timed_epoch_s("baselines")
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for v in VARIANTS:
+        runs = [stats.load_run(r.path) for r in found.get(v, [])]
+        if not runs:
+            continue
+        n = max(len(r) for r in runs)
+        curves = np.full((len(runs), n), np.nan)
+        walls = np.full((len(runs), n), np.nan)
+        for i, r in enumerate(runs):
+            sm = [float(x) for x in stats.smoothed(r)]
+            curves[i, :len(sm)] = sm
+            curves[i, len(sm):] = sm[-1]  # a run stopped at its target holds its level
+            walls[i, :len(r)] = r.wall_s
+        med, lo, hi = (np.nanpercentile(curves, q, axis=0) for q in (50, 25, 75))
+        ep = np.arange(1, n + 1) * int(runs[0].episodes[0])
+        if v.startswith("fast"):
+            minutes = np.nanmedian(walls, 0) / 60
+        elif base_s is not None:
+            minutes = np.arange(1, n + 1) * base_s / 60
+        else:
+            continue
+        for ax, x in zip(axes, (ep, minutes), strict=True):
+            ok = ~np.isnan(x)
+            (line,) = ax.plot(x[ok], med[ok], label=f"{report.name_of(v)} ({len(runs)} seeds)")
+            ax.fill_between(x[ok], lo[ok], hi[ok], alpha=0.2, color=line.get_color())
+    for ax, xl in zip(axes, ("training episodes", "minutes (one core per run; references at a timed baselines epoch)"),
+                      strict=True):
+        for level in LEVELS:
+            ax.axhline(level, color="grey", lw=0.8, ls=":")
+        ax.set_xlabel(xl)
+        ax.set_ylabel("test success, 5-epoch mean (median, IQR)")
+        ax.set_title(ENV)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def main() -> int:
+    """Entry point."""
+    from summarize import splice
+
+    d = summary()
+    (SCREEN / "fast_objects.json").write_text(json.dumps(d, indent=1) + "\n")
+    if d is not None:
+        plot(SCREEN / "fast_objects.png")
+    text = markdown(d)
+    splice(ROOT / "docs" / "fast.md", "fast-objects", text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
