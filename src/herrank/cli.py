@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import os
+import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from herrank.config import PRESETS, RESUME_MAY_CHANGE, TrainConfig, preset
@@ -269,12 +271,39 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _raise_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _stop_on_signals() -> Iterator[None]:
+    """SIGINT and SIGTERM stop a command the way Ctrl-C does (the last epoch's checkpoint stands),
+    also where the process was started with SIGINT ignored, as a non-interactive shell starts its
+    background jobs; a sweep stops its runs with SIGINT. The old handlers come back afterwards."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            if h is not None:  # None: set outside Python, nothing to put back
+                signal.signal(s, h)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point; bad input gives one line on stderr and exit code 2."""
+    """Entry point; bad input gives one line on stderr and exit code 2; SIGINT or SIGTERM stops
+    with exit code 130 (resume with the same command, or ``--resume``)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args))
+        with _stop_on_signals():
+            return int(args.func(args))
     except UsageError as exc:
         message = " ".join(str(exc).split())  # always one line
         print(f"herrank {args.command}: error: {message}", file=sys.stderr)
