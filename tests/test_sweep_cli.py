@@ -115,10 +115,10 @@ def test_ctrl_c_stops_every_run_and_the_same_command_picks_up(tmp_path) -> None:
     s, runs, res = spec(tmp_path, text=text), tmp_path / "runs", tmp_path / "res"
     cmd = [sys.executable, "-m", "herrank.cli", "sweep", str(s), "--out", str(runs), "--results", str(res),
            "--no-progress"]
-    # As a terminal's Ctrl-C finds it: a test suite started in the background (``cmd &`` in a
-    # script) inherits SIGINT ignored, and a Python started so never installs its handler.
+    # Started with SIGINT ignored, as a script's background job (``cmd &``) is: the sweep
+    # takes SIGINT back itself, and its runs inherit the default.
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     first = runs / "herrank-PointPush-v0" / "her" / "seed0"
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline and not read_progress(first / "progress.csv"):
