@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import sys
+import warnings
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -188,20 +189,24 @@ def plot(out: Path) -> None:
         for i, r in enumerate(runs):
             sm = [float(x) for x in stats.smoothed(r)]
             curves[i, :len(sm)] = sm
-            curves[i, len(sm):] = sm[-1]  # a run stopped at its target holds its level
-            walls[i, :len(r)] = r.wall_s
-        med, lo, hi = (np.nanpercentile(curves, q, axis=0) for q in (50, 25, 75))
+            if r.stopped_at is not None and r.stopped_at >= max(LEVELS):
+                curves[i, len(sm):] = sm[-1]  # a run stopped at the top level holds it
+            walls[i, :len(r)] = r.wall_s  # a run stopped lower drops out of the median there
+        with warnings.catch_warnings():  # epochs no seed reached: nan
+            warnings.simplefilter("ignore", RuntimeWarning)
+            med, lo, hi = (np.nanpercentile(curves, q, axis=0) for q in (50, 25, 75))
+            wall_med = np.nanmedian(walls, 0)
         ep = np.arange(1, n + 1) * int(runs[0].episodes[0])
+        xs: list[tuple[Any, np.ndarray]] = [(axes[0], ep.astype(float))]
         if v.startswith("fast"):
-            minutes = np.nanmedian(walls, 0) / 60
-        elif base_s is not None:
-            minutes = np.arange(1, n + 1) * base_s / 60
-        else:
-            continue
-        for ax, x in zip(axes, (ep, minutes), strict=True):
-            ok = ~np.isnan(x)
-            (line,) = ax.plot(x[ok], med[ok], label=f"{report.name_of(v)} ({len(runs)} seeds)")
-            ax.fill_between(x[ok], lo[ok], hi[ok], alpha=0.2, color=line.get_color())
+            xs.append((axes[1], wall_med / 60))
+        elif base_s is not None:  # a reference on the minutes axis only once a baselines epoch is timed here
+            xs.append((axes[1], np.arange(1, n + 1) * base_s / 60))
+        for ax, x in xs:
+            ok = ~np.isnan(x) & ~np.isnan(med)
+            color = f"C{VARIANTS.index(v)}"
+            ax.plot(x[ok], med[ok], color=color, label=f"{report.name_of(v)} ({len(runs)} seeds)")
+            ax.fill_between(x[ok], lo[ok], hi[ok], alpha=0.2, color=color)
     for ax, xl in zip(axes, ("training episodes", "minutes (one core per run; references at a timed baselines epoch)"),
                       strict=True):
         for level in LEVELS:
@@ -210,6 +215,7 @@ def plot(out: Path) -> None:
         ax.set_ylabel("test success, 5-epoch mean (median, IQR)")
         ax.set_title(ENV)
     axes[0].legend(fontsize=7)
+    axes[1].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)
