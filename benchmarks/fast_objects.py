@@ -80,9 +80,7 @@ def summary() -> dict[str, Any] | None:
     if not any(found.get(v) for v in ("fast", "fast-grasp")) or not found.get("ddpg-her"):
         return None
     base_s = timed_epoch_s("baselines")
-    out: dict[str, Any] = {"env_id": ENV, "horizon": HORIZON, "baselines_epoch_s_here": base_s,
-                           "timed_epoch_s": {v: timed_epoch_s(v) for v in ("baselines", "fast", "fast-grasp")},
-                           "pairs": []}
+    out: dict[str, Any] = {"env_id": ENV, "horizon": HORIZON, "baselines_epoch_s_here": base_s, "pairs": []}
     for v, ref in PAIRS:
         if not found.get(v) or not found.get(ref):
             continue
