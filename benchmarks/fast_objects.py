@@ -128,6 +128,13 @@ def _est_text(e: dict[str, Any] | None, fmt: str = "{:,.0f}", suffix: str = "") 
     return stats.Estimate(e["value"], e["low"], e["high"]).text(fmt) + suffix
 
 
+def _excludes(r: dict[str, Any] | None) -> str:
+    """Whether a ratio's interval excludes 1.0x, and on which side."""
+    if not r or r.get("low") is None:
+        return "-"
+    return "yes: fewer episodes" if r["low"] > 1 else "yes: more episodes" if r["high"] < 1 else "no"
+
+
 def markdown(d: dict[str, Any] | None) -> str:
     """docs/fast.md's ``fast-objects`` block."""
     if d is None:
@@ -146,8 +153,8 @@ def markdown(d: dict[str, Any] | None) -> str:
             "nothing about 0.9.\n")
     rows = ["| variant | reference (`baselines` preset) | level | variant per seed: episodes (minutes) | "
             "variant episodes: median (IQR); IQM [95 % CI] | reference per seed | reference IQM [95 % CI] | "
-            "episode ratio [95 % CI] | minutes: IQM [95 % CI] | reference minutes here | minute ratio [95 % CI] |",
-            "|---|---|---|---|---|---|---|---|---|---|---|"]
+            "episode ratio [95 % CI] | excludes 1.0x | minutes: IQM [95 % CI] | reference minutes here | minute ratio [95 % CI] |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for p in d["pairs"]:
         for lv, e in p["levels"].items():
             row, ref = e["variant"], e["reference"]
@@ -156,7 +163,8 @@ def markdown(d: dict[str, Any] | None) -> str:
             med = f"{row['median']:,.0f} ({row['q1']:,.0f}-{row['q3']:,.0f}); {_est_text(row['iqm'])}"
             rows.append(f"| {report.name_of(p['variant'])} | {report.name_of(p['reference'])} | {lv} | "
                         f"{_per_seed(row, e['minutes'])} | {med} | {_per_seed(ref)} | {_est_text(ref['iqm'])} | "
-                        f"{_est_text(row['ratio_vs_reference'], '{:.2f}', 'x')} | {_est_text(e.get('minutes_iqm'), '{:.1f}')} | "
+                        f"{_est_text(row['ratio_vs_reference'], '{:.2f}', 'x')} | {_excludes(row['ratio_vs_reference'])} | "
+                        f"{_est_text(e.get('minutes_iqm'), '{:.1f}')} | "
                         f"{_est_text(e.get('reference_minutes_iqm'), '{:.0f}')} | {_est_text(e.get('minute_ratio'), '{:.1f}', 'x')} |")
     epochs = ", ".join(f"`{p['variant']}` {p['epoch_s']:.1f} s" for p in d["pairs"]
                        if p["reference"] == "ddpg-her")
