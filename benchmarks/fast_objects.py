@@ -4,7 +4,7 @@ success of 0.5 and 0.9 on FetchPickAndPlace-v4, against the `baselines` preset.
 Runs: ``herrank sweep specs/fast-pickandplace.toml --out runs/fast`` (variants ``fast`` and
 ``fast-grasp``, 3 seeds each, stopping at 0.9 or at 200 epochs). References, all on the
 `baselines` preset: DDPG+HER's five committed seeds (``fetchpickandplace/ddpg-her``, 200 epochs,
-and ``sweeps/pickandplace-reference-to-half``, stopped at 0.5) and the grasped starts
+and ``sweeps/pickandplace-reference-to-half``, stopped at 0.5) and the near and grasped starts
 (``sweeps/ranking-near-baselines-pickandplace``, stopped at 0.5). Minutes: each run's own clock
 for the `fast` runs; for the references, their episodes priced at the seconds per epoch of a
 baselines run timed on this host beside a `fast` run (``specs/fast-pickandplace-timing.toml``),
@@ -38,9 +38,11 @@ HORIZON = 20_000  #: episodes: 200 epochs, the spec's cap and the 200-epoch refe
 #: Result roots and the variants read from each.
 ROOTS = (("fetchpickandplace", "ddpg-her"), ("sweeps", "pickandplace-reference-to-half"),
          ("sweeps", "ranking-near-baselines-pickandplace"), ("sweeps", "fast-pickandplace"))
-VARIANTS = ("ddpg-her", "ddpg-her-grasp", "fast", "fast-grasp")
-#: Each `fast` variant's reference on the `baselines` preset (the same starts, one-step returns).
-PAIRS = (("fast", "ddpg-her"), ("fast-grasp", "ddpg-her"), ("fast-grasp", "ddpg-her-grasp"))
+VARIANTS = ("ddpg-her", "ddpg-her-near", "ddpg-her-grasp", "fast", "fast-grasp")
+#: Each `fast` variant against DDPG+HER and against the same starts on the `baselines` preset
+#: (one-step returns): the second says what the preset's 3-step returns add on top of the starts.
+PAIRS = (("fast", "ddpg-her"), ("fast", "ddpg-her-near"), ("fast-grasp", "ddpg-her"),
+         ("fast-grasp", "ddpg-her-grasp"))
 TIMING = SCREEN / "timing-pickandplace" / ENV
 
 sys.path.insert(0, str(HERE))
