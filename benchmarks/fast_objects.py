@@ -93,12 +93,13 @@ def summary() -> dict[str, Any] | None:
         for lv in LEVELS:
             row = s["variants"][v]["levels"][str(lv)]
             ref_row = s["variants"][ref]["levels"][str(lv)]
-            mins = [minutes_to(r, lv) for r in runs[v]]
-            entry: dict[str, Any] = {"variant": row, "reference": ref_row, "minutes": mins}
-            reached = np.array([m for m in mins if m is not None], float)
+            mins = {ref_.seed: minutes_to(r, lv) for ref_, r in zip(found[v], runs[v], strict=True)}
+            entry: dict[str, Any] = {"variant": row, "reference": ref_row, "minutes": {str(k): m for k, m in mins.items()}}
+            measured = [mins[p["seed"]] for p in row["per_seed"]]
+            reached = np.array([m for m in measured if m is not None], float)
             ref_ep = np.array([p["episodes"] for p in ref_row["per_seed"]], float)
             censored = row["censored"] + ref_row["censored"]
-            if len(reached) >= 2 and len(reached) == len(mins) and len(ref_ep) >= 2:
+            if len(reached) >= 2 and len(reached) == len(measured) and len(ref_ep) >= 2:
                 entry["minutes_iqm"] = asdict(stats.iqm_ci(reached))
                 if base_s:
                     ref_min = ref_ep * base_s / 100 / 60
@@ -111,12 +112,13 @@ def summary() -> dict[str, Any] | None:
     return out
 
 
-def _per_seed(row: dict[str, Any], minutes: list[float | None] | None = None) -> str:
+def _per_seed(row: dict[str, Any], minutes: dict[str, float | None] | None = None) -> str:
     cells = []
-    for i, p in enumerate(row["per_seed"]):
+    for p in row["per_seed"]:
         cell = f"{p['episodes']:,}" + ("*" if p["censored"] else "")
-        if minutes is not None and minutes[i] is not None:
-            cell += f" ({minutes[i]:.0f} min)"
+        m = None if minutes is None else minutes.get(str(p["seed"]))
+        if m is not None:
+            cell += f" ({m:.0f} min)"
         cells.append(cell)
     cells += [f"seed {s}: stopped below" for s in row["stopped_below"]]
     return ", ".join(cells) or "-"
@@ -151,8 +153,8 @@ def markdown(d: dict[str, Any] | None) -> str:
             + (f"{base_s:.1f} s per baselines epoch, timed on this host beside a `fast` run "
                "(`herrank sweep specs/fast-pickandplace-timing.toml --out runs/timing --workers 1`)" if base_s
                else "a baselines epoch timed here (not timed yet)")
-            + ". \\* censored at the horizon; \"stopped below\": a reference seed that stopped at 0.5, so it says "
-            "nothing about 0.9.\n")
+            + ". \\* censored at the horizon; \"stopped below\": a seed that stopped at 0.5 (a reference's own "
+            "stop, or a `fast` run not yet resumed to 0.9), so it says nothing about 0.9.\n")
     rows = ["| variant | reference (`baselines` preset) | level | variant per seed: episodes (minutes) | "
             "variant episodes: median (IQR); IQM [95 % CI] | reference per seed | reference IQM [95 % CI] | "
             "episode ratio [95 % CI] | excludes 1.0x | minutes: IQM [95 % CI] | reference minutes here | minute ratio [95 % CI] |",
