@@ -48,16 +48,9 @@ TIMING = SCREEN / "timing-pickandplace" / ENV
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(ROOT / "src"))
 
+from fast_screen import dress_curve_axes, median_epoch_s, timed_epoch_s  # noqa: E402
+
 from herrank import report, stats  # noqa: E402
-
-
-def timed_epoch_s(variant: str) -> float | None:
-    """Median seconds per epoch of ``variant``'s timing run (specs/fast-pickandplace-timing.toml)."""
-    dirs = sorted((TIMING / variant).glob("seed*"))
-    if not dirs:
-        return None
-    return float(np.median(np.concatenate([np.diff(np.concatenate([[0.0], stats.load_run(d).wall_s]))
-                                           for d in dirs])))
 
 
 def found_runs() -> dict[str, list[report.RunRef]]:
@@ -81,7 +74,7 @@ def summary() -> dict[str, Any] | None:
     found = found_runs()
     if not any(found.get(v) for v in ("fast", "fast-grasp")) or not found.get("ddpg-her"):
         return None
-    base_s = timed_epoch_s("baselines")
+    base_s = timed_epoch_s("baselines", TIMING)
     out: dict[str, Any] = {"env_id": ENV, "horizon": HORIZON, "baselines_epoch_s_here": base_s, "pairs": []}
     for v, ref in PAIRS:
         if not found.get(v) or not found.get(ref):
@@ -98,16 +91,14 @@ def summary() -> dict[str, Any] | None:
             measured = [mins[p["seed"]] for p in row["per_seed"]]
             reached = np.array([m for m in measured if m is not None], float)
             ref_ep = np.array([p["episodes"] for p in ref_row["per_seed"]], float)
-            censored = row["censored"] + ref_row["censored"]
             if len(reached) >= 2 and len(reached) == len(measured) and len(ref_ep) >= 2:
                 entry["minutes_iqm"] = asdict(stats.iqm_ci(reached))
                 if base_s:
                     ref_min = ref_ep * base_s / 100 / 60
                     entry["reference_minutes_iqm"] = asdict(stats.iqm_ci(ref_min))
                     entry["minute_ratio"] = asdict(stats.ratio_ci(ref_min, reached))
-            entry["any_censored"] = bool(censored)
             pair["levels"][str(lv)] = entry
-        pair["epoch_s"] = float(np.median(np.concatenate([np.diff(np.concatenate([[0.0], r.wall_s])) for r in runs[v]])))
+        pair["epoch_s"] = median_epoch_s(runs[v])
         out["pairs"].append(pair)
     return out
 
@@ -134,9 +125,9 @@ def _est_text(e: dict[str, Any] | None, fmt: str = "{:,.0f}", suffix: str = "") 
 
 def _excludes(r: dict[str, Any] | None) -> str:
     """Whether a ratio's interval excludes 1.0x, and on which side."""
-    if not r or r.get("low") is None:
+    if not r or r.get("excludes_1") is None:
         return "-"
-    return "yes: fewer episodes" if r["low"] > 1 else "yes: more episodes" if r["high"] < 1 else "no"
+    return ("yes: fewer episodes" if r["value"] > 1 else "yes: more episodes") if r["excludes_1"] else "no"
 
 
 def markdown(d: dict[str, Any] | None) -> str:
@@ -187,7 +178,7 @@ def plot(out: Path) -> None:
     import matplotlib.pyplot as plt
 
     found = found_runs()
-    base_s = timed_epoch_s("baselines")
+    base_s = timed_epoch_s("baselines", TIMING)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for v in VARIANTS:
         runs = [stats.load_run(r.path) for r in found.get(v, [])]
@@ -217,13 +208,7 @@ def plot(out: Path) -> None:
             color = f"C{VARIANTS.index(v)}"
             ax.plot(x[ok], med[ok], color=color, label=f"{report.name_of(v)} ({len(runs)} seeds)")
             ax.fill_between(x[ok], lo[ok], hi[ok], alpha=0.2, color=color)
-    for ax, xl in zip(axes, ("training episodes", "minutes (one core per run; references at a timed baselines epoch)"),
-                      strict=True):
-        for level in LEVELS:
-            ax.axhline(level, color="grey", lw=0.8, ls=":")
-        ax.set_xlabel(xl)
-        ax.set_ylabel("test success, 5-epoch mean (median, IQR)")
-        ax.set_title(ENV)
+    dress_curve_axes(axes, LEVELS, "minutes (one core per run; references at a timed baselines epoch)", ENV)
     axes[0].legend(fontsize=7)
     axes[1].legend(fontsize=7)
     fig.tight_layout()

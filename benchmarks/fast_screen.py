@@ -63,13 +63,27 @@ def seed_dirs(variant_dir: Path) -> list[Path]:
                   key=lambda d: int(d.name.removeprefix("seed")))
 
 
-def timed_epoch_s(variant: str) -> float | None:
-    """Median seconds per epoch of ``variant``'s timing run (specs/fast-screen-timing.toml)."""
-    dirs = sorted(SCREEN.glob(f"timing/{ENV}/{variant}/seed*"))
-    if not dirs:
-        return None
-    walls = np.concatenate([np.diff(np.concatenate([[0.0], stats.load_run(d).wall_s])) for d in dirs])
-    return float(np.median(walls))
+def median_epoch_s(runs: list[stats.Run]) -> float:
+    """Median seconds per epoch over every epoch of ``runs``."""
+    return float(np.median(np.concatenate([r.epoch_seconds() for r in runs])))
+
+
+def timed_epoch_s(variant: str, root: Path = SCREEN / "timing" / ENV) -> float | None:
+    """Median seconds per epoch of ``variant``'s timing run under ``root`` (by default
+    specs/fast-screen-timing.toml's)."""
+    dirs = sorted((root / variant).glob("seed*"))
+    return median_epoch_s([stats.load_run(d) for d in dirs]) if dirs else None
+
+
+def dress_curve_axes(axes: Any, levels: tuple[float, ...], minutes_label: str, title: str) -> None:  # noqa: ANN401
+    """The two panels of a success curve, against episodes and against minutes: labels and the
+    levels' guide lines."""
+    for ax, xl in zip(axes, ("training episodes", minutes_label), strict=True):
+        for level in levels:
+            ax.axhline(level, color="grey", lw=0.8, ls=":")
+        ax.set_xlabel(xl)
+        ax.set_ylabel("test success, 5-epoch mean (median, IQR)")
+        ax.set_title(title)
 
 
 def reference() -> dict[str, Any]:
@@ -103,10 +117,9 @@ def screened(ref: dict[str, Any]) -> list[dict[str, Any]]:
             reach = stats.first_reach(r, LEVEL, horizon=cap)
             done = reach.censored is False or int(r.episodes[-1]) >= cap
             idx = (reach.epoch or len(r)) - 1
-            epoch_s = np.diff(np.concatenate([[0.0], r.wall_s]))
             seeds.append({"seed": d.name, "episodes": reach.episodes, "censored": reach.censored,
                           "finished": bool(done), "minutes": float(r.wall_s[idx]) / 60,
-                          "epoch_s": float(np.median(epoch_s)), "epochs_logged": len(r)})
+                          "epoch_s": float(np.median(r.epoch_seconds())), "epochs_logged": len(r)})
         fin = [s for s in seeds if s["finished"]]
         row: dict[str, Any] = {"screen": vdir.parent.parent.name, "variant": vdir.name, "changes": changes(cfg),
                                "episodes_cap": cap, "seeds": seeds}
@@ -299,7 +312,7 @@ def confirm(sb3: dict[str, Any] | None, variant_dir: Path = CONFIRM) -> dict[str
             if sb3:
                 row["normalised_minutes_iqm"] = dataclasses.asdict(stats.iqm_ci(mins * sb3["steps_per_s"] / SB3_REFERENCE))
         out["levels"][str(level)] = row
-    out["own_epoch_s"] = float(np.median(np.concatenate([np.diff(np.concatenate([[0.0], r.wall_s])) for r in runs])))
+    out["own_epoch_s"] = median_epoch_s(runs)
     out["baselines_epoch_s_here"] = epoch_s_here
     out["port_steps_per_s"] = port["port"]["steps_per_s"] if port else None
     return out
@@ -379,12 +392,7 @@ def confirm_plot(out: Path, variant_dir: Path = CONFIRM) -> None:
         for ax, x in zip(axes, (ep, minutes), strict=True):
             (line,) = ax.plot(x, med, label=f"{label} ({len(runs)} seeds)")
             ax.fill_between(x, lo, hi, alpha=0.2, color=line.get_color())
-    for ax, xl in zip(axes, ("training episodes", "minutes (one core per run; baselines at its timed epoch cost)"), strict=True):
-        for level in CONFIRM_LEVELS:
-            ax.axhline(level, color="grey", lw=0.8, ls=":")
-        ax.set_xlabel(xl)
-        ax.set_ylabel("test success, 5-epoch mean (median, IQR)")
-        ax.set_title(ENV)
+    dress_curve_axes(axes, CONFIRM_LEVELS, "minutes (one core per run; baselines at its timed epoch cost)", ENV)
     axes[0].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out, dpi=110)

@@ -59,6 +59,10 @@ class Run:
     def __len__(self) -> int:
         return len(self.epochs)
 
+    def epoch_seconds(self) -> np.ndarray:
+        """Wall-clock seconds of each epoch (the differences of ``wall_s``)."""
+        return np.diff(np.concatenate([[0.0], self.wall_s]))
+
     def truncated(self, n: int) -> Run:
         """The first ``n`` epochs (a run cut before its stop no longer stopped at its target)."""
         return Run(self.name, self.epochs[:n], self.episodes[:n], self.successes[:n], self.n_test,
