@@ -166,8 +166,9 @@ def handle_rule150() -> str:
 def render_cost() -> str:
     """Render, resize and inference of each CNN ranker model (``ercnn/<task>/cost_render.json``)."""
     parts = []
-    for task in ("door", "fetchpush"):
-        d = _json(f"ercnn/{task}/cost_render.json")
+    for task, name in (("door", "cost_render.json"), ("door", "cost_render_focus.json"),
+                       ("fetchpush", "cost_render.json"), ("fetchpush", "cost_render_focus.json")):
+        d = _json(f"ercnn/{task}/{name}")
         if d is None:
             continue
         rows = ["| model | render | image | render (ms) | resize (ms) | inference, batch 2 (ms) | rank call per episode (ms) "
@@ -234,8 +235,9 @@ def paired_cost() -> str:
             "| added share, IQM [95 % CI] | under 2 % (upper end of the interval) | on the learner's path | ranker CPU (s / epoch) "
             "| 1-minute load after |", "|---|---|---|---|---|---|---|---|---|---|"]
     notes = []
-    for task in ("door", "fetchpush"):
-        d = _json(f"ercnn/{task}/cost_paired.json")
+    for task, name in (("door", "cost_paired.json"), ("door", "cost_paired_focus.json"),
+                       ("fetchpush", "cost_paired.json"), ("fetchpush", "cost_paired_focus.json")):
+        d = _json(f"ercnn/{task}/{name}")
         if d is None:
             continue
         m, sm = d.get("model_info", {}), d["summary"]

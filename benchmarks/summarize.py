@@ -479,7 +479,8 @@ def door_detector_memory(d: dict[str, Any]) -> str:
 RANK_VARIANTS = (("ddpg-her", "DDPG+HER"), ("ddpg-her-rank", "+ ranking (oracle, filter)"),
                  ("ddpg-her-ebp", "+ EBP"), ("ddpg-her-soft", "+ soft rank priority"),
                  ("ddpg-her-rank-ebp", "+ ranking + EBP"), ("ddpg-her-ercnn", "+ ranking (ER-CNN, filter)"),
-                 ("ddpg-her-ercnn-keypoint", "+ ranking (keypoint ER-CNN, filter)"))
+                 ("ddpg-her-ercnn-keypoint", "+ ranking (keypoint ER-CNN, filter)"),
+                 ("ddpg-her-ercnn-focus", "+ ranking (keypoint ER-CNN on focus renders, async, filter)"))
 
 
 def episodes_to(runs: list[stats.Run], level: float) -> int | None:

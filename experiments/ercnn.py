@@ -7,6 +7,7 @@ Every step skips what is already done, so the command can be re-run until it is 
     python -m experiments.ercnn fit --task door             # herrank fit-cnn --preset cpu
     python -m experiments.ercnn rl --task door --seeds 0 1 2 3 4   # HER vs oracle vs ER-CNN
     python -m experiments.ercnn rl --task door --variants ddpg-her-ercnn-keypoint   # one run at a time
+    python -m experiments.ercnn rl --task door --variants ddpg-her-ercnn-focus      # focus renders, async
 
 ``--task fetchpush`` does the same for FetchPush-v4 (a 20-epoch logging run, data and fit). Its
 keypoint ER-CNN against oracle ranking, 3 seeds of 40 epochs, one run at a time on both cores::
@@ -42,6 +43,12 @@ RUNS = Path("runs/ercnn")
 #: rank --view side+top --render flat --fit-preset keypoint --more`` (the door).
 KEYPOINT_MODELS = {"door": Path("runs/heldout/door-rank-fit-flat-sidetop-keypoint-more/model.pt"),
                    "fetchpush": Path("runs/heldout/fetchpush-rank-fit-flat-sidetopnear-keypoint-more-150ep/model.pt")}
+#: The same models fitted on ``focus`` renders (only the bodies the groups are read from), the
+#: cheapest to rank with: ``python -m experiments.heldout rank --view side+top --render focus
+#: --fit-preset keypoint --more`` (the door; FetchPush: ``--task fetchpush --view side+top+near
+#: --fit-epochs 150``).
+FOCUS_MODELS = {"door": Path("runs/heldout/door-rank-fit-focus-sidetop-keypoint-more/model.pt"),
+                "fetchpush": Path("runs/heldout/fetchpush-rank-fit-focus-sidetopnear-keypoint-more-150ep/model.pt")}
 #: What ``--both-cores`` adds to a variant: the helper process and the episode worker, which give
 #: the same numbers as the sync run (tests/test_parallel.py), sooner on one run at a time.
 BOTH_CORES = "--parallel-update --vector-mode episodes"
@@ -109,10 +116,13 @@ def step_rl(task: str, seeds: list[int], parallel: int, variants: list[str], epo
              "ddpg-her-ercnn": f"--ranker cnn:{model}",
              # one run at a time on both cores: the helper process and the episode worker give
              # the same numbers as the sync runs beside it (tests/test_parallel.py), sooner
-             "ddpg-her-ercnn-keypoint": f"--ranker cnn:{KEYPOINT_MODELS.get(task)} {BOTH_CORES}"}
+             "ddpg-her-ercnn-keypoint": f"--ranker cnn:{KEYPOINT_MODELS.get(task)} {BOTH_CORES}",
+             # the focus model ranked in the background process, as a user after speed runs it
+             "ddpg-her-ercnn-focus": f"--ranker cnn:{FOCUS_MODELS.get(task)} --rank-async {BOTH_CORES}"}
     if both_cores:
         table = {v: flags if BOTH_CORES in flags else f"{flags} {BOTH_CORES}" for v, flags in table.items()}
-    needed = {"ddpg-her-ercnn": model, "ddpg-her-ercnn-keypoint": KEYPOINT_MODELS.get(task)}
+    needed = {"ddpg-her-ercnn": model, "ddpg-her-ercnn-keypoint": KEYPOINT_MODELS.get(task),
+              "ddpg-her-ercnn-focus": FOCUS_MODELS.get(task)}
     for v, path in needed.items():
         if v in variants and (path is None or not path.exists()):
             print(f"[ercnn] no fitted model at {path} for {v}; fit it first", file=sys.stderr)
@@ -134,7 +144,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--task", choices=sorted(TASKS), default="door")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     ap.add_argument("--variants", nargs="+", default=["ddpg-her", "ddpg-her-rank", "ddpg-her-ercnn"],
-                    choices=["ddpg-her", "ddpg-her-rank", "ddpg-her-ercnn", "ddpg-her-ercnn-keypoint"])
+                    choices=["ddpg-her", "ddpg-her-rank", "ddpg-her-ercnn", "ddpg-her-ercnn-keypoint",
+                             "ddpg-her-ercnn-focus"])
     ap.add_argument("--parallel", type=int, default=1, help="runs at a time (one per core)")
     ap.add_argument("--epochs", type=int, default=None, help="rl: epochs per run (default: the task's)")
     ap.add_argument("--both-cores", action="store_true",

@@ -16,6 +16,9 @@ Every step skips what is already done, so the command can be re-run until it is 
     python -m experiments.heldout logs --task fetchpush --more
     python -m experiments.heldout rank --task fetchpush --view side+top+near --render flat \
         --fit-preset keypoint --more --fit-epochs 150     # the FetchPush keypoint ER-CNN
+    python -m experiments.heldout rank --view side+top --render focus --fit-preset keypoint --more
+    python -m experiments.heldout rank --task fetchpush --view side+top+near --render focus \
+        --fit-preset keypoint --more --fit-epochs 150     # the same from focus renders
 
 Runs live under ``runs/heldout``; data set statistics, manifests, fit reports and gate results are
 copied to ``benchmarks/results/ercnn/<task>/`` (``data-runsplit``, ``fit-runsplit``) and
@@ -190,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("step", choices=("logs", "rank", "handle", "gate", "all"))
     ap.add_argument("--task", choices=sorted(TASKS), default="door", help="logs, rank: the ER-CNN task")
     ap.add_argument("--episodes", type=int, default=100, help="gate: seeded episodes per gate")
-    ap.add_argument("--render", choices=("full", "lean", "flat"), default="full", help="rank: the data set's render quality")
+    ap.add_argument("--render", choices=("full", "lean", "flat", "focus"), default="full", help="rank: the data set's render quality")
     ap.add_argument("--input-size", type=int, default=None, help="rank: the CNN's input size (default: the preset's)")
     ap.add_argument("--view", choices=("scene", "side+top", "side+top+near"), default="scene",
                     help="rank: the data set's cameras")

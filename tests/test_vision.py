@@ -537,6 +537,89 @@ def test_near_view_is_centred_on_the_object_start_and_fetch_only() -> None:
         SceneRenderer(DOOR, 32, "flat", "side+top+near")
 
 
+def _drawn_bodies(renderer) -> set[str]:  # noqa: ANN001 - a SceneRenderer
+    """Names of the bodies whose geoms the renderer's last render drew."""
+    import mujoco
+
+    model = renderer.env.unwrapped.model
+    scene = renderer._renderer.scene
+    out = set()
+    for i in range(scene.ngeom):
+        g = scene.geoms[i]
+        if g.objtype == mujoco.mjtObj.mjOBJ_GEOM:
+            out.add(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(model.geom_bodyid[g.objid])))
+    return out
+
+
+def test_focus_render_draws_only_the_bodies_the_groups_read() -> None:
+    """``focus`` draws the tool, last wrist link and door leaf of the door, and the Fetch
+    gripper and object with the start marker, where ``flat`` draws the whole scene; the
+    near view's marker stays at the image centre, and the picture differs from ``flat``."""
+    from herrank.envs.make import make_goal_env
+    from herrank.vision.render import FOCUS_BODIES, SceneRenderer
+
+    env = make_goal_env("FetchPush-v4")
+    obs, _ = env.reset(seed=0)
+    state = get_sim_state(env, obs["achieved_goal"])
+    env.close()
+    flat = SceneRenderer("FetchPush-v4", 64, "flat", "side+top+near")
+    focus = SceneRenderer("FetchPush-v4", 64, "focus", "side+top+near")
+    try:
+        a, b = flat.render(state), focus.render(state)
+        assert a.shape == b.shape == (64, 192, 3) and not np.array_equal(a, b)
+        assert {"robot0:base_link", "table0", "robot0:shoulder_pan_link"} <= _drawn_bodies(flat)
+        assert {*FOCUS_BODIES["fetch"], "object0"} <= _drawn_bodies(focus) <= {*FOCUS_BODIES["fetch"], "object0", "world"}
+        near = b[:, 128:].astype(int)
+        blue = np.argwhere(near[..., 2] - near[..., 0] > 60)  # the start marker, over the object
+        assert len(blue) > 20
+        np.testing.assert_allclose(blue.mean(0), [31.5, 31.5], atol=1.5)
+    finally:
+        flat.close()
+        focus.close()
+    env = gym.make(DOOR)
+    env.reset(seed=0)
+    state = get_sim_state(env, np.zeros(3))
+    env.close()
+    door = SceneRenderer(DOOR, 48, "focus", "side+top")
+    try:
+        image = door.render(state)
+        assert image.shape == (48, 96, 3) and image.any()
+        assert _drawn_bodies(door) <= {*FOCUS_BODIES["door"], "world"}
+        assert {"tool", "door"} <= _drawn_bodies(door)
+    finally:
+        door.close()
+
+
+def test_inference_copy_predicts_as_the_model() -> None:
+    """``for_inference`` folds each conv's BatchNorm into it and goes channels-last: the same
+    logits up to rounding and the same groups as the model in eval mode, for the keypoint CNN
+    with the distance head and for the paper CNN (whose BatchNorms follow ReLUs and stay); the
+    model itself keeps its BatchNorms."""
+    from herrank.vision.model import for_inference, make_cnn
+
+    torch.manual_seed(0)
+    for arch, head, hw, folded in (("keypoint", "distance", (32, 96), True), ("keypoint", "classes", (32, 64), True),
+                                   ("paper", "classes", (64, 64), False)):
+        model = make_cnn(arch, 5, True, hw, head, (0.1, 0.2, 0.3))
+        for m in model.modules():
+            if isinstance(m, torch.nn.BatchNorm2d):  # stats a fit would have left, not the identity
+                m.running_mean.uniform_(-1, 1)
+                m.running_var.uniform_(0.5, 2.0)
+                m.weight.data.uniform_(0.5, 1.5)
+                m.bias.data.uniform_(-0.5, 0.5)
+        model.eval()
+        fast = for_inference(model)
+        bns = sum(isinstance(m, torch.nn.BatchNorm2d) for m in model.modules())
+        assert bns > 0
+        assert sum(isinstance(m, torch.nn.BatchNorm2d) for m in fast.modules()) == (0 if folded else bns)
+        images = torch.randint(0, 256, (9, *hw, 3), dtype=torch.uint8)
+        with torch.inference_mode():
+            want = model(to_input(images))
+            got = fast(to_input(images).contiguous(memory_format=torch.channels_last))
+        torch.testing.assert_close(got, want, rtol=1e-4, atol=1e-4)
+        assert torch.equal(got.argmax(-1), want.argmax(-1))
+
+
 def test_side_top_view_is_two_door_cameras_and_travels_to_the_ranker(door_run, tmp_path) -> None:
     """``side+top`` renders ``side_cam`` and ``top_cam`` side by side, each bit for bit as
     ``render_camera``; a data set records its view, the fitted model carries it, the CNN ranker

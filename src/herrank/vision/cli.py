@@ -56,12 +56,14 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--from-photos", type=Path, default=None, metavar="DIR",
                    help="handle: import a class-per-folder photo set instead of rendering")
     d.add_argument("--size", type=_positive, default=256, help="image size in pixels (default: 256)")
-    d.add_argument("--render", choices=("full", "lean", "flat"), default="full",
+    d.add_argument("--render", choices=("full", "lean", "flat", "focus"), default="full",
                    help="rank: render quality. full: shadows and 4x multisampling, as the model file "
                    "says (the committed data sets; default); lean: neither, much cheaper on "
                    "software OpenGL, so the CNN ranker that uses the fitted model costs less in RL "
                    "(it renders as its data set did); flat: lean without reflections, skybox or "
-                   "floor, with coarser round geoms, cheaper again")
+                   "floor, with coarser round geoms, cheaper again; focus: flat, drawing only what "
+                   "the groups are read from (the tool or gripper, the door leaf or the object), "
+                   "the cheapest")
     d.add_argument("--view", choices=("scene", "side+top", "side+top+near"), default="scene",
                    help="rank: what the image shows. scene: the fixed scene camera (the paper's "
                    "view; default); side+top: the reach from the side and from above, side "

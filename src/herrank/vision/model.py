@@ -23,6 +23,8 @@ keeps the plain table.
 
 from __future__ import annotations
 
+import copy
+
 import torch
 from torch import nn
 
@@ -232,6 +234,28 @@ def feature_sizes(size: int) -> list[int]:
             out.append(size)
     out.append(conv_out(size, 1, 2, 0))
     return out
+
+
+def for_inference(model: nn.Module) -> nn.Module:
+    """An evaluation copy of ``model`` that computes the same function in fewer CPU cycles:
+    every BatchNorm that follows a conv is folded into the conv's weights, and the weights are
+    stored channels-last (feed it :func:`to_input` made channels-last). Predictions agree with
+    the original's up to float rounding; ``model`` itself is not changed."""
+    from torch.nn.utils.fusion import fuse_conv_bn_eval
+
+    fast = copy.deepcopy(model).eval()
+    for seq in [m for m in fast.modules() if isinstance(m, nn.Sequential)]:
+        layers = list(seq)
+        out: list[nn.Module] = []
+        while layers:
+            layer = layers.pop(0)
+            if isinstance(layer, nn.Conv2d) and layers and isinstance(layers[0], nn.BatchNorm2d):
+                layer = fuse_conv_bn_eval(layer, layers.pop(0))  # type: ignore[arg-type]
+            out.append(layer)
+        seq._modules.clear()
+        for i, layer in enumerate(out):
+            seq.add_module(str(i), layer)
+    return fast.to(memory_format=torch.channels_last)  # type: ignore[call-overload,no-any-return]
 
 
 def to_input(images: torch.Tensor) -> torch.Tensor:

@@ -13,7 +13,8 @@ from herrank.envs.state import SIM_STATE_KEY
 from herrank.errors import UsageError
 from herrank.ranking.fetch import fetch_task
 from herrank.vision.dataset import parse_crop, resize
-from herrank.vision.fit import load_cnn, predict
+from herrank.vision.fit import load_cnn
+from herrank.vision.model import for_inference, to_input
 
 if TYPE_CHECKING:
     from herrank.vision.render import SceneRenderer
@@ -44,6 +45,8 @@ class CNNRanker:
 
     def __init__(self, path: str | Path, env_id: str, batch: int = 32) -> None:
         self.model, meta = load_cnn(path, task="rank")
+        #: What ranks: ``model`` with its BatchNorms folded into the convs, channels-last.
+        self.fast_model = for_inference(self.model)
         fitted_on = meta.get("env_id")
         if fitted_on is not None and _family(fitted_on) != _family(env_id):
             raise UsageError(f"CNN ranker {path} was fitted on {fitted_on}, not {env_id}")
@@ -71,8 +74,12 @@ class CNNRanker:
 
     def rank(self, episodes: Episodes) -> np.ndarray:
         """An ``int64`` group per episode."""
+        images = self.images(episodes)
         with torch.inference_mode():
-            return predict(self.model, self.images(episodes), self.batch).astype(np.int64)
+            out = [self.fast_model(to_input(torch.from_numpy(images[i:i + self.batch]))
+                                   .contiguous(memory_format=torch.channels_last)).argmax(-1).numpy()
+                   for i in range(0, len(images), self.batch)]
+        return np.concatenate(out).astype(np.int64) if out else np.zeros(0, np.int64)
 
     def close(self) -> None:
         """Free the renderer."""

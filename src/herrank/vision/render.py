@@ -31,7 +31,19 @@ START_MARKER_RGBA = (0.1, 0.3, 1.0, 0.45)
 #: (benchmarks/ercnn_cost.py). ``flat``: lean, and no reflections, no skybox, no floor (plane
 #: geoms are made transparent) and coarser round geoms (:data:`FLAT_TESSELLATION`): what the
 #: groups need (the tool, the door and its handle, the object) at a fraction of lean's cost.
-QUALITIES = ("full", "lean", "flat")
+#: ``focus``: flat, drawing only the bodies the groups are read from (:data:`FOCUS_BODIES`): the
+#: rest of the arm, the robot's base and the door frame are left out. On software OpenGL a render
+#: costs about its triangle count, whatever its pixel count, and the Fetch robot's body meshes hold
+#: nine tenths of the Fetch scene's triangles.
+QUALITIES = ("full", "lean", "flat", "focus")
+#: The bodies a ``focus`` render draws (with the world's own geoms and the start marker): the
+#: door's tool, last wrist link and door leaf (its handle included); the Fetch gripper and every
+#: body that is not the robot's (the table, the object).
+FOCUS_BODIES = {"door": ("tool", "wrist3_link", "door"),
+                "fetch": ("robot0:gripper_link", "robot0:r_gripper_finger_link",
+                          "robot0:l_gripper_finger_link")}
+#: Geom group that a ``focus`` render hides (MuJoCo draws groups 0-2 by default; 5 is unused).
+_HIDDEN_GROUP = 5
 #: (slices, stacks) of spheres, capsules and cylinders in a ``flat`` render (MuJoCo: 28, 16).
 FLAT_TESSELLATION = (8, 4)
 #: What the image shows. ``scene``: one fixed scene camera (the door's ``scene_cam``, the paper's
@@ -68,14 +80,31 @@ def _free_camera(spec: dict, start: np.ndarray | None = None) -> mujoco.MjvCamer
     return cam
 
 
+def _focus_geoms(model: mujoco.MjModel, door: bool) -> np.ndarray:
+    """Which geoms a ``focus`` render draws (:data:`FOCUS_BODIES`): a boolean per geom. Door:
+    the geoms of the world body and of the kept bodies. Fetch: every geom except those of the
+    robot's own bodies (``robot0:...``) other than the kept gripper bodies."""
+    keep = {mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+            for name in FOCUS_BODIES["door" if door else "fetch"]}
+    if -1 in keep:
+        raise UsageError("this model lacks a body that the focus render keeps: "
+                         + ", ".join(FOCUS_BODIES["door" if door else "fetch"]))
+    out = np.zeros(model.ngeom, dtype=bool)
+    for g in range(model.ngeom):
+        body = int(model.geom_bodyid[g])
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body) or ""
+        out[g] = body in keep or body == 0 or (not door and name.startswith("object"))
+    return out
+
+
 class SceneRenderer:
     """Restores sim states (:mod:`herrank.envs.state`) into a private env and renders them.
 
     Args:
         env_id: a door or Fetch env id.
         size: image width and height (pixels).
-        quality: ``full`` or ``lean`` (:data:`QUALITIES`); a data set and the ranker that uses
-            its model must render alike.
+        quality: ``full``, ``lean``, ``flat`` or ``focus`` (:data:`QUALITIES`); a data set and
+            the ranker that uses its model must render alike.
         view: ``scene`` or ``side+top`` (:data:`VIEWS`). A view of ``k`` cameras
             renders each at ``size x size`` and returns them side by side, ``(size, k size, 3)``.
     """
@@ -108,9 +137,14 @@ class SceneRenderer:
             raise UsageError(f"image size {self.size} exceeds the model's offscreen buffer")
         if quality != "full":
             model.vis.quality.offsamples = 0  # read when the renderer's framebuffer is made
-        if quality == "flat":  # read when the renderer's context builds its geom buffers
+        if quality in ("flat", "focus"):  # read when the renderer's context builds its geom buffers
             model.vis.quality.numslices, model.vis.quality.numstacks = FLAT_TESSELLATION
             model.geom_rgba[model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE, 3] = 0.0
+        self._option = mujoco.MjvOption()
+        if quality == "focus":
+            model.geom_group[~_focus_geoms(model, door=self._door)] = _HIDDEN_GROUP
+            self._option.geomgroup[_HIDDEN_GROUP] = 0
+            self._option.sitegroup[:] = 0  # the goal marker and grip sites: no group reads them
         try:
             self._renderer: mujoco.Renderer | None = mujoco.Renderer(model, height=self.size, width=self.size)
         except mujoco.FatalError as exc:
@@ -132,11 +166,11 @@ class SceneRenderer:
         u = self.env.unwrapped
         assert self._renderer is not None
         cam = _free_camera(camera, start) if isinstance(camera, dict) else camera
-        self._renderer.update_scene(u.data, camera=cam)  # type: ignore[attr-defined]
+        self._renderer.update_scene(u.data, camera=cam, scene_option=self._option)  # type: ignore[attr-defined]
         scene = self._renderer.scene
         if self.quality != "full":
             scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
-        if self.quality == "flat":
+        if self.quality in ("flat", "focus"):
             scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
             scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = 0
         if not self._door and scene.ngeom < scene.maxgeom:
