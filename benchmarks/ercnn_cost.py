@@ -37,7 +37,6 @@ from experiments.ercnn import TASKS, paths  # noqa: E402
 from herrank.logger import read_progress  # noqa: E402
 from herrank.replay.episode import Episodes  # noqa: E402
 from herrank.vision.dataset import read_episode_logs, resize  # noqa: E402
-from herrank.vision.fit import predict  # noqa: E402
 from herrank.vision.ranker import CNNRanker  # noqa: E402
 
 
@@ -93,8 +92,8 @@ def main() -> None:
     render_ms = median_ms(lambda: [renderer.render(s) for s in states[:10]], args.reps) / 10
     resize_ms = median_ms(lambda: [resize(renderer.render(s), ranker.input_size, ranker.crop) for s in states[:10]],
                           args.reps) / 10 - render_ms
-    infer_2 = median_ms(lambda: predict(ranker.model, imgs[:2]), args.reps * 10) / 2
-    infer_100 = median_ms(lambda: predict(ranker.model, imgs), args.reps) / 100
+    infer_2 = median_ms(lambda: ranker.classify(imgs[:2]), args.reps * 10) / 2
+    infer_100 = median_ms(lambda: ranker.classify(imgs), args.reps) / 100
     call_2 = median_ms(lambda: ranker.rank(episodes_of(states[:2])), args.reps * 4) / 2
     per_epoch_s = 100 * call_2 / 1e3
     walls = epoch_walls(p["runs"] / "ddpg-her")
@@ -135,7 +134,7 @@ def compare(args: argparse.Namespace) -> None:
             t.setdefault("render", []).append(median_ms(lambda rend=rend: [rend.render(s) for s in states[:10]], 1) / 10)
             raw = [rend.render(s) for s in states[:10]]
             t.setdefault("resize", []).append(median_ms(lambda r=r, raw=raw: [resize(x, r.input_size, r.crop) for x in raw], 1) / 10)
-            t.setdefault("inference_batch2", []).append(median_ms(lambda r=r, imgs=imgs: predict(r.model, imgs[:2]), 10) / 2)
+            t.setdefault("inference_batch2", []).append(median_ms(lambda r=r, imgs=imgs: r.classify(imgs[:2]), 10) / 2)
             t.setdefault("rank_call_batch2_total", []).append(
                 median_ms(lambda r=r: r.rank(episodes_of(states[:2])), 4) / 2)
     models: list[dict[str, Any]] = []

@@ -357,6 +357,38 @@ def test_fit_resume_continues(door_data, tmp_path) -> None:
     assert meta["input_size"] == 48  # the resumed fit kept its own settings
 
 
+def test_fit_device_is_checked_and_cpu_without_cuda(door_data, tmp_path) -> None:
+    """``auto`` trains on CUDA only where torch sees a device; ``cuda`` without one is a
+    one-line error before anything is written; an unknown device is refused."""
+    from herrank.vision.fit import resolve_device
+
+    assert resolve_device("cpu").type == "cpu"
+    assert resolve_device("auto").type == ("cuda" if torch.cuda.is_available() else "cpu")
+    with pytest.raises(UsageError, match="unknown device"):
+        resolve_device("tpu")
+    if not torch.cuda.is_available():
+        out = tmp_path / "fit"
+        one_error_line(herrank_cli("fit-cnn", "--data", str(door_data), "--out", str(out), "--device", "cuda",
+                                   "--no-progress", "--epochs", "1"), "no CUDA device")
+        assert not out.exists()
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_fit_on_cuda_writes_a_cpu_model_and_resumes_on_cpu(door_data, tmp_path) -> None:
+    """A fit on the GPU writes CPU tensors: the model loads and predicts on a CPU as the fit
+    evaluated it, and the fit resumes on the CPU."""
+    out = tmp_path / "fit"
+    cfg = FitConfig(epochs=1, batch_size=8, samples_per_epoch=16, optimizer="adam", input_size=48, batch_norm=True)
+    report = fit_cnn(door_data, "rank", out, cfg, progress=False, tensorboard=False, device="cuda")
+    model, _ = load_cnn(out / "model.pt", "rank")
+    assert all(p.device.type == "cpu" for p in model.parameters())
+    test = load_split(door_data, "test", 48, 5)
+    pred = predict(model, test.images)
+    assert float(np.mean(pred == test.labels)) == pytest.approx(report["test"]["accuracy"])
+    fit_cnn(door_data, "rank", out, FitConfig(epochs=2), resume=True, progress=False, tensorboard=False, device="cpu")
+    assert [int(r["epoch"]) for r in read_rows(out / "progress.csv")] == [1, 2]
+
+
 # ----------------------------------------------------------------- bad input
 @pytest.mark.slow
 def test_bad_data_dirs_and_models(door_data, door_model, tmp_path) -> None:

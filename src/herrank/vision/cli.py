@@ -113,6 +113,11 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                    help="paper: the paper's table and training; cpu: minutes on a CPU (default); "
                    "keypoint: the keypoint CNN with the distance head at 64 pixels per view, "
                    "cheap inside RL")
+    f.add_argument("--device", choices=("cpu", "cuda", "auto"), default="cpu",
+                   help="where the CNN trains: cpu (default), cuda, or auto (CUDA when this torch "
+                   "build sees a GPU). The paper preset's 500,000 images at 256x256 take about 12 "
+                   "CPU hours here and minutes on a GPU; model.pt is the same either way (CPU "
+                   "tensors), and --resume may switch devices")
     f.add_argument("--resume", action="store_true", help="continue OUT's last checkpoint")
     f.add_argument("--force", action="store_true", help="replace a model already in OUT")
     f.add_argument("--no-progress", action="store_true")
@@ -253,7 +258,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         evals["real"] = args.real
     report = fit_cnn(args.data, args.task, out, cfg, resume=args.resume, force=args.force,
                      progress=not args.no_progress, tensorboard=not args.no_tensorboard,
-                     eval_sets=evals)
+                     eval_sets=evals, device=args.device)
     summary = {"out": str(out), "test_accuracy": report["test"]["accuracy"],
                "per_class_accuracy": report["test"]["per_class_accuracy"]}
     summary.update({k: v["accuracy"] for k, v in report.items() if k.startswith("eval:")})

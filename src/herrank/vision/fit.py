@@ -153,10 +153,22 @@ def load_eval_set(path: Path, input_size: int, n_classes: int,
 
 
 @torch.no_grad()
+def resolve_device(device: str) -> torch.device:
+    """``cpu``, ``cuda`` (an error where there is none) or ``auto`` (CUDA when present)."""
+    if device == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if device == "cuda" and not torch.cuda.is_available():
+        raise UsageError("--device cuda: this torch build sees no CUDA device; use --device cpu or auto")
+    if device not in ("cpu", "cuda"):
+        raise UsageError(f"unknown device {device!r}; choose cpu, cuda or auto")
+    return torch.device(device)
+
+
 def predict(model: nn.Module, images: np.ndarray, batch: int = 64) -> np.ndarray:
-    """Class predictions for ``(N, S, S, 3)`` uint8 images."""
+    """Class predictions for ``(N, S, S, 3)`` uint8 images (on the model's device)."""
     model.eval()
-    out = [model(to_input(torch.from_numpy(images[i:i + batch]))).argmax(-1).numpy()
+    dev = next(model.parameters()).device
+    out = [model(to_input(torch.from_numpy(images[i:i + batch]).to(dev))).argmax(-1).cpu().numpy()
            for i in range(0, len(images), batch)]
     return np.concatenate(out) if out else np.zeros(0, np.int64)
 
@@ -223,6 +235,11 @@ def plot_confusion(m: np.ndarray, path: Path, title: str) -> None:
     plt.close(fig)
 
 
+def _cpu_state(model: nn.Module) -> dict[str, torch.Tensor]:
+    """``model``'s weights on the CPU, whatever device it trains on."""
+    return {k: v.detach().cpu() for k, v in model.state_dict().items()}
+
+
 def model_payload(model: CNN, cfg: FitConfig, task: str, meta: dict[str, Any],
                   val_acc: float, epoch: int) -> dict[str, Any]:
     """What ``model.pt`` holds: weights plus everything a ranker needs to use them."""
@@ -232,7 +249,7 @@ def model_payload(model: CNN, cfg: FitConfig, task: str, meta: dict[str, Any],
             "input_hw": list(getattr(model, "input_hw", (cfg.input_size, cfg.input_size))),
             "image_size": int(meta.get("image_size", cfg.input_size)), "env_id": meta.get("env_id"),
             "render_quality": meta.get("render_quality", "full"), "view": meta.get("view", "scene"),
-            "edges": meta.get("edges"), "state_dict": model.state_dict(), "val_accuracy": val_acc,
+            "edges": meta.get("edges"), "state_dict": _cpu_state(model), "val_accuracy": val_acc,
             "epoch": epoch, "fit": dataclasses.asdict(cfg)}
 
 
@@ -273,9 +290,12 @@ def _report_skipped(sets: dict[str, ImageSet]) -> list[dict[str, str]]:
 
 def fit_cnn(data_dir: Path, task: str, out: Path, cfg: FitConfig, resume: bool = False,
             force: bool = False, progress: bool = True, tensorboard: bool = True,
-            eval_sets: dict[str, Path] | None = None) -> dict[str, Any]:
+            eval_sets: dict[str, Path] | None = None, device: str = "cpu") -> dict[str, Any]:
     """Train, keep the best model by validation accuracy, evaluate it on the test split and on
-    each of ``eval_sets`` (name -> data set or class-per-folder photo folder)."""
+    each of ``eval_sets`` (name -> data set or class-per-folder photo folder). ``device``
+    (``cpu``, ``cuda``, ``auto``) is where the CNN trains; the files it writes hold CPU
+    tensors, and a fit may resume on another device."""
+    dev = resolve_device(device)
     if task not in TASK_CLASSES:
         raise UsageError(f"unknown task {task!r}; choose {', '.join(TASK_CLASSES)}")
     validate(cfg)
@@ -330,6 +350,7 @@ def fit_cnn(data_dir: Path, task: str, out: Path, cfg: FitConfig, resume: bool =
                          cfg.head, tuple(edges) if edges is not None else None)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+    model.to(dev)
     opt = make_optimizer(cfg, model.parameters())
     epoch, best = 0, -1.0
     if state is not None:
@@ -368,10 +389,10 @@ def fit_cnn(data_dir: Path, task: str, out: Path, cfg: FitConfig, resume: bool =
             for _ in range(steps):
                 idx = rng.choice(len(train.labels), size=cfg.batch_size, p=p)
                 x = (augment_batch(augmenter, train.images[idx]) if augmenter is not None
-                     else to_input(torch.from_numpy(train.images[idx])))
-                y = torch.from_numpy(train.labels[idx])
+                     else to_input(torch.from_numpy(train.images[idx]))).to(dev)
+                y = torch.from_numpy(train.labels[idx]).to(dev)
                 if isinstance(model, DistanceGroups):  # the file name's distance as a second target
-                    logits, dist_loss = model.distance_loss(x, torch.from_numpy(train_distance[idx]))
+                    logits, dist_loss = model.distance_loss(x, torch.from_numpy(train_distance[idx]).to(dev))
                     loss = loss_fn(logits, y) + cfg.distance_weight * dist_loss
                 else:
                     logits = model(x)
@@ -396,7 +417,7 @@ def fit_cnn(data_dir: Path, task: str, out: Path, cfg: FitConfig, resume: bool =
                 atomic_torch_save(model_payload(model, cfg, task, meta, val_acc, epoch), out / MODEL_FILE)
             row["val/best_accuracy"] = best
             logger.log(row)
-            atomic_torch_save({"format": CNN_FORMAT, "model": model.state_dict(),
+            atomic_torch_save({"format": CNN_FORMAT, "model": _cpu_state(model),
                                "optimizer": opt.state_dict(), "epoch": epoch, "best_val": best,
                                "rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
                                "fit": dataclasses.asdict(cfg)}, last_path)

@@ -74,7 +74,11 @@ class CNNRanker:
 
     def rank(self, episodes: Episodes) -> np.ndarray:
         """An ``int64`` group per episode."""
-        images = self.images(episodes)
+        return self.classify(self.images(episodes))
+
+    def classify(self, images: np.ndarray) -> np.ndarray:
+        """An ``int64`` group per ``(n, S, S, 3)`` uint8 model input (:meth:`images`), from
+        :attr:`fast_model` in batches of :attr:`batch`."""
         with torch.inference_mode():
             out = [self.fast_model(to_input(torch.from_numpy(images[i:i + self.batch]))
                                    .contiguous(memory_format=torch.channels_last)).argmax(-1).numpy()
