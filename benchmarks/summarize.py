@@ -1236,18 +1236,30 @@ def headline() -> str:
         rows.append(f"| FetchPush-v4 env steps/s against RL-Zoo's tuned TQC+HER, one core each | "
                     f"{len(tqc['ratio_per_rep'])} repetitions | {tqc['ratio_median']:.0f}x median ({sps:.2f} steps/s: its "
                     f"1e6-step recipe would take {1e6 / sps / 86400:.1f} days here) | [throughput](docs/throughput.md) |")
-    for name, what, fit in (("door", "door, the paper's CNN on the scene camera", "fit-runsplit"),
-                            ("door", "door, keypoint CNN on the side and top views", "fit-runsplit-flat-sidetop-keypoint-more"),
-                            ("fetchpush", "FetchPush, the paper's CNN", "fit-runsplit"),
-                            ("fetchpush", "FetchPush, keypoint CNN on the side, top and near views",
-                             "fit-runsplit-flat-sidetopnear-keypoint-more-150ep")):
-        ev = RES / "ercnn" / name / fit / "eval_test.json"
-        if ev.exists():
+    for name, what, fits in (("door", "door, the paper's CNN on the scene camera", ("fit-runsplit",)),
+                             ("door", "door, keypoint CNN on {render} renders of the side and top views",
+                              ("fit-runsplit-focus-sidetop-keypoint-more", "fit-runsplit-flat-sidetop-keypoint-more")),
+                             ("fetchpush", "FetchPush, the paper's CNN", ("fit-runsplit",)),
+                             ("fetchpush", "FetchPush, keypoint CNN on {render} renders of the side, top and near views",
+                              ("fit-runsplit-focus-sidetopnear-keypoint-more-150ep",
+                               "fit-runsplit-flat-sidetopnear-keypoint-more-150ep"))):
+        found = [RES / "ercnn" / name / f / "eval_test.json" for f in fits if (RES / "ercnn" / name / f / "eval_test.json").exists()]
+        if found:  # the first that exists: the focus model where it was fitted
+            ev = found[0]
+            what = what.format(render=ev.parent.name.split("-")[2])
             t = json.loads(ev.read_text())["test"]
             rows.append(f"| ER-CNN ({what}), test runs unseen in training: balanced accuracy | 1 fit | "
                         f"{100 * t['balanced_accuracy']:.1f} % (plain {100 * t['accuracy']:.1f} %, majority "
                         f"class {100 * t['majority_class_accuracy']:.1f} %; the paper's 80.2 % is plain accuracy on its "
                         "own data) | [ercnn](docs/ercnn.md) |")
+    for name in ("door", "fetchpush"):
+        paired = result(f"ercnn/{name}/cost_paired_focus.json")
+        if paired is not None:
+            add = paired["summary"]["added_share"]
+            rows.append(f"| ER-CNN ranker inside {name} RL (focus renders, `--rank-async`, both cores): added epoch "
+                        f"wall-clock | {paired['summary']['pairs']} pairs of adjacent epochs | {100 * add['iqm']:+.2f} % "
+                        f"[{100 * add['low']:+.2f}, {100 * add['high']:+.2f}] (goal: under 2 %: "
+                        f"{'met' if add['high'] < 0.02 else 'not shown'}) | [ercnn](docs/ercnn.md) |")
     ev = RES / "handle" / "fit-episodesplit" / "eval_test.json"
     if ev.exists():
         t = json.loads(ev.read_text())["test"]

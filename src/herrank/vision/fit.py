@@ -152,7 +152,6 @@ def load_eval_set(path: Path, input_size: int, n_classes: int,
     return load_folder(path, input_size, crop)
 
 
-@torch.no_grad()
 def resolve_device(device: str) -> torch.device:
     """``cpu``, ``cuda`` (an error where there is none) or ``auto`` (CUDA when present)."""
     if device == "auto":
@@ -164,6 +163,7 @@ def resolve_device(device: str) -> torch.device:
     return torch.device(device)
 
 
+@torch.no_grad()
 def predict(model: nn.Module, images: np.ndarray, batch: int = 64) -> np.ndarray:
     """Class predictions for ``(N, S, S, 3)`` uint8 images (on the model's device)."""
     model.eval()

@@ -37,8 +37,8 @@ START_MARKER_RGBA = (0.1, 0.3, 1.0, 0.45)
 #: nine tenths of the Fetch scene's triangles.
 QUALITIES = ("full", "lean", "flat", "focus")
 #: The bodies a ``focus`` render draws (with the world's own geoms and the start marker): the
-#: door's tool, last wrist link and door leaf (its handle included); the Fetch gripper and every
-#: body that is not the robot's (the table, the object).
+#: door's tool, last wrist link and door leaf (its handle included); the Fetch gripper, and the
+#: object (every body named ``object...``). Sites (the goal marker) are not drawn.
 FOCUS_BODIES = {"door": ("tool", "wrist3_link", "door"),
                 "fetch": ("robot0:gripper_link", "robot0:r_gripper_finger_link",
                           "robot0:l_gripper_finger_link")}
@@ -81,9 +81,9 @@ def _free_camera(spec: dict, start: np.ndarray | None = None) -> mujoco.MjvCamer
 
 
 def _focus_geoms(model: mujoco.MjModel, door: bool) -> np.ndarray:
-    """Which geoms a ``focus`` render draws (:data:`FOCUS_BODIES`): a boolean per geom. Door:
-    the geoms of the world body and of the kept bodies. Fetch: every geom except those of the
-    robot's own bodies (``robot0:...``) other than the kept gripper bodies."""
+    """Which geoms a ``focus`` render draws (:data:`FOCUS_BODIES`): a boolean per geom, true for
+    the world body's geoms (the floor, transparent in a flat render), the kept bodies' and, on
+    Fetch, the object's."""
     keep = {mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
             for name in FOCUS_BODIES["door" if door else "fetch"]}
     if -1 in keep:
