@@ -47,8 +47,10 @@ KEYPOINT_MODELS = {"door": Path("runs/heldout/door-rank-fit-flat-sidetop-keypoin
 #: cheapest to rank with: ``python -m experiments.heldout rank --view side+top --render focus
 #: --fit-preset keypoint --more`` (the door; FetchPush: ``--task fetchpush --view side+top+near
 #: --fit-epochs 150``).
-FOCUS_MODELS = {"door": Path("runs/heldout/door-rank-fit-focus-sidetop-keypoint-more/model.pt"),
-                "fetchpush": Path("runs/heldout/fetchpush-rank-fit-focus-sidetopnear-keypoint-more-150ep/model.pt")}
+#: Committed (``experiments.heldout`` copies a keypoint fit's model beside its report).
+FOCUS_MODELS = {"door": Path("benchmarks/results/ercnn/door/fit-runsplit-focus-sidetop-keypoint-more/model.pt"),
+                "fetchpush": Path("benchmarks/results/ercnn/fetchpush/"
+                                  "fit-runsplit-focus-sidetopnear-keypoint-more-150ep/model.pt")}
 #: What ``--both-cores`` adds to a variant: the helper process and the episode worker, which give
 #: the same numbers as the sync run (tests/test_parallel.py), sooner on one run at a time.
 BOTH_CORES = "--parallel-update --vector-mode episodes"

@@ -20,8 +20,10 @@ Every step skips what is already done, so the command can be re-run until it is 
     python -m experiments.heldout rank --task fetchpush --view side+top+near --render focus \
         --fit-preset keypoint --more --fit-epochs 150     # the same from focus renders
 
-Runs live under ``runs/heldout``; data set statistics, manifests, fit reports and gate results are
-copied to ``benchmarks/results/ercnn/<task>/`` (``data-runsplit``, ``fit-runsplit``) and
+Runs live under ``runs/heldout``; data set statistics, manifests, fit reports (with the model of a
+``keypoint`` fit) and gate results are copied to ``benchmarks/results/ercnn/<task>/``
+(``data-runsplit``, ``fit-runsplit``; the logging runs with their episode logs under ``logs``,
+which ``logs`` restores into ``runs/heldout`` instead of re-running them) and
 ``benchmarks/results/handle/`` (``data-episodesplit``, ``fit-episodesplit``, ``gate-episodesplit``).
 """
 
@@ -97,8 +99,12 @@ def step_logs(task: str, more: bool = False) -> int:
     ``more``: the task's extra training seeds too."""
     t = TASKS[task]
     seeds = (*t.seeds, *t.more_seeds) if more else t.seeds
+    for s in seeds:  # committed logs (episodes included) stand in for a run this checkout lacks
+        committed, run = results(task) / "logs" / "ddpg-her" / f"seed{s}", RUNS / task / "ddpg-her" / f"seed{s}"
+        if (committed / "episodes").is_dir() and not (run / "progress.csv").exists():
+            shutil.copytree(committed, run, dirs_exist_ok=True)
     # The sweep's own results folder sits under runs/: a committed CSV must not stand in for the
-    # episode logs, which only the run directory holds.
+    # episode logs, which only the run directory holds (they are copied beside it below).
     local = RUNS / task / "results"
     rc = sweep.main(["--env", t.env_id, "--epochs", str(t.epochs), "--seeds", *map(str, seeds),
                      "--runs", str(RUNS / task), "--results", str(local),
@@ -106,6 +112,9 @@ def step_logs(task: str, more: bool = False) -> int:
     for f in local.rglob("*"):
         if f.is_file():
             copy(f, results(task) / "logs" / f.relative_to(local))
+    for s in seeds:  # the episode logs (sim states and groups, about 0.3-1 MB a run)
+        for f in sorted((RUNS / task / "ddpg-her" / f"seed{s}" / "episodes").glob("*.npz")):
+            copy(f, results(task) / "logs" / "ddpg-her" / f"seed{s}" / "episodes" / f.name)
     return rc
 
 
@@ -142,7 +151,8 @@ def step_rank(task: str, render: str = "full", input_size: int | None = None, vi
         resume = (["--resume", *epoch_flag] if (fit / "checkpoints" / "last.pt").exists()
                   else [*fit_flags, *size_flag, *epoch_flag])
         herrank("fit-cnn", "--data", str(data), "--task", "rank", "--out", str(fit), "--no-progress", *resume)
-    for f in ("eval_test.json", "confusion_test.png", "progress.csv", "skipped.json"):
+    keep = ("eval_test.json", "confusion_test.png", "progress.csv", "skipped.json")
+    for f in keep + (("model.pt",) if preset == "keypoint" else ()):  # a keypoint model is ~130 KB
         copy(fit / f, results(task) / f"fit-runsplit{fit_tag}" / f)
     copy(data / "dataset.json", results(task) / f"fit-runsplit{fit_tag}" / "dataset.json")  # what it was fitted on
 
