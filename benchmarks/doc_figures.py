@@ -228,6 +228,36 @@ def rl_cost() -> str:
             + "\n".join(rows) + "\n")
 
 
+def cycle_cost() -> str:
+    """The background ER-CNN ranker's added share of a cycle from paired adjacent cycles
+    (``ercnn/<task>/cost_cycles.json``, ``benchmarks/ranking_cost_cycles.py``)."""
+    rows = ["| task | model (view, render, image -> input) | pairs | cycle off (s), median [IQR] | cycle on (s), median [IQR] "
+            "| added share, mean [95 % CI] | added share, IQM [95 % CI] | under 2 % (upper end of the mean's interval) "
+            "| ranker CPU (s / epoch, half the cycles on) | 1-minute load after |", "|---|---|---|---|---|---|---|---|---|---|"]
+    notes = []
+    for task in ("door", "fetchpush"):
+        d = _json(f"ercnn/{task}/cost_cycles.json")
+        if d is None:
+            continue
+        m, sm = d["model_info"], d["summary"]
+        mean, iq, off, on = sm["added_share_mean"], sm["added_share_iqm"], sm["cycle_s_off"], sm["cycle_s_on"]
+        rows.append(f"| {task} | {m['view']}, {m['render_quality']}, {m['image_size']} -> {m['input_size']} px | {sm['pairs']} | "
+                    f"{off['median']:.3f} [{off['q1']:.3f}, {off['q3']:.3f}] | {on['median']:.3f} [{on['q1']:.3f}, {on['q3']:.3f}] | "
+                    f"{100 * mean['value']:+.2f} % [{100 * mean['low']:+.2f}, {100 * mean['high']:+.2f}] | "
+                    f"{100 * iq['value']:+.2f} % [{100 * iq['low']:+.2f}, {100 * iq['high']:+.2f}] | "
+                    f"{'yes' if mean['high'] < 0.02 else 'no'} | {sm['rank_cpu_s_per_epoch_median']:.2f} | {d['load_1min_after']:.1f} |")
+        notes.append(f"`{d['command']}` ({d['epochs']} epochs after {d['warmup']} warm-up epochs, {d['n_cycles']} cycles an "
+                     f"epoch, ranker priority {d['ranker_priority']}; model: {m['note']})")
+    if not notes:
+        return ("Not run yet on an otherwise idle host: `python benchmarks/ranking_cost_cycles.py --task door|fetchpush "
+                "--model MODEL`.\n")
+    return ("Measured by " + "; ".join(notes) + ". The same trainer as above, with the CNN ranker switched on and off "
+            "between adjacent cycles in ABBA blocks; a cycle runs from its store to the next, the learner's wait for an "
+            "on cycle's groups (at the next store) is moved to the on cycle, and each epoch's last cycle (with the test "
+            "episodes) is left out. Added share = mean (the share of wall-clock) and IQM of (cycle on / cycle off) - 1 over "
+            "the pairs, with 95 % bootstrap intervals (rliable):\n\n" + "\n".join(rows) + "\n")
+
+
 def paired_cost() -> str:
     """The background ER-CNN ranker's added share of an epoch from paired epochs of one run
     (``ercnn/<task>/cost_paired.json``, ``benchmarks/ranking_cost_paired.py``)."""
@@ -417,7 +447,7 @@ BLOCKS = (("throughput.md", "denormal-figures", denormal_figures), ("throughput.
           ("throughput.md", "env-step-figures", env_step_figures), ("throughput.md", "actor-rounding", actor_rounding),
           ("throughput.md", "bf16-figures", bf16_figures), ("throughput.md", "cost-breakdown", cost_breakdown),
           ("throughput.md", "startup", startup), ("ercnn.md", "fit-cost", fit_cost), ("ercnn.md", "render-cost", render_cost),
-          ("ercnn.md", "rl-cost", rl_cost), ("ercnn.md", "paired-cost", paired_cost),
+          ("ercnn.md", "rl-cost", rl_cost), ("ercnn.md", "paired-cost", paired_cost), ("ercnn.md", "cycle-cost", cycle_cost),
           ("handle.md", "handle-rule150", handle_rule150), ("ranking.md", "near-starts", near_starts))
 
 

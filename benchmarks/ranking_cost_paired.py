@@ -50,6 +50,26 @@ ENVS = {"door": "herrank/AuboDoor-v0", "fetchpush": "FetchPush-v4"}
 ABBA = (True, False, False, True)
 
 
+def trainer_config(task: str, model: str, seed: int, epochs: int, n_cycles: int = 0) -> TrainConfig:
+    """The measured trainer: ``baselines`` schedule, the CNN ranker ``--rank-async``, both cores
+    (``--parallel-update --vector-mode episodes``, one torch thread a process)."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    env = ENVS[task]
+    fields = {**preset("baselines", env), "env_id": env, "seed": seed, "ranker": f"cnn:{model}",
+              "rank_async": True, "parallel_update": True, "vector_mode": "episodes", "torch_threads": 1,
+              "epochs": epochs, "save_buffer": False}
+    if n_cycles:
+        fields["n_cycles"] = n_cycles
+    return TrainConfig(**fields)
+
+
+def model_info(cnn: Any, path: str, note: str) -> dict[str, Any]:
+    """What the cost depends on: the CNN ranker's view, render, image and input sizes."""
+    return {"path": path, "note": note, "view": getattr(cnn, "view", "scene"),
+            "render_quality": getattr(cnn, "quality", None), "image_size": getattr(cnn, "image_size", None),
+            "input_size": getattr(cnn, "input_size", None)}
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the paired epochs and write the JSON."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -68,21 +88,13 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"no model at {args.model}")
     env = ENVS[args.task]
     out = args.out or Path(f"benchmarks/results/ercnn/{args.task}/cost_paired.json")
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    fields = {**preset("baselines", env), "env_id": env, "seed": args.seed, "ranker": f"cnn:{args.model}",
-              "rank_async": True, "parallel_update": True, "vector_mode": "episodes", "torch_threads": 1,
-              "epochs": args.warmup + 4 * args.blocks, "save_buffer": False}
-    if args.n_cycles:
-        fields["n_cycles"] = args.n_cycles
-    cfg = TrainConfig(**fields)
+    cfg = trainer_config(args.task, args.model, args.seed, args.warmup + 4 * args.blocks, args.n_cycles)
     order = [True] * args.warmup + [x for _ in range(args.blocks) for x in ABBA]
     rows: list[dict] = []
     with tempfile.TemporaryDirectory() as tmp:
         tr = Trainer(cfg, Path(tmp) / "run", progress=False, tensorboard=False)
         background, cnn = tr.background, tr.monitor
-        model = {"path": args.model, "note": args.model_note, "view": getattr(cnn, "view", "scene"),
-                 "render_quality": getattr(cnn, "quality", None), "image_size": getattr(cnn, "image_size", None),
-                 "input_size": getattr(cnn, "input_size", None)}
+        model = model_info(cnn, args.model, args.model_note)
         try:
             for epoch, on in enumerate(order):
                 # every pending group is taken at an epoch's end, so switching here is clean

@@ -76,6 +76,41 @@ def test_iqm_and_intervals() -> None:
     assert r.excludes(1.0) and not r.excludes(2.0)
 
 
+def test_mean_interval_counts_every_value() -> None:
+    """``mean_ci`` is the plain mean (the outlier counts in full, as a share of wall-clock must)
+    inside its own bootstrap interval; the IQM of the same values drops it."""
+    x = np.array([1, 2, 3, 4, 5, 6, 7, 100], float)
+    est = stats.mean_ci(x, reps=2000)
+    assert est.value == pytest.approx(16.0) and est.low <= 16.0 <= est.high and est.low < est.high
+    assert stats.iqm_ci(x, reps=2000).value == pytest.approx(4.5)
+
+
+def test_cycle_pairs_move_the_groups_wait_to_the_cycle_that_ranked() -> None:
+    """The cycle-paired cost benchmark: with ABBA cycles whose on cycles leave a 0.1 s wait for
+    their groups at the next store, each pair is (on work + its wait, off work); a cycle marked
+    invalid drops its pair; a pattern that is not ABBA is refused."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+    from ranking_cost_cycles import pair_cycles
+
+    on = [True, False, False, True] * 3
+    work = [1.3 if o else 1.0 for o in on]  # the on cycles' own time, wait aside
+    waits = [0.0] + [0.1 if o else 0.0 for o in on]  # waits[i + 1]: cycle i's groups, taken at store i + 1
+    stamps = [0.0]
+    for i in range(len(on)):
+        stamps.append(stamps[-1] + waits[i] + work[i])
+    valid = [True] * len(on)
+    np.testing.assert_allclose(pair_cycles(stamps, waits, on, valid), [[1.4, 1.0]] * 6)
+    valid[5] = False  # the second block's first pair
+    assert len(pair_cycles(stamps, waits, on, valid)) == 5
+    with pytest.raises(ValueError, match="not an"):
+        pair_cycles(stamps, waits, [not o for o in on], [True] * len(on))
+    with pytest.raises(ValueError, match="one entry more"):
+        pair_cycles(stamps[:-1], waits, on, valid)
+
+
 def test_intervals_are_reproducible_and_leave_numpys_global_state_alone() -> None:
     a, b = np.array([9600, 8900, 10100, 9200, 10500.0]), np.array([8600, 8000, 9100, 8300, 9400.0])
     np.random.seed(123)

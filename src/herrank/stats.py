@@ -25,7 +25,7 @@ from __future__ import annotations
 import contextlib
 import json
 import warnings
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -252,12 +252,22 @@ def _global_seed(seed: int) -> Iterator[None]:
 
 def iqm_ci(values: np.ndarray, reps: int = REPS, seed: int = 0) -> Estimate:
     """IQM of per-seed values with rliable's stratified-bootstrap 95 % interval."""
+    return _bootstrap(values, iqm, reps, seed)
+
+
+def mean_ci(values: np.ndarray, reps: int = REPS, seed: int = 0) -> Estimate:
+    """The mean of ``values`` with the same bootstrap 95 % interval as :func:`iqm_ci`: the
+    estimate to use when every value counts in full (a share of wall-clock, not a typical seed)."""
+    return _bootstrap(values, lambda s: float(np.mean(s)), reps, seed)
+
+
+def _bootstrap(values: np.ndarray, aggregate: Callable[[np.ndarray], float], reps: int, seed: int) -> Estimate:
     from rliable import library
 
     x = np.asarray(values, np.float64).reshape(-1, 1)
     with _global_seed(seed):
         point, ci = library.get_interval_estimates(
-            {"x": x}, lambda s: np.array([iqm(s)]), reps=reps, confidence_interval_size=CONFIDENCE,
+            {"x": x}, lambda s: np.array([aggregate(s)]), reps=reps, confidence_interval_size=CONFIDENCE,
             random_state=np.random.RandomState(seed))
     return Estimate(float(point["x"][0]), float(ci["x"][0, 0]), float(ci["x"][1, 0]))
 
