@@ -1253,11 +1253,11 @@ def headline() -> str:
                         f"class {100 * t['majority_class_accuracy']:.1f} %; the paper's 80.2 % is plain accuracy on its "
                         "own data) | [ercnn](docs/ercnn.md) |")
     for name in ("door", "fetchpush"):
-        paired = result(f"ercnn/{name}/cost_paired_focus.json")
-        if paired is not None:
-            add = paired["summary"]["added_share"]
-            rows.append(f"| ER-CNN ranker inside {name} RL (focus renders, `--rank-async`, both cores): added epoch "
-                        f"wall-clock | {paired['summary']['pairs']} pairs of adjacent epochs | {100 * add['iqm']:+.2f} % "
+        cycles = result(f"ercnn/{name}/cost_cycles.json")
+        if cycles is not None:
+            add = cycles["summary"]["added_share_mean"]
+            rows.append(f"| ER-CNN ranker inside {name} RL (focus renders, `--rank-async`, both cores): added "
+                        f"wall-clock | {cycles['summary']['pairs']} pairs of adjacent cycles | {100 * add['value']:+.2f} % "
                         f"[{100 * add['low']:+.2f}, {100 * add['high']:+.2f}] (goal: under 2 %: "
                         f"{'met' if add['high'] < 0.02 else 'not shown'}) | [ercnn](docs/ercnn.md) |")
     ev = RES / "handle" / "fit-episodesplit" / "eval_test.json"

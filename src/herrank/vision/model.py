@@ -243,18 +243,21 @@ def for_inference(model: nn.Module) -> nn.Module:
     the original's up to float rounding; ``model`` itself is not changed."""
     from torch.nn.utils.fusion import fuse_conv_bn_eval
 
+    def fold(module: nn.Module) -> None:
+        for name, child in module.named_children():
+            if isinstance(child, nn.Sequential):
+                layers, out = list(child), []
+                while layers:
+                    layer = layers.pop(0)
+                    if isinstance(layer, nn.Conv2d) and layers and isinstance(layers[0], nn.BatchNorm2d):
+                        layer = fuse_conv_bn_eval(layer, layers.pop(0))  # type: ignore[arg-type]
+                    out.append(layer)
+                setattr(module, name, nn.Sequential(*out))
+            else:
+                fold(child)
+
     fast = copy.deepcopy(model).eval()
-    for seq in [m for m in fast.modules() if isinstance(m, nn.Sequential)]:
-        layers = list(seq)
-        out: list[nn.Module] = []
-        while layers:
-            layer = layers.pop(0)
-            if isinstance(layer, nn.Conv2d) and layers and isinstance(layers[0], nn.BatchNorm2d):
-                layer = fuse_conv_bn_eval(layer, layers.pop(0))  # type: ignore[arg-type]
-            out.append(layer)
-        seq._modules.clear()
-        for i, layer in enumerate(out):
-            seq.add_module(str(i), layer)
+    fold(fast)
     return fast.to(memory_format=torch.channels_last)  # type: ignore[call-overload,no-any-return]
 
 
