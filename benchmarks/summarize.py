@@ -1246,7 +1246,8 @@ def headline() -> str:
         found = [RES / "ercnn" / name / f / "eval_test.json" for f in fits if (RES / "ercnn" / name / f / "eval_test.json").exists()]
         if found:  # the first that exists: the focus model where it was fitted
             ev = found[0]
-            what = what.format(render=ev.parent.name.split("-")[2])
+            if "{render}" in what:  # fit-runsplit-<render>-<view>-...
+                what = what.format(render=ev.parent.name.split("-")[2])
             t = json.loads(ev.read_text())["test"]
             rows.append(f"| ER-CNN ({what}), test runs unseen in training: balanced accuracy | 1 fit | "
                         f"{100 * t['balanced_accuracy']:.1f} % (plain {100 * t['accuracy']:.1f} %, majority "
@@ -1256,8 +1257,8 @@ def headline() -> str:
         cycles = result(f"ercnn/{name}/cost_cycles.json")
         if cycles is not None:
             add = cycles["summary"]["added_share_mean"]
-            rows.append(f"| ER-CNN ranker inside {name} RL (focus renders, `--rank-async`, both cores): added "
-                        f"wall-clock | {cycles['summary']['pairs']} pairs of adjacent cycles | {100 * add['value']:+.2f} % "
+            rows.append(f"| ER-CNN ranker's added wall-clock in {'door' if name == 'door' else 'FetchPush'} RL "
+                        f"(focus, async) | {cycles['summary']['pairs']} paired cycles | {100 * add['value']:+.2f} % "
                         f"[{100 * add['low']:+.2f}, {100 * add['high']:+.2f}] (goal: under 2 %: "
                         f"{'met' if add['high'] < 0.02 else 'not shown'}) | [ercnn](docs/ercnn.md) |")
     ev = RES / "handle" / "fit-episodesplit" / "eval_test.json"
