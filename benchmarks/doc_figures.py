@@ -230,18 +230,20 @@ def rl_cost() -> str:
 
 def cycle_cost() -> str:
     """The background ER-CNN ranker's added share of a cycle from paired adjacent cycles
-    (``ercnn/<task>/cost_cycles.json``, ``benchmarks/ranking_cost_cycles.py``)."""
+    (``ercnn/<task>/cost_cycles*.json``, ``benchmarks/ranking_cost_cycles.py``)."""
     rows = ["| task | model (view, render, image -> input) | pairs | cycle off (s), median [IQR] | cycle on (s), median [IQR] "
             "| added share, mean [95 % CI] | added share, IQM [95 % CI] | under 2 % (upper end of the mean's interval) "
             "| ranker CPU (s / epoch, half the cycles on) | 1-minute load after |", "|---|---|---|---|---|---|---|---|---|---|"]
     notes = []
-    for task in ("door", "fetchpush"):
-        d = _json(f"ercnn/{task}/cost_cycles.json")
+    # cost_cycles.json: the first 12-epoch run; cost_cycles_48ep.json: the longer confirmatory run
+    for task, name in (("door", "cost_cycles.json"), ("door", "cost_cycles_48ep.json"),
+                       ("fetchpush", "cost_cycles.json"), ("fetchpush", "cost_cycles_48ep.json")):
+        d = _json(f"ercnn/{task}/{name}")
         if d is None:
             continue
         m, sm = d["model_info"], d["summary"]
         mean, iq, off, on = sm["added_share_mean"], sm["added_share_iqm"], sm["cycle_s_off"], sm["cycle_s_on"]
-        rows.append(f"| {task} | {m['view']}, {m['render_quality']}, {m['image_size']} -> {m['input_size']} px | {sm['pairs']} | "
+        rows.append(f"| {task}, {d['epochs']} epochs | {m['view']}, {m['render_quality']}, {m['image_size']} -> {m['input_size']} px | {sm['pairs']} | "
                     f"{off['median']:.3f} [{off['q1']:.3f}, {off['q3']:.3f}] | {on['median']:.3f} [{on['q1']:.3f}, {on['q3']:.3f}] | "
                     f"{100 * mean['value']:+.2f} % [{100 * mean['low']:+.2f}, {100 * mean['high']:+.2f}] | "
                     f"{100 * iq['value']:+.2f} % [{100 * iq['low']:+.2f}, {100 * iq['high']:+.2f}] | "

@@ -26,6 +26,7 @@ from herrank import report, stats
 from herrank.logger import read_progress
 from herrank.plot import plot_runs
 from herrank.sweep import run_done
+from herrank.vision.fit import PRESETS
 
 ROOT = Path(__file__).resolve().parent.parent
 RES = ROOT / "benchmarks" / "results"
@@ -641,6 +642,11 @@ def ercnn_runsplit(task: str) -> str:
         acc, maj, bal = accuracy_triple(t)
         pc = ", ".join(f"{a:.2f}" if a is not None else "-" for a in t["per_class_accuracy"])
         head = ", distance head" if ev["fit"].get("head") == "distance" else ""
+        paper = PRESETS["paper"]
+        if (ev["fit"].get("optimizer"), ev["fit"]["input_size"], ev["fit"].get("batch_size")) == \
+                (paper.optimizer, paper.input_size, paper.batch_size) and ev["epochs"] < paper.epochs:
+            head += (f"; the paper preset stopped at {ev['epochs']} of its {paper.epochs} epochs, "
+                     f"{100 * ev['epochs'] / paper.epochs:.0f} % of its samples")
         rows.append(f"| {fit.parent.name} ({ev['fit'].get('arch', 'paper')} CNN{head}, {ev['fit'].get('optimizer')}, "
                     f"{ev['fit']['input_size']}px, {ev['epochs']} epochs, "
                     f"{meta.get('render_quality', 'full')} render, {meta.get('view', 'scene')} view) | "
@@ -703,13 +709,15 @@ def ercnn() -> str:
                  command="python -m experiments.ercnn rl --task door --seeds 0 1 2 3 4", doc="docs/ercnn.md")
     push_rl = ranking("fetchpush", "FetchPush-v4", levels=(0.2, 0.5), base=root / "fetchpush" / "rl-40ep",
                       command="python -m experiments.ercnn rl --task fetchpush --seeds 0 1 2 --epochs 40 "
-                              "--both-cores --variants ddpg-her-rank ddpg-her-ercnn-keypoint", doc="docs/ercnn.md",
+                              "--both-cores --variants ddpg-her-rank ddpg-her-ercnn-keypoint ddpg-her-ercnn-focus",
+                      doc="docs/ercnn.md",
                       ref_variant="ddpg-her-rank")
     if push_rl:
-        rl += ("\n\n**FetchPush-v4, the keypoint ER-CNN (side, top and near views) against oracle ranking**, "
+        rl += ("\n\n**FetchPush-v4, the keypoint ER-CNN (side, top and near views; flat renders ranked in "
+               "the trainer, focus renders ranked in the background process) against oracle ranking**, "
                "the first 40 epochs of the baselines schedule (a run needs about 100 to reach 0.5): "
-               "the same seeds and trainer, so the two differ only where the CNN's groups differ from "
-               "the oracle's.\n\n" + push_rl)
+               "the same seeds and trainer, so the variants differ only where the CNN's groups differ from "
+               "the oracle's (and, for the background ranker, by the groups' one-cycle lag).\n\n" + push_rl)
     if not parts and not rl:
         return ""
     return "### ER-CNN (see docs/ercnn.md)\n\n" + "\n\n".join(parts) + "\n\n" + rl
@@ -1254,7 +1262,8 @@ def headline() -> str:
                         f"class {100 * t['majority_class_accuracy']:.1f} %; the paper's 80.2 % is plain accuracy on its "
                         "own data) | [ercnn](docs/ercnn.md) |")
     for name in ("door", "fetchpush"):
-        cycles = result(f"ercnn/{name}/cost_cycles.json")
+        # the longer confirmatory run where it exists, else the first 12-epoch one
+        cycles = result(f"ercnn/{name}/cost_cycles_48ep.json") or result(f"ercnn/{name}/cost_cycles.json")
         if cycles is not None:
             add = cycles["summary"]["added_share_mean"]
             rows.append(f"| ER-CNN ranker's added wall-clock in {'door' if name == 'door' else 'FetchPush'} RL "

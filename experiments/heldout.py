@@ -19,6 +19,8 @@ Every step skips what is already done, so the command can be re-run until it is 
     python -m experiments.heldout rank --view side+top --render focus --fit-preset keypoint --more
     python -m experiments.heldout rank --task fetchpush --view side+top+near --render focus \
         --fit-preset keypoint --more --fit-epochs 150     # the same from focus renders
+    python -m experiments.heldout rank --fit-preset paper --fit-epochs 50 --fit-threads 2
+        # the paper's preset (its CNN, 256x256 scene camera, SGD) for its first 50 of 500 epochs
 
 Runs live under ``runs/heldout``; data set statistics, manifests, fit reports (with the model of a
 ``keypoint`` fit) and gate results are copied to ``benchmarks/results/ercnn/<task>/``
@@ -119,7 +121,8 @@ def step_logs(task: str, more: bool = False) -> int:
 
 
 def step_rank(task: str, render: str = "full", input_size: int | None = None, view: str = "scene",
-              preset: str = "cpu", more: bool = False, epochs: int | None = None) -> None:
+              preset: str = "cpu", more: bool = False, epochs: int | None = None,
+              threads: int | None = None) -> None:
     """The ER-CNN data set with the last seed's run held out, and the fit; ``render`` is the
     data set's render quality (``lean``: folders and results end in ``-lean``), ``input_size``
     the CNN's input if not the preset's (the fit's folders end in ``-<size>``), ``view`` its
@@ -127,17 +130,21 @@ def step_rank(task: str, render: str = "full", input_size: int | None = None, vi
     and fitted without the scene camera's crop), ``preset`` the fit preset (``keypoint``:
     folders end in ``-keypoint``; its own settings),
     ``more``: the extra training runs of ``logs --more`` join the training runs (``-more``),
-    ``epochs`` the fit's epochs if not the preset's (``-<epochs>ep``). An interrupted fit resumes."""
+    ``epochs`` the fit's epochs if not the preset's (``-<epochs>ep``), ``threads`` the fit's torch
+    threads (not in the folder name). ``preset`` ``paper`` fits the cpu preset's data set (the
+    scene camera, 256x256; folders end in ``-paper``). An interrupted fit resumes."""
     t = TASKS[task]
     tag = ("" if render == "full" else f"-{render}") + ("" if view == "scene" else "-" + view.replace("+", ""))
     fit_flags = list(t.fit) if preset == "cpu" else ["--preset", preset]
     if view != "scene":
         fit_flags = without_crop(tuple(fit_flags))
-    tag += "" if preset == "cpu" else f"-{preset}"
+    # the paper preset reads the cpu preset's data set (the scene camera at 256x256)
+    tag += "" if preset in ("cpu", "paper") else f"-{preset}"
     view_args = [] if view == "scene" else ["--view", view, "--size", str(VIEW_SIZE)]
     seeds = (*t.seeds, *t.more_seeds) if more else t.seeds
     tag += "-more" if more else ""
-    fit_tag = tag + (f"-{input_size}" if input_size else "") + (f"-{epochs}ep" if epochs else "")
+    fit_tag = (tag + ("-paper" if preset == "paper" else "") + (f"-{input_size}" if input_size else "")
+               + (f"-{epochs}ep" if epochs else ""))
     data, fit = RUNS / f"{task}-rank-data{tag}", RUNS / f"{task}-rank-fit{fit_tag}"
     if not (data / "manifest.csv").exists():
         herrank("dataset", "--from-run", *(str(log_run(task, s)) for s in seeds), "--test-run",
@@ -150,7 +157,9 @@ def step_rank(task: str, render: str = "full", input_size: int | None = None, vi
         epoch_flag = ["--epochs", str(epochs)] if epochs else []
         resume = (["--resume", *epoch_flag] if (fit / "checkpoints" / "last.pt").exists()
                   else [*fit_flags, *size_flag, *epoch_flag])
-        herrank("fit-cnn", "--data", str(data), "--task", "rank", "--out", str(fit), "--no-progress", *resume)
+        thread_flag = ["--threads", str(threads)] if threads else []
+        herrank("fit-cnn", "--data", str(data), "--task", "rank", "--out", str(fit), "--no-progress", *resume,
+                *thread_flag)
     keep = ("eval_test.json", "confusion_test.png", "progress.csv", "skipped.json")
     for f in keep + (("model.pt",) if preset == "keypoint" else ()):  # a keypoint model is ~130 KB
         copy(fit / f, results(task) / f"fit-runsplit{fit_tag}" / f)
@@ -209,17 +218,20 @@ def main(argv: list[str] | None = None) -> int:
                     help="rank: the data set's cameras")
     ap.add_argument("--more", action="store_true",
                     help="logs: also log the task's extra training seeds; rank: train on them too")
-    ap.add_argument("--fit-preset", choices=("cpu", "keypoint"), default="cpu",
-                    help="rank: the fit preset (keypoint: the keypoint CNN with the distance head)")
+    ap.add_argument("--fit-preset", choices=("cpu", "keypoint", "paper"), default="cpu",
+                    help="rank: the fit preset (keypoint: the keypoint CNN with the distance head; "
+                         "paper: the paper's table, 256x256, SGD; about 12 CPU hours at its 500 epochs)")
     ap.add_argument("--fit-epochs", type=int, default=None,
                     help="rank: the fit's epochs (default: the preset's; folders end in -<N>ep)")
+    ap.add_argument("--fit-threads", type=int, default=None,
+                    help="rank: torch threads of the fit (default: fit-cnn's)")
     args = ap.parse_args(argv)
     for s in (["logs", "rank", "handle", "gate"] if args.step == "all" else [args.step]):
         if s == "logs" and step_logs(args.task, args.more):
             return 1
         if s == "rank":
             step_rank(args.task, args.render, args.input_size, args.view, args.fit_preset, args.more,
-                      args.fit_epochs)
+                      args.fit_epochs, args.fit_threads)
         elif s == "handle":
             step_handle()
         elif s == "gate":
