@@ -19,8 +19,9 @@ Every step skips what is already done, so the command can be re-run until it is 
     python -m experiments.heldout rank --view side+top --render focus --fit-preset keypoint --more
     python -m experiments.heldout rank --task fetchpush --view side+top+near --render focus \
         --fit-preset keypoint --more --fit-epochs 150     # the same from focus renders
-    python -m experiments.heldout rank --fit-preset paper --fit-epochs 50 --fit-threads 2
-        # the paper's preset (its CNN, 256x256 scene camera, SGD) for its first 50 of 500 epochs
+    python -m experiments.heldout rank --fit-preset paper --fit-epochs 40
+        # the paper's preset (its CNN, 256x256 scene camera, SGD) for its first 40 of 500 epochs;
+        # the whole preset: --fit-preset paper (about 12 CPU hours; --fit-device cuda: minutes)
 
 Runs live under ``runs/heldout``; data set statistics, manifests, fit reports (with the model of a
 ``keypoint`` fit) and gate results are copied to ``benchmarks/results/ercnn/<task>/``
@@ -122,7 +123,7 @@ def step_logs(task: str, more: bool = False) -> int:
 
 def step_rank(task: str, render: str = "full", input_size: int | None = None, view: str = "scene",
               preset: str = "cpu", more: bool = False, epochs: int | None = None,
-              threads: int | None = None) -> None:
+              threads: int | None = None, device: str | None = None) -> None:
     """The ER-CNN data set with the last seed's run held out, and the fit; ``render`` is the
     data set's render quality (``lean``: folders and results end in ``-lean``), ``input_size``
     the CNN's input if not the preset's (the fit's folders end in ``-<size>``), ``view`` its
@@ -131,20 +132,15 @@ def step_rank(task: str, render: str = "full", input_size: int | None = None, vi
     folders end in ``-keypoint``; its own settings),
     ``more``: the extra training runs of ``logs --more`` join the training runs (``-more``),
     ``epochs`` the fit's epochs if not the preset's (``-<epochs>ep``), ``threads`` the fit's torch
-    threads (not in the folder name). ``preset`` ``paper`` fits the cpu preset's data set (the
+    threads and ``device`` (neither in the folder name). ``preset`` ``paper`` fits the cpu preset's data set (the
     scene camera, 256x256; folders end in ``-paper``). An interrupted fit resumes."""
     t = TASKS[task]
-    tag = ("" if render == "full" else f"-{render}") + ("" if view == "scene" else "-" + view.replace("+", ""))
     fit_flags = list(t.fit) if preset == "cpu" else ["--preset", preset]
     if view != "scene":
         fit_flags = without_crop(tuple(fit_flags))
-    # the paper preset reads the cpu preset's data set (the scene camera at 256x256)
-    tag += "" if preset in ("cpu", "paper") else f"-{preset}"
     view_args = [] if view == "scene" else ["--view", view, "--size", str(VIEW_SIZE)]
     seeds = (*t.seeds, *t.more_seeds) if more else t.seeds
-    tag += "-more" if more else ""
-    fit_tag = (tag + ("-paper" if preset == "paper" else "") + (f"-{input_size}" if input_size else "")
-               + (f"-{epochs}ep" if epochs else ""))
+    tag, fit_tag = rank_tags(render, view, preset, more, input_size, epochs)
     data, fit = RUNS / f"{task}-rank-data{tag}", RUNS / f"{task}-rank-fit{fit_tag}"
     if not (data / "manifest.csv").exists():
         herrank("dataset", "--from-run", *(str(log_run(task, s)) for s in seeds), "--test-run",
@@ -157,13 +153,24 @@ def step_rank(task: str, render: str = "full", input_size: int | None = None, vi
         epoch_flag = ["--epochs", str(epochs)] if epochs else []
         resume = (["--resume", *epoch_flag] if (fit / "checkpoints" / "last.pt").exists()
                   else [*fit_flags, *size_flag, *epoch_flag])
-        thread_flag = ["--threads", str(threads)] if threads else []
+        thread_flag = (["--threads", str(threads)] if threads else []) + (["--device", device] if device else [])
         herrank("fit-cnn", "--data", str(data), "--task", "rank", "--out", str(fit), "--no-progress", *resume,
                 *thread_flag)
     keep = ("eval_test.json", "confusion_test.png", "progress.csv", "skipped.json")
     for f in keep + (("model.pt",) if preset == "keypoint" else ()):  # a keypoint model is ~130 KB
         copy(fit / f, results(task) / f"fit-runsplit{fit_tag}" / f)
     copy(data / "dataset.json", results(task) / f"fit-runsplit{fit_tag}" / "dataset.json")  # what it was fitted on
+
+
+def rank_tags(render: str = "full", view: str = "scene", preset: str = "cpu", more: bool = False,
+              input_size: int | None = None, epochs: int | None = None) -> tuple[str, str]:
+    """The suffixes of :func:`step_rank`'s data set and fit folders (and their results folders)."""
+    tag = ("" if render == "full" else f"-{render}") + ("" if view == "scene" else "-" + view.replace("+", ""))
+    # the paper preset reads the cpu preset's data set (the scene camera at 256x256)
+    tag += ("" if preset in ("cpu", "paper") else f"-{preset}") + ("-more" if more else "")
+    fit_tag = (tag + ("-paper" if preset == "paper" else "") + (f"-{input_size}" if input_size else "")
+               + (f"-{epochs}ep" if epochs else ""))
+    return tag, fit_tag
 
 
 def without_crop(flags: tuple[str, ...]) -> list[str]:
@@ -225,13 +232,15 @@ def main(argv: list[str] | None = None) -> int:
                     help="rank: the fit's epochs (default: the preset's; folders end in -<N>ep)")
     ap.add_argument("--fit-threads", type=int, default=None,
                     help="rank: torch threads of the fit (default: fit-cnn's)")
+    ap.add_argument("--fit-device", choices=("cpu", "cuda", "auto"), default=None,
+                    help="rank: where the fit runs (default: fit-cnn's; cuda makes the paper preset minutes)")
     args = ap.parse_args(argv)
     for s in (["logs", "rank", "handle", "gate"] if args.step == "all" else [args.step]):
         if s == "logs" and step_logs(args.task, args.more):
             return 1
         if s == "rank":
             step_rank(args.task, args.render, args.input_size, args.view, args.fit_preset, args.more,
-                      args.fit_epochs, args.fit_threads)
+                      args.fit_epochs, args.fit_threads, args.fit_device)
         elif s == "handle":
             step_handle()
         elif s == "gate":
