@@ -1267,7 +1267,7 @@ def headline() -> str:
         if cycles is not None:
             add = cycles["summary"]["added_share_mean"]
             rows.append(f"| ER-CNN ranker's added wall-clock in {'door' if name == 'door' else 'FetchPush'} RL "
-                        f"(focus, async) | {cycles['summary']['pairs']} paired cycles | {100 * add['value']:+.2f} % "
+                        f"(focus, async) | {cycles['summary']['pairs']:,} paired cycles | {100 * add['value']:+.2f} % "
                         f"[{100 * add['low']:+.2f}, {100 * add['high']:+.2f}] (goal: under 2 %: "
                         f"{'met' if add['high'] < 0.02 else 'not shown'}) | [ercnn](docs/ercnn.md) |")
     ev = RES / "handle" / "fit-episodesplit" / "eval_test.json"

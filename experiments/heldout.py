@@ -19,8 +19,8 @@ Every step skips what is already done, so the command can be re-run until it is 
     python -m experiments.heldout rank --view side+top --render focus --fit-preset keypoint --more
     python -m experiments.heldout rank --task fetchpush --view side+top+near --render focus \
         --fit-preset keypoint --more --fit-epochs 150     # the same from focus renders
-    python -m experiments.heldout rank --fit-preset paper --fit-epochs 40
-        # the paper's preset (its CNN, 256x256 scene camera, SGD) for its first 40 of 500 epochs;
+    python -m experiments.heldout rank --fit-preset paper --fit-epochs 30
+        # the paper's preset (its CNN, 256x256 scene camera, SGD) for its first 30 of 500 epochs;
         # the whole preset: --fit-preset paper (about 12 CPU hours; --fit-device cuda: minutes)
 
 Runs live under ``runs/heldout``; data set statistics, manifests, fit reports (with the model of a
@@ -153,7 +153,9 @@ def step_rank(task: str, render: str = "full", input_size: int | None = None, vi
         epoch_flag = ["--epochs", str(epochs)] if epochs else []
         resume = (["--resume", *epoch_flag] if (fit / "checkpoints" / "last.pt").exists()
                   else [*fit_flags, *size_flag, *epoch_flag])
-        thread_flag = (["--threads", str(threads)] if threads else []) + (["--device", device] if device else [])
+        # a resumed fit keeps its threads (fit-cnn lets only --epochs and --device change)
+        thread_flag = (["--threads", str(threads)] if threads and "--resume" not in resume else []) + (
+            ["--device", device] if device else [])
         herrank("fit-cnn", "--data", str(data), "--task", "rank", "--out", str(fit), "--no-progress", *resume,
                 *thread_flag)
     keep = ("eval_test.json", "confusion_test.png", "progress.csv", "skipped.json")

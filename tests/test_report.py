@@ -145,3 +145,18 @@ def test_runs_stopped_at_their_target_count_up_to_it(runs: Path) -> None:
 
     md = stats_markdown(s)
     assert "| 1 (seed 0, 1 stopped at a lower target) | 0.9 | 500 |" in md and "- (every seed stopped before)" in md
+
+
+def test_a_level_neither_side_reaches_has_no_ratio(tmp_path: Path) -> None:
+    from herrank.report import stats_markdown
+
+    for variant, succ in (("her", [0, 1, 2, 3]), ("rank", [2, 2, 2, 2])):
+        for seed in (0, 1):
+            write_run(tmp_path / variant / f"seed{seed}", variant, seed, succ)
+    s = summarize_env(ENV, discover([tmp_path])[ENV], levels=(0.1, 0.5), reps=100)
+    r = s["variants"]["rank"]["levels"]
+    # 0.1: her's smoothed 0, .05, .1 reaches it at epoch 3, rank's .2 at epoch 1: a ratio of 3
+    assert r["0.1"]["ratio_vs_reference"]["value"] == 3.0 and not r["0.1"]["both_censored"]
+    # 0.5: every seed of both censored at 400 episodes: no ratio (not 1.00x)
+    assert r["0.5"]["ratio_vs_reference"] is None and r["0.5"]["both_censored"]
+    assert "both sides censored" in stats_markdown(s) and "1.00 [" not in stats_markdown(s)

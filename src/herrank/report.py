@@ -164,16 +164,20 @@ def summarize_env(env_id: str, variants: dict[str, list[RunRef]], reference: str
             if (v, lv) not in per_seed:
                 lv_out[str(lv)] = {"median_curve": None, "per_seed": [], "stopped_below": stopped_below,
                                    "median": None, "q1": None, "q3": None, "censored": 0,
-                                   "iqm": None, "ratio_vs_reference": None}
+                                   "iqm": None, "ratio_vs_reference": None, "both_censored": False}
                 continue
             reach = per_seed[v, lv]
             x = np.array([r.episodes for r in reach], float)
             med, q1, q3 = stats.quartiles(x)
             mc = stats.median_reach([rs[i] for i in measured[v, lv]], lv)
-            ratio = None
+            ratio, both_censored = None, False
             if ref is not None and v != ref and (ref, lv) in per_seed:
                 xr = np.array([r.episodes for r in per_seed[ref, lv]], float)
-                if min(len(xr), len(x)) < 2:  # one seed has no spread to bootstrap
+                # every seed of both sides censored at the horizon: the ratio says nothing
+                both_censored = all(r.censored for r in reach) and all(r.censored for r in per_seed[ref, lv])
+                if both_censored:
+                    pass
+                elif min(len(xr), len(x)) < 2:  # one seed has no spread to bootstrap
                     ratio = {"value": stats.iqm(xr) / stats.iqm(x), "low": None, "high": None,
                              "excludes_1": None}
                 else:
@@ -185,7 +189,7 @@ def summarize_env(env_id: str, variants: dict[str, list[RunRef]], reference: str
                              for i, r in zip(measured[v, lv], reach, strict=True)],
                 "stopped_below": stopped_below,
                 "median": med, "q1": q1, "q3": q3, "censored": sum(r.censored for r in reach),
-                "iqm": _iqm(x, reps), "ratio_vs_reference": ratio,
+                "iqm": _iqm(x, reps), "ratio_vs_reference": ratio, "both_censored": both_censored,
             }
         b_out: dict[str, Any] = {}
         for b in budgets:
@@ -266,7 +270,7 @@ def stats_markdown(s: dict[str, Any]) -> str:
             else:
                 seeds_lv = seeds
             reach = f">{mc['episodes']:,} (not reached)" if mc["censored"] else f"{mc['episodes']:,}"
-            ratio, excl = "-", "-"
+            ratio, excl = ("- (both sides censored: not reached)", "-") if x.get("both_censored") else ("-", "-")
             if x["ratio_vs_reference"] is not None:
                 ratio = _cell(x["ratio_vs_reference"], "{:.2f}") + "x"
                 excl = {True: "yes", False: "no", None: "-"}[x["ratio_vs_reference"]["excludes_1"]]
