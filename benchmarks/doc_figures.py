@@ -10,6 +10,8 @@ benchmarks/summarize.py`` calls :func:`main`; it also runs on its own:
 
 from __future__ import annotations
 
+import json
+import statistics
 from pathlib import Path
 from typing import Any
 
@@ -260,6 +262,44 @@ def cycle_cost() -> str:
             "the pairs, with 95 % bootstrap intervals (rliable):\n\n" + "\n".join(rows) + "\n")
 
 
+def paper_preset() -> str:
+    """The paper's fit preset on the run-split scene data, as far as it was run on this CPU
+    (``ercnn/<task>/fit-runsplit-paper*/``, ``python -m experiments.heldout rank --fit-preset paper``)."""
+    from summarize import accuracy_triple
+
+    from herrank.logger import read_progress
+    from herrank.vision.fit import PRESETS
+
+    paper = PRESETS["paper"]
+    rows = ["| task | epochs run (of the preset's) | training images seen | wall-clock per epoch (s), median | "
+            "val balanced accuracy: first epoch, best, last | test: balanced accuracy | accuracy | majority class "
+            "| recall per group 0-4 | the whole preset at this pace (CPU hours) |", "|---|---|---|---|---|---|---|---|---|---|"]
+    notes = []
+    for task in ("door", "fetchpush"):
+        for ev_f in sorted((RES / "ercnn" / task).glob("fit-runsplit-paper*/eval_test.json")):
+            ev, prog = json.loads(ev_f.read_text()), read_progress(ev_f.parent / "progress.csv")
+            t, fit = ev["test"], ev["fit"]
+            acc, maj, bal = accuracy_triple(t)
+            epoch_s = statistics.median(r["time/epoch_s"] for r in prog)
+            val = [r["val/balanced_accuracy"] for r in prog]
+            pc = ", ".join(f"{a:.2f}" if a is not None else "-" for a in t["per_class_accuracy"])
+            hours = epoch_s * paper.epochs * fit["threads"] / 3600
+            rows.append(f"| {task} | {ev['epochs']} ({paper.epochs}) | {ev['epochs'] * fit['samples_per_epoch']:,} | {epoch_s:.0f} | "
+                        f"{100 * val[0]:.1f} %, {100 * max(val):.1f} %, {100 * val[-1]:.1f} % | **{100 * bal:.1f} %** | "
+                        f"{100 * acc:.1f} % | {100 * maj:.1f} % | {pc} | {hours:.1f} ({fit['threads']} thread) |")
+            notes.append(f"`{ev_f.parent.name}` ({t['n']} test images from "
+                         f"{', '.join(Path(r).name for r in json.loads((ev_f.parent / 'dataset.json').read_text()).get('test_runs', []))})")
+    if not notes:
+        return ("Not run yet: `python -m experiments.heldout rank --fit-preset paper --fit-epochs 30` "
+                "(`--task fetchpush` for FetchPush).\n")
+    return ("The paper's preset (its CNN table, 256x256 scene camera, SGD at 0.001, batch 16, "
+            f"{paper.samples_per_epoch} samples an epoch, {paper.epochs} epochs, no class balancing), fitted on the same run-split "
+            "data as the cpu preset's row and stopped early on this CPU: " + "; ".join(notes)
+            + ". Validation is the training runs' held-out images; the test images come from the run that gave none. "
+            "The last column prices the whole preset at the measured epoch time (wall-clock x threads):\n\n"
+            + "\n".join(rows) + "\n")
+
+
 def paired_cost() -> str:
     """The background ER-CNN ranker's added share of an epoch from paired epochs of one run
     (``ercnn/<task>/cost_paired.json``, ``benchmarks/ranking_cost_paired.py``)."""
@@ -450,6 +490,7 @@ BLOCKS = (("throughput.md", "denormal-figures", denormal_figures), ("throughput.
           ("throughput.md", "bf16-figures", bf16_figures), ("throughput.md", "cost-breakdown", cost_breakdown),
           ("throughput.md", "startup", startup), ("ercnn.md", "fit-cost", fit_cost), ("ercnn.md", "render-cost", render_cost),
           ("ercnn.md", "rl-cost", rl_cost), ("ercnn.md", "paired-cost", paired_cost), ("ercnn.md", "cycle-cost", cycle_cost),
+          ("ercnn.md", "paper-preset", paper_preset),
           ("handle.md", "handle-rule150", handle_rule150), ("ranking.md", "near-starts", near_starts))
 
 
