@@ -578,7 +578,8 @@ def _drawn_bodies(renderer) -> set[str]:  # noqa: ANN001 - a SceneRenderer
     out = set()
     for i in range(scene.ngeom):
         g = scene.geoms[i]
-        if g.objtype == mujoco.mjtObj.mjOBJ_GEOM:
+        # an id outside the model's geoms (seen once, after the whole suite) names no body
+        if g.objtype == mujoco.mjtObj.mjOBJ_GEOM and 0 <= g.objid < model.ngeom:
             out.add(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(model.geom_bodyid[g.objid])))
     return out
 
