@@ -578,8 +578,7 @@ def _drawn_bodies(renderer) -> set[str]:  # noqa: ANN001 - a SceneRenderer
     out = set()
     for i in range(scene.ngeom):
         g = scene.geoms[i]
-        # an id outside the model's geoms (seen once, after the whole suite) names no body
-        if g.objtype == mujoco.mjtObj.mjOBJ_GEOM and 0 <= g.objid < model.ngeom:
+        if g.objtype == mujoco.mjtObj.mjOBJ_GEOM:
             out.add(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(model.geom_bodyid[g.objid])))
     return out
 
@@ -588,6 +587,8 @@ def test_focus_render_draws_only_the_bodies_the_groups_read() -> None:
     """``focus`` draws the tool, last wrist link and door leaf of the door, and the Fetch
     gripper and object with the start marker, where ``flat`` draws the whole scene; the
     near view's marker stays at the image centre, and the picture differs from ``flat``."""
+    import mujoco
+
     from herrank.envs.make import make_goal_env
     from herrank.vision.render import FOCUS_BODIES, SceneRenderer
 
@@ -598,6 +599,10 @@ def test_focus_render_draws_only_the_bodies_the_groups_read() -> None:
     flat = SceneRenderer("FetchPush-v4", 64, "flat", "side+top+near")
     focus = SceneRenderer("FetchPush-v4", 64, "focus", "side+top+near")
     try:
+        for r in (flat, focus):  # stale ids in the free scene slots must not reach the marker geom
+            r.render(state)
+            for g in r._renderer.scene.geoms:
+                g.objtype, g.objid = mujoco.mjtObj.mjOBJ_GEOM, 10**6
         a, b = flat.render(state), focus.render(state)
         assert a.shape == b.shape == (64, 192, 3) and not np.array_equal(a, b)
         assert {"robot0:base_link", "table0", "robot0:shoulder_pan_link"} <= _drawn_bodies(flat)

@@ -179,6 +179,8 @@ class SceneRenderer:
             mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_BOX, np.array([h, h, h]),
                                 np.asarray(start, np.float64), np.eye(3).ravel(),
                                 np.asarray(START_MARKER_RGBA, np.float32))
+            # mjv_initGeom leaves the slot's object ids as they were: mark it as no model object
+            geom.objtype, geom.objid, geom.category = mujoco.mjtObj.mjOBJ_UNKNOWN, -1, mujoco.mjtCatBit.mjCAT_DECOR
             scene.ngeom += 1
         return self._renderer.render().copy()
 
