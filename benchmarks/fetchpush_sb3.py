@@ -9,8 +9,9 @@ Every 5,000 env steps (one herrank epoch of 100 episodes) it runs 10 determinist
 episodes and appends a row to ``RUN_DIR/progress.csv`` in herrank's format, so ``herrank plot``
 and the statistics draw it beside herrank runs.
 
-    python benchmarks/fetchpush_sb3.py --steps 750000 --seed 0 --run-dir runs/fetchpush/sb3-fair/seed0
-    python benchmarks/fetchpush_sb3.py --steps 750000 --seed 0 --run-dir runs/fetchpush/sb3-fair/seed0
+    python benchmarks/fetchpush_sb3.py --steps 750000 --seed 0 --run-dir runs/fetchpush/sb3-fair/seed0 --threads 1
+    python benchmarks/fetchpush_sb3.py --algo tqc --steps 1000000 --seed 0 --run-dir runs/fetchpush/sb3-tqc/seed0 \
+        --threads 1 --eval-every 1000 --max-hours 2
 
 A second invocation on a run directory with a checkpoint resumes it: every
 ``--checkpoint-every`` epochs it saves the model, the replay buffer, the normaliser and the

@@ -159,7 +159,8 @@ def fetchpush() -> str:
         "### FetchPush-v4 (baselines single-worker schedule: 50 cycles x 2 episodes, 40 updates of 256)\n",
         "`python -m experiments.sweep --env FetchPush-v4 --epochs 150 --seeds 0 1 2 --variant ddpg-her= "
         "--runs runs/fetchpush --results benchmarks/results/fetchpush` and "
-        "`python benchmarks/fetchpush_sb3.py --steps 750000 --seed 0 --run-dir runs/fetchpush/sb3-ddpg-her/seed0` (add `--resume` to continue it)\n",
+        "`python benchmarks/fetchpush_sb3.py --steps 750000 --seed S --run-dir runs/fetchpush/sb3-fair/seedS --threads 1` "
+        "for the fair SB3 peer (a second invocation on the same run directory resumes it from its checkpoint)\n",
         "![FetchPush](benchmarks/results/fetchpush/fetchpush.png)\n",
         "| | herrank DDPG+HER (`ddpg-her`: the code of 2026-12-13, before row-by-row acting and `--flush-denormal`, on an earlier machine) |\n|---|---|",
         f"| seeds | {len(ys)} (epochs reached: {', '.join(str(int(r['epoch'])) for r in last)}){in_progress(behind)} |",
@@ -239,6 +240,16 @@ def fetchpush() -> str:
               stats_table(base, [(v, n) for v, n in names if groups[v]], (0.5, 0.9),
                           runs={v: g for v, g in groups.items() if g}, budgets=(5000, 10000, int(cut)),
                           horizon=int(cut))]
+    if len(fair) >= 2:  # the fair peer against the pooled herrank seeds, at the peer's horizon
+        fcut = min(stats.load_run(d).episodes[-1] for d in fair)
+        lines += ["", f"The fair SB3 peer against herrank, {len(fair)} peer seeds and the {len(done + fl)} pooled "
+                  f"`ddpg-her` seeds, every run cut at {fcut:,} episodes (the peer's shortest; 50 env steps an "
+                  "episode, 10 deterministic test episodes per 100 on both sides). " + STATS_HEADER
+                  + " Here the ratio's reference is herrank, so below 1 means the peer needs more episodes.", "",
+                  stats_table(base, [("ddpg-her", "herrank `ddpg-her` + `ddpg-her-flush`"),
+                                     ("sb3-fair", "fair SB3 DDPG+HER peer")], (0.5, 0.9),
+                              runs={"ddpg-her": done + fl, "sb3-fair": fair},
+                              budgets=(2500, 5000, 10000, int(fcut)), horizon=int(fcut))]
     return "\n".join(lines) + "\n"
 
 
@@ -1124,6 +1135,15 @@ def headline() -> str:
         rows.append(f"| FetchPush-v4 DDPG+HER (baselines, one worker): episodes to 0.9 | {len(rs)} | "
                     f"{stats.iqm_ci(x).text()} ({sum(r.censored for r in reach)} seeds censored at {min(int(r.episodes[-1]) for r in rs):,}); "
                     f"median curve {mc.text()} | [results](docs/results.md#fetchpush-v4-baselines-single-worker-schedule-50-cycles-x-2-episodes-40-updates-of-256) |")
+        fair = [stats.load_run(d) for d in longest_seeds(RES / "fetchpush" / "sb3-fair")[0]]
+        if len(fair) >= 3 and len(fair[0]) >= 150:  # the peer's whole 750,000-step curve
+            cut = int(fair[0].episodes[149])
+            ours = np.array([float(s) for r in rs if (s := stats.success_at(r, cut)) is not None])
+            theirs = np.array([float(s) for r in fair if (s := stats.success_at(r, cut)) is not None])
+            rows.append(f"| FetchPush-v4 success at {cut:,} episodes (750,000 steps): herrank DDPG+HER against the fair "
+                        f"SB3 DDPG+HER peer (per-step tau {SB3_TAU:.5f}, VecNormalize) | {len(ours)} vs {len(theirs)} | "
+                        f"{stats.iqm_ci(ours).text('{:.2f}')} against {stats.iqm_ci(theirs).text('{:.2f}')} | "
+                        "[results](docs/results.md#fetchpush-v4-baselines-single-worker-schedule-50-cycles-x-2-episodes-40-updates-of-256) |")
     screen = result("screen", "screen.json")
     near = near_vs_nstep3(screen)
     nb = ((screen or {}).get("near_baselines") or {}).get("levels", {}).get("0.9", {})
