@@ -1135,8 +1135,8 @@ def headline() -> str:
         rows.append(f"| FetchPush-v4 DDPG+HER (baselines, one worker): episodes to 0.9 | {len(rs)} | "
                     f"{stats.iqm_ci(x).text()} ({sum(r.censored for r in reach)} seeds censored at {min(int(r.episodes[-1]) for r in rs):,}); "
                     f"median curve {mc.text()} | [results](docs/results.md#fetchpush-v4-baselines-single-worker-schedule-50-cycles-x-2-episodes-40-updates-of-256) |")
-        peer = [stats.load_run(d) for d in longest_seeds(RES / "fetchpush" / "sb3-fair")[0]]
-        if len(peer) >= 3 and len(peer[0]) >= 150:  # the peer's whole 750,000-step curve
+        peer = [r for d in seeds(RES / "fetchpush" / "sb3-fair") if len(r := stats.load_run(d)) >= 150]
+        if len(peer) >= 3:  # seeds with the peer's whole 750,000-step curve
             cut = int(peer[0].episodes[149])
             ours = np.array([float(s) for r in rs if (s := stats.success_at(r, cut)) is not None])
             theirs = np.array([float(s) for r in peer if (s := stats.success_at(r, cut)) is not None])
