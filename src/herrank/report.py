@@ -175,12 +175,13 @@ def summarize_env(env_id: str, variants: dict[str, list[RunRef]], reference: str
                 xr = np.array([r.episodes for r in per_seed[ref, lv]], float)
                 # every seed of both sides censored at the horizon: the ratio says nothing
                 both_censored = all(r.censored for r in reach) and all(r.censored for r in per_seed[ref, lv])
-                if not both_censored and min(len(xr), len(x)) < 2:  # one seed: no spread to bootstrap
-                    ratio = {"value": stats.iqm(xr) / stats.iqm(x), "low": None, "high": None,
-                             "excludes_1": None}
-                elif not both_censored:
-                    est = stats.ratio_ci(xr, x, reps=reps)
-                    ratio = {**_est(est), "excludes_1": est.excludes(1.0)}
+                if not both_censored:
+                    if min(len(xr), len(x)) < 2:  # one seed: no spread to bootstrap
+                        ratio = {"value": stats.iqm(xr) / stats.iqm(x), "low": None, "high": None,
+                                 "excludes_1": None}
+                    else:
+                        est = stats.ratio_ci(xr, x, reps=reps)
+                        ratio = {**_est(est), "excludes_1": est.excludes(1.0)}
             lv_out[str(lv)] = {
                 "median_curve": {"episodes": mc.episodes, "censored": mc.censored},
                 "per_seed": [{"seed": seeds_of[v][i], "episodes": r.episodes, "censored": r.censored}
