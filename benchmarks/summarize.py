@@ -1135,7 +1135,7 @@ def headline() -> str:
         rows.append(f"| FetchPush-v4 DDPG+HER (baselines, one worker): episodes to 0.9 | {len(rs)} | "
                     f"{stats.iqm_ci(x).text()} ({sum(r.censored for r in reach)} seeds censored at {min(int(r.episodes[-1]) for r in rs):,}); "
                     f"median curve {mc.text()} | [results](docs/results.md#fetchpush-v4-baselines-single-worker-schedule-50-cycles-x-2-episodes-40-updates-of-256) |")
-        peer = [r for d in seeds(RES / "fetchpush" / "sb3-fair") if len(r := stats.load_run(d)) >= 150]
+        peer = [r for r in runs_of(RES / "fetchpush" / "sb3-fair") if len(r) >= 150]
         if len(peer) >= 3:  # seeds with the peer's whole 750,000-step curve
             cut = int(peer[0].episodes[149])
             ours = np.array([float(s) for r in rs if (s := stats.success_at(r, cut)) is not None])
