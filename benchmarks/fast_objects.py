@@ -1,20 +1,23 @@
 """The `fast` preset on the other object tasks: episodes and minutes to a 5-epoch mean test
-success of 0.5 and 0.9 on FetchPickAndPlace-v4, against the `baselines` preset.
+success of 0.5 and 0.9 on FetchPickAndPlace-v4 and FetchSlide-v4, against the `baselines` preset.
 
 Runs: ``herrank sweep specs/fast-pickandplace.toml --out runs/fast`` (variants ``fast`` and
-``fast-grasp``, 3 seeds each, stopping at 0.9 or at 200 epochs). References, all on the
-`baselines` preset: DDPG+HER's five committed seeds (``fetchpickandplace/ddpg-her``, 200 epochs,
-and ``sweeps/pickandplace-reference-to-half``, stopped at 0.5) and the near and grasped starts
-(``sweeps/ranking-near-baselines-pickandplace``, stopped at 0.5). Minutes: each run's own clock
-for the `fast` runs; for the references, their episodes priced at the seconds per epoch of a
-baselines run timed on this host beside a `fast` run (``specs/fast-pickandplace-timing.toml``),
+``fast-grasp``, 3 seeds each, stopping at 0.9 or at 200 epochs), the earlier `fast` with 3-step
+returns (``specs/nstep3-near-pickandplace.toml``) and ``specs/fast-near-objects.toml`` on
+FetchSlide. References, all on the `baselines` preset: PickAndPlace DDPG+HER's five committed
+seeds (``fetchpickandplace/ddpg-her``, 200 epochs, and ``sweeps/pickandplace-reference-to-half``,
+stopped at 0.5) and the near and grasped starts (``sweeps/ranking-near-baselines-pickandplace``,
+stopped at 0.5: the same flags as ``fast`` and ``fast-grasp``); Slide's DDPG+HER seeds of the
+Figure 4 panel (``sweeps/figure4-slide``, 200 epochs). Minutes: each run's own clock for the
+runs of this page's specs; for the references, their episodes priced at the seconds per epoch
+of a baselines run timed on this host beside a `fast` run (``specs/fast-pickandplace-timing.toml``),
 since the committed references ran on other hosts and loads.
 
     python benchmarks/fast_objects.py
 
-Writes ``benchmarks/results/screen/fast_objects.json``, ``fast_objects.png`` and the
-``fast-objects`` block of ``docs/fast.md``. Every figure is computed with :mod:`herrank.stats`
-(through ``herrank.report``) from the committed CSVs.
+Writes ``benchmarks/results/screen/fast_objects.json``, ``fast_objects.png`` (PickAndPlace),
+``fast_objects_slide.png`` and the ``fast-objects`` block of ``docs/fast.md``. Every figure is
+computed with :mod:`herrank.stats` (through ``herrank.report``) from the committed CSVs.
 """
 
 from __future__ import annotations
@@ -32,18 +35,33 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 RES = HERE / "results"
 SCREEN = RES / "screen"
-ENV = "FetchPickAndPlace-v4"
 LEVELS = (0.5, 0.9)
-HORIZON = 20_000  #: episodes: 200 epochs, the spec's cap and the 200-epoch references' length
-#: Result roots and the variants read from each.
-ROOTS = (("fetchpickandplace", "ddpg-her"), ("sweeps", "pickandplace-reference-to-half"),
-         ("sweeps", "ranking-near-baselines-pickandplace"), ("sweeps", "fast-pickandplace"))
-VARIANTS = ("ddpg-her", "ddpg-her-near", "ddpg-her-grasp", "fast", "fast-grasp")
-#: Each `fast` variant against DDPG+HER and against the same starts on the `baselines` preset
-#: (one-step returns): the second says what the preset's 3-step returns add on top of the starts.
-PAIRS = (("fast", "ddpg-her"), ("fast", "ddpg-her-near"), ("fast-grasp", "ddpg-her"),
-         ("fast-grasp", "ddpg-her-grasp"))
-TIMING = SCREEN / "timing-pickandplace" / ENV
+HORIZON = 20_000  #: episodes: 200 epochs, the specs' cap and the 200-epoch references' length
+#: Per task: the result roots, the variants read from them, the runs whose own clocks are
+#: minutes (the others are references priced at a timed baselines epoch), the pairs compared
+#: (variant, reference), the spec and the plot's file name.
+TASKS: dict[str, dict[str, Any]] = {
+    "FetchPickAndPlace-v4": {
+        "roots": (("fetchpickandplace", "ddpg-her"), ("sweeps", "pickandplace-reference-to-half"),
+                  ("sweeps", "ranking-near-baselines-pickandplace"), ("sweeps", "fast-pickandplace"),
+                  ("sweeps", "nstep3-near-pickandplace")),
+        "variants": ("ddpg-her", "ddpg-her-near", "ddpg-her-grasp", "fast", "fast-grasp", "nstep3-near",
+                     "nstep3-near-grasp"),
+        "own_clock": ("fast", "fast-grasp", "nstep3-near", "nstep3-near-grasp"),
+        # the second pair of each start says what 3-step returns add on top of it
+        "pairs": (("fast", "ddpg-her"), ("fast-grasp", "ddpg-her"), ("nstep3-near", "ddpg-her"),
+                  ("nstep3-near", "fast"), ("nstep3-near", "ddpg-her-near"),
+                  ("nstep3-near-grasp", "ddpg-her"), ("nstep3-near-grasp", "ddpg-her-grasp")),
+        "spec": "specs/fast-pickandplace.toml", "plot": "fast_objects.png"},
+    "FetchSlide-v4": {
+        "roots": (("sweeps", "figure4-slide"), ("sweeps", "fast-near-objects")),
+        "variants": ("ddpg-her", "fast"), "own_clock": ("fast",), "pairs": (("fast", "ddpg-her"),),
+        "spec": "specs/fast-near-objects.toml", "plot": "fast_objects_slide.png"},
+}
+#: The same flags under two names (a run of the preset, and its earlier run stopped at 0.5):
+#: their episodes to 0.5 on a shared seed must agree, which the page checks.
+SAME_FLAGS = {"FetchPickAndPlace-v4": (("fast", "ddpg-her-near"), ("fast-grasp", "ddpg-her-grasp"))}
+TIMING = SCREEN / "timing-pickandplace" / "FetchPickAndPlace-v4"
 
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(ROOT / "src"))
@@ -53,13 +71,14 @@ from fast_screen import dress_curve_axes, median_epoch_s, timed_epoch_s  # noqa:
 from herrank import report, stats  # noqa: E402
 
 
-def found_runs() -> dict[str, list[report.RunRef]]:
-    """The finished runs of :data:`VARIANTS`, by variant."""
+def found_runs(env_id: str, finished_only: bool = True) -> dict[str, list[report.RunRef]]:
+    """The runs of the task's variants, by variant (only the finished ones by default)."""
     from summarize import finished
 
-    roots = [RES.joinpath(*p) for p in ROOTS if RES.joinpath(*p).exists()]
-    found = report.discover(roots, list(VARIANTS)).get(ENV, {})
-    return {v: [r for r in refs if finished(r.path)] for v, refs in found.items()}
+    task = TASKS[env_id]
+    roots = [RES.joinpath(*p) for p in task["roots"] if RES.joinpath(*p).exists()]
+    found = report.discover(roots, list(task["variants"])).get(env_id, {}) if roots else {}
+    return {v: [r for r in refs if not finished_only or finished(r.path)] for v, refs in found.items()}
 
 
 def minutes_to(run: stats.Run, level: float) -> float | None:
@@ -68,18 +87,20 @@ def minutes_to(run: stats.Run, level: float) -> float | None:
     return None if reach.censored or reach.epoch is None else float(run.wall_s[reach.epoch - 1]) / 60
 
 
-def summary() -> dict[str, Any] | None:
+def summary(env_id: str) -> dict[str, Any] | None:
     """Episodes (``herrank report``'s statistics) and minutes per variant and level, and the ratios
-    of each `fast` variant to its `baselines` reference; None before a `fast` run has finished."""
-    found = found_runs()
-    if not any(found.get(v) for v in ("fast", "fast-grasp")) or not found.get("ddpg-her"):
+    of each variant to its reference; None before a run of the task's spec has finished."""
+    task = TASKS[env_id]
+    found = found_runs(env_id)
+    if not any(found.get(v) for v in task["own_clock"]) or not found.get("ddpg-her"):
         return None
-    base_s = timed_epoch_s("baselines", TIMING)
-    out: dict[str, Any] = {"env_id": ENV, "horizon": HORIZON, "baselines_epoch_s_here": base_s, "pairs": []}
-    for v, ref in PAIRS:
+    base_s = timed_epoch_s("baselines", TIMING) if env_id == "FetchPickAndPlace-v4" else None
+    out: dict[str, Any] = {"env_id": env_id, "horizon": HORIZON, "baselines_epoch_s_here": base_s, "pairs": [],
+                           "same_flags": same_flags(env_id, found)}
+    for v, ref in task["pairs"]:
         if not found.get(v) or not found.get(ref):
             continue
-        s = report.summarize_env(ENV, {ref: found[ref], v: found[v]}, reference=ref, levels=LEVELS,
+        s = report.summarize_env(env_id, {ref: found[ref], v: found[v]}, reference=ref, levels=LEVELS,
                                  horizon=HORIZON)
         runs = {v: [stats.load_run(r.path) for r in found[v]]}
         pair: dict[str, Any] = {"variant": v, "reference": ref, "levels": {}}
@@ -93,13 +114,31 @@ def summary() -> dict[str, Any] | None:
             ref_ep = np.array([p["episodes"] for p in ref_row["per_seed"]], float)
             if len(reached) >= 2 and len(reached) == len(measured) and len(ref_ep) >= 2:
                 entry["minutes_iqm"] = asdict(stats.iqm_ci(reached))
-                if base_s:
+                if ref in task["own_clock"]:
+                    got = [minutes_to(stats.load_run(r.path), lv) for r in found[ref]]
+                    ref_min = np.array([m for m in got if m is not None] if None not in got else [], float)
+                elif base_s:
                     ref_min = ref_ep * base_s / 100 / 60
+                else:
+                    ref_min = np.array([])
+                if len(ref_min) >= 2:
                     entry["reference_minutes_iqm"] = asdict(stats.iqm_ci(ref_min))
                     entry["minute_ratio"] = asdict(stats.ratio_ci(ref_min, reached))
             pair["levels"][str(lv)] = entry
         pair["epoch_s"] = median_epoch_s(runs[v])
         out["pairs"].append(pair)
+    return out
+
+
+def same_flags(env_id: str, found: dict[str, list[report.RunRef]]) -> list[dict[str, Any]]:
+    """Episodes to 0.5 of the variant pairs that ran the same flags (:data:`SAME_FLAGS`), on
+    the seeds both ran: a run is reproducible when they agree."""
+    out = []
+    for a, b in SAME_FLAGS.get(env_id, ()):
+        ra, rb = {r.seed: r for r in found.get(a, [])}, {r.seed: r for r in found.get(b, [])}
+        for seed in sorted(set(ra) & set(rb)):
+            ea, eb = (stats.first_reach(stats.load_run(r.path), 0.5, horizon=HORIZON).episodes for r in (ra[seed], rb[seed]))
+            out.append({"variant": a, "earlier": b, "seed": seed, "episodes": ea, "earlier_episodes": eb})
     return out
 
 
@@ -130,23 +169,25 @@ def _excludes(r: dict[str, Any] | None) -> str:
     return ("yes: fewer episodes" if r["value"] > 1 else "yes: more episodes") if r["excludes_1"] else "no"
 
 
-def markdown(d: dict[str, Any] | None) -> str:
-    """docs/fast.md's ``fast-objects`` block."""
+def markdown(d: dict[str, Any] | None, env_id: str) -> str:
+    """One task's part of docs/fast.md's ``fast-objects`` block."""
+    task = TASKS[env_id]
     if d is None:
-        return "Not run yet: `herrank sweep specs/fast-pickandplace.toml --out runs/fast`.\n"
+        return (f"**{env_id}**: no finished run yet of `herrank sweep {task['spec']} --out runs/fast` together with "
+                "a finished `baselines` reference.\n")
     base_s = d["baselines_epoch_s_here"]
-    head = ("`herrank sweep specs/fast-pickandplace.toml --out runs/fast` (two runs side by side, one core and one torch "
+    head = (f"**{env_id}**: `herrank sweep {task['spec']} --out runs/fast` (two runs side by side, one core and one torch "
             "thread each), each run stopping at a 5-epoch mean test success of 0.9 or at 200 epochs "
             f"({d['horizon']:,} episodes). Episodes are exact counts (`herrank.stats`); IQM over seeds with 95 % "
             "stratified-bootstrap intervals; a ratio above 1 is fewer episodes (or minutes) than the reference. "
-            "The `fast` runs' minutes are their own clocks (in brackets per seed); the references' minutes are their "
-            "episodes priced at "
+            "The minutes of this page's runs are their own clocks (in brackets per seed); the `baselines` references' "
+            "minutes are their episodes priced at "
             + (f"{base_s:.1f} s per baselines epoch, timed on this host beside a `fast` run "
                "(`herrank sweep specs/fast-pickandplace-timing.toml --out runs/timing --workers 1`)" if base_s
-               else "a baselines epoch timed here (not timed yet)")
+               else "a baselines epoch timed here (not timed for this task: no minute ratio)")
             + ". \\* censored at the horizon; \"stopped below\": a seed that stopped at 0.5 (a reference's own "
-            "stop, or a `fast` run not yet resumed to 0.9), so it says nothing about 0.9.\n")
-    rows = ["| variant | reference (`baselines` preset) | level | variant per seed: episodes (minutes) | "
+            "stop, or a run not yet resumed to 0.9), so it says nothing about 0.9.\n")
+    rows = ["| variant | reference | level | variant per seed: episodes (minutes) | "
             "variant episodes: median (IQR); IQM [95 % CI] | reference per seed | reference IQM [95 % CI] | "
             "episode ratio [95 % CI] | excludes 1.0x | minutes: IQM [95 % CI] | reference minutes here | minute ratio [95 % CI] |",
             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -163,13 +204,21 @@ def markdown(d: dict[str, Any] | None) -> str:
                         f"{_est_text(e.get('reference_minutes_iqm'), '{:.0f}')} | {_est_text(e.get('minute_ratio'), '{:.1f}', 'x')} |")
     epochs = ", ".join(f"`{p['variant']}` {p['epoch_s']:.1f} s" for p in d["pairs"]
                        if p["reference"] == "ddpg-her")
-    tail = (f"\nMedian seconds per epoch of the `fast` runs: {epochs}. A ratio with censored seeds on either side "
-            "counts them at the horizon, so it understates the faster side's lead. Curves (median and IQR, in "
-            "episodes and minutes): ![fast-objects](../benchmarks/results/screen/fast_objects.png)\n")
+    same = d.get("same_flags") or []
+    check = ""
+    if same:
+        agree = sum(x["episodes"] == x["earlier_episodes"] for x in same)
+        check = (f" The same flags run twice (`fast` and its earlier run to 0.5 under the `baselines` preset's name, "
+                 f"same seeds): {agree} of {len(same)} seeds reach 0.5 at the same episode ("
+                 + ", ".join(f"`{x['variant']}` seed {x['seed']}: {x['episodes']:,} vs {x['earlier_episodes']:,}" for x in same)
+                 + ").")
+    tail = (f"\nMedian seconds per epoch: {epochs}. A ratio with censored seeds on either side "
+            "counts them at the horizon, so it understates the faster side's lead." + check + " Curves (median and IQR, in "
+            f"episodes and minutes): ![fast-objects](../benchmarks/results/screen/{task['plot']})\n")
     return head + "\n" + "\n".join(rows) + "\n" + tail
 
 
-def plot(out: Path) -> None:
+def plot(out: Path, env_id: str) -> None:
     """Median and IQR of the smoothed test success per variant, against episodes and minutes
     (the references' minutes at the timed baselines epoch cost)."""
     import matplotlib
@@ -177,10 +226,12 @@ def plot(out: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    found = found_runs()
-    base_s = timed_epoch_s("baselines", TIMING)
+    task = TASKS[env_id]
+    variants = task["variants"]
+    found = found_runs(env_id)
+    base_s = timed_epoch_s("baselines", TIMING) if env_id == "FetchPickAndPlace-v4" else None
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    for v in VARIANTS:
+    for v in variants:
         runs = [stats.load_run(r.path) for r in found.get(v, [])]
         if not runs:
             continue
@@ -199,16 +250,16 @@ def plot(out: Path) -> None:
             wall_med = np.nanmedian(walls, 0)
         ep = np.arange(1, n + 1) * int(runs[0].episodes[0])
         xs: list[tuple[Any, np.ndarray]] = [(axes[0], ep.astype(float))]
-        if v.startswith("fast"):
+        if v in task["own_clock"]:
             xs.append((axes[1], wall_med / 60))
         elif base_s is not None:  # a reference on the minutes axis only once a baselines epoch is timed here
             xs.append((axes[1], np.arange(1, n + 1) * base_s / 60))
         for ax, x in xs:
             ok = ~np.isnan(x) & ~np.isnan(med)
-            color = f"C{VARIANTS.index(v)}"
+            color = f"C{variants.index(v)}"
             ax.plot(x[ok], med[ok], color=color, label=f"{report.name_of(v)} ({len(runs)} seeds)")
             ax.fill_between(x[ok], lo[ok], hi[ok], alpha=0.2, color=color)
-    dress_curve_axes(axes, LEVELS, "minutes (one core per run; references at a timed baselines epoch)", ENV)
+    dress_curve_axes(axes, LEVELS, "minutes (one core per run; references at a timed baselines epoch)", env_id)
     axes[0].legend(fontsize=7)
     axes[1].legend(fontsize=7)
     fig.tight_layout()
@@ -220,11 +271,12 @@ def main() -> int:
     """Entry point."""
     from summarize import splice
 
-    d = summary()
+    d = {env_id: summary(env_id) for env_id in TASKS}
     (SCREEN / "fast_objects.json").write_text(json.dumps(d, indent=1) + "\n")
-    if d is not None:
-        plot(SCREEN / "fast_objects.png")
-    text = markdown(d)
+    for env_id, x in d.items():
+        if x is not None:
+            plot(SCREEN / TASKS[env_id]["plot"], env_id)
+    text = "\n".join(markdown(x, env_id) for env_id, x in d.items())
     splice(ROOT / "docs" / "fast.md", "fast-objects", text)
     print(text)
     return 0

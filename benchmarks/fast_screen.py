@@ -259,10 +259,15 @@ def markdown(d: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-#: The confirmation of the screen's best to 0.9 (specs/fast-near-push.toml's results tree).
+#: The confirmation of the screen's best to 0.9 (specs/fast-near-push.toml's results tree):
+#: 3-step returns and near starts, the earlier `fast` preset.
 CONFIRM = RES / "sweeps" / "fast-near-push" / ENV / "nstep3-near"
-#: Near starts alone on the paper's own setting (``specs/ranking-near-baselines-push.toml``).
+#: Near starts alone on the paper's own setting (``specs/ranking-near-baselines-push.toml``):
+#: the flags of today's `fast` preset on FetchPush.
 NEAR_BASELINES = RES / "sweeps" / "ranking-near-baselines-push" / ENV / "ddpg-her-near"
+#: The spec command of each confirmation, by its results key.
+CONFIRM_SPECS = {"confirm": "herrank sweep specs/fast-near-push.toml --out runs/screen",
+                 "near_baselines": "herrank sweep specs/ranking-near-baselines-push.toml --out runs/ranking"}
 CONFIRM_LEVELS = (0.5, 0.9)
 CONFIRM_HORIZON = 15_000  #: episodes; the baselines seeds' common horizon
 
@@ -318,11 +323,12 @@ def confirm(sb3: dict[str, Any] | None, variant_dir: Path = CONFIRM) -> dict[str
     return out
 
 
-def confirm_markdown(c: dict[str, Any] | None, sb3: dict[str, Any] | None) -> str:
-    """docs/fast.md's confirmation block."""
+def confirm_markdown(c: dict[str, Any] | None, sb3: dict[str, Any] | None, key: str = "confirm") -> str:
+    """A confirmation table of docs/fast.md (``key``: which confirmation, for its spec)."""
+    command = CONFIRM_SPECS[key]
     if c is None:
-        return "Not run yet: `herrank sweep specs/fast-near-push.toml --out runs/screen`.\n"
-    lines = [f"`herrank sweep specs/fast-near-push.toml --out runs/screen` (`{c['variant']}`: `{c['changes']}`), "
+        return f"Not run yet: `{command}`.\n"
+    lines = [f"`{command}` (`{c['variant']}`: `{c['changes']}`), "
              f"{len(c['seeds'])} seeds, each stopping at a 5-epoch mean test success of 0.9 or censored at "
              f"{c['horizon']:,} episodes, two runs side by side, one core and one torch thread each (median "
              f"{c['own_epoch_s']:.1f} s per epoch). Against the {len(c['levels']['0.9']['baselines_episodes'])} "
@@ -353,30 +359,30 @@ def confirm_markdown(c: dict[str, Any] | None, sb3: dict[str, Any] | None) -> st
                      f"{est('episode_ratio', '{:.2f}', 'x')} | {est('minutes_iqm', '{:.1f}')} | {est('normalised_minutes_iqm', '{:.1f}')} | "
                      f"{est('baselines_minutes_iqm', '{:.1f}')} | {est('minute_ratio', '{:.2f}', 'x')} | "
                      f"{est('port_minutes_iqm', '{:.1f}')} | {est('port_ratio', '{:.2f}', 'x')} |")
-    lines.append("\n\\* censored at the horizon (never reached). ![confirm](../benchmarks/results/screen/confirm.png)\n")
+    lines.append("\n\\* censored at the horizon (never reached).\n")
     return "\n".join(lines) + "\n"
 
 
-def confirm_plot(out: Path, variant_dir: Path = CONFIRM) -> None:
-    """A target-stopped sweep variant (by default the confirmed configuration) against the
-    baselines seeds, per episode and per minute."""
+def confirm_plot(out: Path, variant_dirs: tuple[tuple[Path, str], ...] = ((CONFIRM, "nstep3-near"),)) -> None:
+    """Target-stopped sweep variants (by default the 3-step confirmation) against the baselines
+    seeds, per episode and per minute; each variant is a (results dir, legend label) pair."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from summarize import pooled_push
 
-    dirs = seed_dirs(variant_dir) if variant_dir.exists() else []
-    if not dirs:
+    sides: list[tuple[list[stats.Run], str, float | None]] = [
+        ([r.truncated(150) for r in pooled_push()], "baselines", timed_epoch_s("baselines"))]
+    for variant_dir, label in variant_dirs:
+        own = [stats.load_run(d) for d in (seed_dirs(variant_dir) if variant_dir.exists() else [])]
+        own = [r for r in own if r.stopped_at is not None or int(r.episodes[-1]) >= CONFIRM_HORIZON]  # finished seeds
+        if own:
+            sides.append((own, label, None))
+    if len(sides) < 2:
         return
-    epoch_s = timed_epoch_s("baselines")
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    own = [stats.load_run(d) for d in dirs]
-    own = [r for r in own if r.stopped_at is not None or int(r.episodes[-1]) >= CONFIRM_HORIZON]  # finished seeds
-    if not own:
-        return
-    for runs, label, per_epoch in (([r.truncated(150) for r in pooled_push()], "baselines", epoch_s),
-                                   (own, variant_dir.name, None)):
+    for runs, label, per_epoch in sides:
         n = max(len(r) for r in runs)
         curves = np.full((len(runs), n), np.nan)
         for i, r in enumerate(runs):
@@ -399,12 +405,12 @@ def confirm_plot(out: Path, variant_dir: Path = CONFIRM) -> None:
     plt.close(fig)
 
 
-def wallclock_markdown() -> str:
-    """docs/fast.md's block from ``fast_wallclock.json``: minutes to 0.9 of fresh whole-machine
-    runs, against the baselines seeds priced at a lone baselines epoch here and the port."""
+def wallclock_markdown(path: Path = RES / "fast_wallclock.json") -> str:
+    """docs/fast.md's block from ``fast_wallclock.json`` (or an earlier preset's file at
+    ``path``): minutes to 0.9 of fresh whole-machine runs, against the baselines seeds priced at
+    a lone baselines epoch here and the port."""
     from summarize import pooled_push
 
-    path = RES / "fast_wallclock.json"
     if not path.exists():
         return "Not run yet.\n"
     d = json.loads(path.read_text())
@@ -459,8 +465,10 @@ def nstep_given_near_markdown(d: dict[str, Any]) -> str:
     """docs/fast.md: what 3-step returns add once near starts are on, from the confirmation
     (3-step + near starts) and near starts alone on the baselines preset (one-step returns)."""
     c, nb = d.get("confirm") or {}, d.get("near_baselines") or {}
-    rows = ["| level | near starts alone (1-step): per seed | IQM [95 % CI] | `fast` (3-step + near starts): IQM [95 % CI] "
-            "| ratio, near alone / `fast` [95 % CI] | the same, on the seeds both ran |", "|---|---|---|---|---|---|"]
+    rows = ["| level | near starts alone (1-step; today's `fast`): per seed | IQM [95 % CI] | 3-step + near starts "
+            "(the earlier `fast`): IQM [95 % CI] | ratio, near alone / 3-step + near [95 % CI] | the same, on the seeds "
+            "both ran | own minutes: near alone; 3-step + near (IQM [95 % CI]) | minute ratio [95 % CI] |",
+            "|---|---|---|---|---|---|---|---|"]
     for level in map(str, CONFIRM_LEVELS):
         a, b = nb.get("levels", {}).get(level, {}), c.get("levels", {}).get(level, {})
         if not a or not b:
@@ -469,7 +477,7 @@ def nstep_given_near_markdown(d: dict[str, Any]) -> str:
         eb = [e for e, f in zip(b["episodes"], b["finished"], strict=True) if f]
         per = per_seed_text(a)
         if len(ea) < 2 or len(eb) < 2:
-            rows.append(f"| {level} | {per} | - | - | - | - |")
+            rows.append(f"| {level} | {per} | - | - | - | - | - | - |")
             continue
         r = stats.ratio_ci(np.array(ea, float), np.array(eb, float))
         by_a = {s: e for s, e, f in zip(nb["seeds"], a["episodes"], a["finished"], strict=True) if f}
@@ -477,15 +485,22 @@ def nstep_given_near_markdown(d: dict[str, Any]) -> str:
         both = sorted(set(by_a) & set(by_b))
         same = (f"{stats.ratio_ci(np.array([by_a[s] for s in both], float), np.array([by_b[s] for s in both], float)).text('{:.2f}')}x "
                 f"({len(both)} seeds)") if len(both) >= 2 else "-"
+        ma = np.array([m for m, f in zip(a["minutes"], a["finished"], strict=True) if f], float)
+        mb = np.array([m for m, f in zip(b["minutes"], b["finished"], strict=True) if f], float)
+        minutes = f"{stats.iqm_ci(ma).text('{:.1f}')}; {stats.iqm_ci(mb).text('{:.1f}')}"
+        # the episode ratio's orientation: below 1, near starts alone take fewer minutes
         rows.append(f"| {level} | {per} | {stats.iqm_ci(np.array(ea, float)).text()} | {stats.iqm_ci(np.array(eb, float)).text()} "
-                    f"| {r.text('{:.2f}')}x | {same} |")
+                    f"| {r.text('{:.2f}')}x | {same} | {minutes} | {stats.ratio_ci(ma, mb).text('{:.2f}')}x |")
     if len(rows) == 2:
         return "Not run yet: `herrank sweep specs/ranking-near-baselines-push.toml --out runs/ranking`.\n"
     return ("Near starts alone on the `baselines` preset (`herrank sweep specs/ranking-near-baselines-push.toml --out runs/ranking`, "
             "one-step returns) against the confirmation above: above 1, 3-step returns save episodes on top of near "
             "starts, below 1 they cost episodes, and an interval that includes 1.0x shows neither. The first ratio "
-            "takes every finished seed of each side (unpaired); the last column keeps only the seeds both ran. "
-            "Stratified-bootstrap 95 % intervals; \\* censored at 15,000 episodes.\n\n" + "\n".join(rows) + "\n")
+            "takes every finished seed of each side (unpaired); the next column keeps only the seeds both ran. "
+            "The minutes are each run's own clock at the crossing; both sweeps ran two runs side by side, one core "
+            f"each (median {nb.get('own_epoch_s', float('nan')):.1f} and {c.get('own_epoch_s', float('nan')):.1f} s "
+            "per epoch), in different sessions. Stratified-bootstrap 95 % intervals; \\* censored at 15,000 episodes.\n\n"
+            + "\n".join(rows) + "\n")
 
 
 def load() -> dict[str, Any]:
@@ -507,13 +522,21 @@ def main(argv: list[str] | None = None) -> int:
          "confirm": confirm(sb3), "near_baselines": confirm(sb3, NEAR_BASELINES)}
     out.write_text(json.dumps(d, indent=1) + "\n")
     plot(d["rows"], ref, SCREEN / "screen.png")
-    confirm_plot(SCREEN / "confirm.png")
-    confirm_plot(SCREEN / "near_baselines.png", NEAR_BASELINES)
+    confirm_plot(SCREEN / "near_baselines.png", ((NEAR_BASELINES, "ddpg-her-near"),))
     from summarize import splice
 
     splice(ROOT / "docs" / "fast.md", "fast-screen", markdown(d))
-    splice(ROOT / "docs" / "fast.md", "fast-confirm", confirm_markdown(d["confirm"], sb3))
-    splice(ROOT / "docs" / "fast.md", "fast-wallclock", wallclock_markdown())
+    confirm_plot(SCREEN / "confirm.png", ((NEAR_BASELINES, "fast (near starts)"),
+                                          (CONFIRM, "3-step + near starts (earlier fast)")))
+    splice(ROOT / "docs" / "fast.md", "fast-confirm",
+           confirm_markdown(d["near_baselines"], sb3, "near_baselines")
+           + "\nThe earlier `fast` preset, 3-step returns and near starts, confirmed the same way:\n\n"
+           + confirm_markdown(d["confirm"], sb3, "confirm")
+           + "\n![confirm](../benchmarks/results/screen/confirm.png)\n")
+    splice(ROOT / "docs" / "fast.md", "fast-wallclock",
+           wallclock_markdown() + "\nThe earlier `fast` preset (3-step returns and near starts), timed the same way "
+           "(`benchmarks/results/fast_wallclock_nstep3.json`, its runs' files under `benchmarks/results/fast-wall/FetchPush-v4/nstep3-near/`):\n\n"
+           + wallclock_markdown(RES / "fast_wallclock_nstep3.json"))
     splice(ROOT / "docs" / "fast.md", "fast-nstep-given-near", nstep_given_near_markdown(d))
     print(markdown(d))
     return 0

@@ -958,8 +958,8 @@ NEAR_CONFIRM = (("fast-transition-filter", "+ the authors' transition filter on 
 
 
 def near_confirm(variant: str = "fast-transition-filter") -> dict[str, Any] | None:
-    """``herrank report``'s summary of a ranking variant on top of near starts (the `fast`
-    flags, specs/fast-near-push.toml) against `nstep3-near` on the seeds both have finished, at
+    """``herrank report``'s summary of a ranking variant on top of 3-step returns and near
+    starts (the earlier `fast` flags, specs/fast-near-push.toml) against `nstep3-near` on the seeds both have finished, at
     0.5 and 0.9; None before two seeds of each have finished."""
     root = RES / "sweeps" / "fast-near-push"
     found = report.discover([root]).get("FetchPush-v4", {}) if root.exists() else {}
@@ -1024,9 +1024,9 @@ def ranking_answer() -> str:
         add("+ near-object starts (rank-faded), a screen", "baselines + 3-step returns", "FetchPush-v4",
             f"{len(b)} vs {len(a)}", 0.5, e, (seeds(RES / "screen" / "near" / "FetchPush-v4" / "nstep3-near"),
                                              seeds(RES / "screen" / "nstep" / "FetchPush-v4" / "nstep3")))
-    for key, name, preset in (("near_baselines", "+ near-object starts (rank-faded)", "baselines"),
-                              ("confirm", "`--preset fast` (3-step returns + near-object starts)",
-                               "fast vs baselines")):
+    for key, name, preset in (("near_baselines", "+ near-object starts (rank-faded; `--preset fast`)", "baselines"),
+                              ("confirm", "3-step returns + near-object starts (the earlier `--preset fast`)",
+                               "3-step + near vs baselines")):
         c = screen.get(key) or {}
         vdir = {"near_baselines": RES / "sweeps" / "ranking-near-baselines-push" / "FetchPush-v4" / "ddpg-her-near",
                 "confirm": RES / "sweeps" / "fast-near-push" / "FetchPush-v4" / "nstep3-near"}[key]
@@ -1046,7 +1046,7 @@ def ranking_answer() -> str:
                 got.append((x.episodes, stats.first_reach(stats.load_run(fast_ref / d.name), 0.5, horizon=cap).episodes))
         name = report.name_of("ddpg-her-" + vdir.name.removeprefix("fast-"))
         e = stats.ratio_ci(np.array([b for _, b in got], float), np.array([a for a, _ in got], float)) if len(got) >= 2 else None
-        add(f"{name} on top of near starts, a screen", "fast", "FetchPush-v4", f"{len(got)} vs {len(got)} (same seeds)", 0.5, e,
+        add(f"{name} on top of near starts, a screen", "3-step + near", "FetchPush-v4", f"{len(got)} vs {len(got)} (same seeds)", 0.5, e,
             (seeds(vdir), seeds(fast_ref)))
     for variant, label in NEAR_CONFIRM:
         conf = near_confirm(variant)
@@ -1056,7 +1056,7 @@ def ranking_answer() -> str:
         for lv, x in v["levels"].items():
             r = x["ratio_vs_reference"]
             e = ratio_estimate(r)
-            add(label, "fast", "FetchPush-v4", f"{len(v['seeds'])} vs {len(v['seeds'])} (same seeds)", float(lv), e,
+            add(label, "3-step + near", "FetchPush-v4", f"{len(v['seeds'])} vs {len(v['seeds'])} (same seeds)", float(lv), e,
                 ([RES / "sweeps" / "fast-near-push" / "FetchPush-v4" / variant / f"seed{k}" for k in v["seeds"]],
                  [fast_ref / f"seed{k}" for k in v["seeds"]]))
     for ref in ("ddpg-her", "ddpg-her-ebp"):
@@ -1091,10 +1091,12 @@ def ranking_answer() -> str:
                                   "ddpg-her-rank-ebp") if v not in measured]
     return ("\n".join(head + rows) + "\n\nA ratio is IQM(reference episodes) / IQM(variant episodes), above 1 is "
             "fewer episodes. The reference is DDPG+HER at the variant's preset: the same seeds for the baselines rows, "
-            "the fast screen's `nstep3` row for the near-starts screen, `nstep3-near` (the `fast` preset without a "
-            "ranking variant, `specs/fast-near-push.toml`) on the same seeds for the rows on top of near starts, "
-            "and the ten baselines seeds for near starts on the baselines preset. The `--preset fast` rows make two changes (3-step returns and near starts) against the ten "
-            "baselines seeds, so they are not a ranking variant's effect alone. The last column is the median over "
+            "the fast screen's `nstep3` row for the near-starts screen, `nstep3-near` (3-step returns and near starts, "
+            "the earlier `fast` preset, without a ranking variant, `specs/fast-near-push.toml`) on the same seeds for "
+            "the rows on top of near starts (preset column `3-step + near`), and the ten baselines seeds for near "
+            "starts on the baselines preset (today's `--preset fast` on FetchPush). The `3-step + near vs baselines` rows make two "
+            "changes (3-step returns and near starts) against the ten baselines seeds, so they are not a ranking "
+            "variant's effect alone. The last column is the median over "
             "epochs of (`time/rank_s` + `time/sample_s`) / `time/train_s` in the runs' own logs: what ranking, "
             "filtering and prioritised sampling take of each epoch; near starts also pay for their helped resets in "
             "`time/env_s` (the reset column of the contact table under near-object starts). Not yet measured on the baselines preset: "
@@ -1180,7 +1182,7 @@ def headline() -> str:
                         f"{e.text('{:.2f}')}x, interval {'excludes' if e.excludes(1.0) else 'includes'} 1.0x "
                         f"({sum(x['censored'] for x in a)} seed(s) without it censored at {cap:,}) "
                         f"| [ranking](docs/ranking.md#near-object-starts-a-variant-built-on-the-diagnosis) |")
-    c = (screen or {}).get("confirm") or {}
+    c = (screen or {}).get("near_baselines") or {}  # the `fast` preset's flags on FetchPush
     hit = c.get("levels", {}).get("0.9", {})
     if "episode_ratio" in hit:
         e, m = stats.Estimate(**hit["episode_ratio"]), stats.Estimate(**hit["minutes_iqm"])
@@ -1199,7 +1201,7 @@ def headline() -> str:
                 port = f"; {stats.ratio_ci(port_min, mins).text('{:.1f}')}x faster than the baselines port at its measured speed"
         else:
             where = f"{m.text('{:.1f}')} minutes on one core"
-        rows.append(f"| FetchPush-v4 `--preset fast` (3-step returns, near-object starts) vs baselines: episodes to 0.9 "
+        rows.append(f"| FetchPush-v4 `--preset fast` (near-object starts) vs baselines: episodes to 0.9 "
                     f"| {n} vs {len(hit['baselines_episodes'])} | ratio {e.text('{:.2f}')}x; "
                     f"{stats.Estimate(**hit['episodes_iqm']).text()} episodes; {where}{port} "
                     f"| [fast](docs/fast.md#confirmed-to-09-near-object-starts) |")
@@ -1222,8 +1224,8 @@ def headline() -> str:
         fe = ratio_estimate(v["levels"]["0.9"]["ratio_vs_reference"])
         if fe is not None and fe.low is not None:
             verdict = "excludes 1.0x" if fe.excludes(1.0) else "includes 1.0x: no measured effect"
-            rows.append(f"| FetchPush-v4 the authors' released transition filter on top of near starts (`fast`) vs `fast` "
-                        f"alone, same seeds: episode ratio at 0.9 | {len(v['seeds'])} vs {len(v['seeds'])} | "
+            rows.append(f"| FetchPush-v4 the authors' released transition filter on top of 3-step returns and near starts "
+                        f"vs those alone, same seeds: episode ratio at 0.9 | {len(v['seeds'])} vs {len(v['seeds'])} | "
                         f"{fe.text('{:.2f}')}x, interval {verdict} | [ranking](docs/ranking.md#what-the-authors-ran-and-goal-level-ranking) |")
     f4 = result("figure4", "summary.json")
     if f4 is not None:

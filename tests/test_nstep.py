@@ -103,14 +103,14 @@ def test_trainer_samples_n_step_batches(tmp_path) -> None:
     assert len(rows) == 2 and all(np.isfinite(r["train/critic_loss"]) for r in rows)
 
 
-def test_the_fast_preset_is_baselines_with_three_step_returns_and_near_starts() -> None:
+def test_the_fast_preset_is_baselines_with_near_starts_or_three_step_returns() -> None:
     from herrank.cli import _new_config
     from herrank.config import preset
 
     for env_id in ("FetchPush-v4", "FetchSlide-v4", "FetchPickAndPlace-v4"):
-        assert preset("fast", env_id) == {**preset("baselines", env_id), "n_step": 3, "near_starts": 0.5}
+        assert preset("fast", env_id) == {**preset("baselines", env_id), "near_starts": 0.5}
     cfg = _new_config("fast", {"env_id": "FetchPush-v4", "n_batches": 20})
-    assert cfg.n_step == 3 and cfg.n_batches == 20 and cfg.n_cycles == TrainConfig().n_cycles
+    assert cfg.n_step == 1 and cfg.n_batches == 20 and cfg.n_cycles == TrainConfig().n_cycles
     assert cfg.near_starts == 0.5
     reach = _new_config("fast", {"env_id": "FetchReach-v4"})  # no object: no near starts
     assert reach.n_cycles == 10 and reach.n_step == 3 and reach.near_starts == 0.0

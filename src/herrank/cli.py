@@ -82,7 +82,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "changes the numbers)")
     t.add_argument("--force", action="store_true", help="replace a run already in --run-dir")
     t.add_argument("--preset", choices=PRESETS, default="baselines",
-                   help="named defaults, applied before explicit flags (default: baselines)")
+                   help="named defaults, applied before explicit flags: baselines (OpenAI "
+                        "baselines' HER, the default); fast (baselines + --near-starts 0.5 on the "
+                        "object tasks, + --n-step 3 on the others; docs/fast.md); smoke (tiny, "
+                        "for smoke tests)")
     t.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     t.add_argument("--no-tensorboard", action="store_true", help="skip TensorBoard event files")
     _add_config_flags(t)

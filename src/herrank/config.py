@@ -286,16 +286,17 @@ def preset(name: str, env_id: str) -> dict[str, Any]:
     """Field overrides of a named preset for ``env_id``.
 
     * ``baselines``: OpenAI baselines HER defaults; FetchReach uses ``n_cycles=10`` as there.
-    * ``fast``: ``baselines`` with 3-step HER returns (``n_step=3``) and, on the object tasks
-      (:data:`NEAR_START_TASKS`), near-object starts (``near_starts=0.5``): the FetchPush
-      screen's best, confirmed to 0.9 with 5 seeds (docs/fast.md).
+    * ``fast``: ``baselines`` with near-object starts (``near_starts=0.5``) on the object tasks
+      (:data:`NEAR_START_TASKS`), and with 3-step HER returns (``n_step=3``) on the others. On
+      FetchPush, 3-step returns on top of near starts cost episodes to 0.9 (10 seeds a side),
+      so the object tasks keep one-step returns (docs/fast.md).
     * ``smoke``: a tiny schedule for smoke tests and the tiny goal env (not for results).
     """
     if name == "baselines":
         return {"n_cycles": 10} if env_id.startswith("FetchReach") else {}
     if name == "fast":
-        near = {"near_starts": 0.5} if env_id.startswith(NEAR_START_TASKS) else {}
-        return {**preset("baselines", env_id), "n_step": 3, **near}
+        speedup = {"near_starts": 0.5} if env_id.startswith(NEAR_START_TASKS) else {"n_step": 3}
+        return {**preset("baselines", env_id), **speedup}
     if name == "smoke":
         return {"n_cycles": 5, "n_batches": 10, "batch_size": 64, "hidden": 64,
                 "n_test_rollouts": 4, "buffer_size": 100_000}

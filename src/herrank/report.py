@@ -48,8 +48,10 @@ NAMES = {"ddpg-her": "DDPG+HER", "her": "DDPG+HER", "ddpg-her-rank": "+ ranking 
          "ddpg-her-transition-filter": "+ the authors' transition filter",
          "ddpg-her-goal-filter": "+ goal-level filter", "ddpg-her-near": "+ near-object starts (rank-faded)",
          "ddpg-her-grasp": "+ near-object and grasped starts (rank-faded)",
-         "fast": "`fast` preset (3-step returns + near-object starts)",
-         "fast-grasp": "`fast` preset + grasped starts"}
+         "fast": "`fast` preset (near-object starts)",
+         "fast-grasp": "`fast` preset + grasped starts",
+         "nstep3-near": "3-step returns + near-object starts (the earlier `fast`)",
+         "nstep3-near-grasp": "3-step returns + near-object and grasped starts"}
 #: Reference variants, in order of preference, when none is named.
 REFERENCES = ("ddpg-her", "her")
 LEVELS = (0.5, 0.9)
