@@ -48,6 +48,25 @@ def test_local_sweep_runs_the_grid_then_skips_it(tmp_path) -> None:
     assert again.returncode == 0 and "2 runs, 2 already done, 0 finished now" in again.stderr, again.stderr
 
 
+def test_a_run_made_with_other_settings_is_not_resumed_under_an_edited_spec(tmp_path) -> None:
+    """A resume keeps the run's own config, so a spec whose flags now give other settings (an
+    edited variant, or a preset that changed) must stop before that run, and leave it as it is."""
+    runs, res = tmp_path / "runs", tmp_path / "res"
+    assert herrank_cli("sweep", str(spec(tmp_path)), "--out", str(runs), "--results", str(res),
+                       "--no-progress").returncode == 0
+    csv = runs / "herrank-PointPush-v0" / "rank" / "seed0" / "progress.csv"
+    before = csv.read_text()
+    edited = GRID.format(seeds="[0]", epochs=2).replace('"--ranker oracle"', '"--ranker oracle --n-step 3"')
+    r = herrank_cli("sweep", str(spec(tmp_path, text=edited)), "--out", str(runs), "--results", str(res),
+                    "--no-progress")
+    one_error_line(r, "n_step 1 (spec: 3)")
+    assert csv.read_text() == before
+    longer = herrank_cli("sweep", str(spec(tmp_path, epochs=2)), "--out", str(runs), "--results", str(res),
+                         "--no-progress")  # the same flags, a longer schedule: resumes
+    assert longer.returncode == 0, longer.stderr
+    assert len(read_progress(csv)) == 2
+
+
 @pytest.mark.parametrize(("text", "needle"), [
     (GRID.format(seeds="[0]", epochs=1).replace("herrank/PointPush-v0", "herrank/NoSuch-v0"), "unknown env id"),
     (GRID.format(seeds="[0]", epochs=1).replace('rank = "--ranker oracle"', 'rank = "--no-such-flag 1"'),

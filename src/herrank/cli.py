@@ -10,9 +10,13 @@ import signal
 import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from herrank.config import PRESETS, RESUME_MAY_CHANGE, TrainConfig, preset
 from herrank.errors import UsageError
+
+if TYPE_CHECKING:
+    from herrank.sweep import Run
 
 
 class _Parser(argparse.ArgumentParser):
@@ -213,8 +217,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_train_flags(flags: list[str]) -> None:
-    """UsageError unless ``herrank train`` accepts ``flags`` (and they make a valid config)."""
+def _train_config(flags: list[str]) -> TrainConfig:
+    """The config ``herrank train`` would make of ``flags``; UsageError unless it accepts them
+    (and they make a valid config)."""
     import contextlib
     import io
 
@@ -228,7 +233,34 @@ def _check_train_flags(flags: list[str]) -> None:
     given = _given_fields(ns)
     if given.get("torch_threads") == "auto":
         given.pop("torch_threads")
-    _new_config(ns.preset, given).validate()
+    cfg = _new_config(ns.preset, given)
+    cfg.validate()
+    return cfg
+
+
+def _check_train_flags(flags: list[str]) -> None:
+    """UsageError unless ``herrank train`` accepts ``flags`` (and they make a valid config)."""
+    _train_config(flags)
+
+
+def _check_resumable(runs: Sequence[Run]) -> None:
+    """UsageError when a run the sweep would resume (it has a checkpoint) was made with other
+    settings than the spec's flags give now (an edited spec, or a preset that changed), since a
+    resume keeps the run's own config: the run directory is left as it is."""
+    from herrank.sweep import run_done
+
+    for run in runs:
+        path = run.run_dir / "config.json"
+        if (not (run.run_dir / "checkpoints" / "state.pt").exists() or not path.is_file()
+                or run_done(run.run_dir, run.epochs, run.target)):  # a finished run is only skipped
+            continue
+        have = dataclasses.asdict(TrainConfig.from_json(path))
+        want = dataclasses.asdict(_train_config(["--env", run.env_id, "--seed", str(run.seed), *run.flags]))
+        differ = sorted(k for k in want if k not in (*RESUME_MAY_CHANGE, "label") and have.get(k) != want[k])
+        if differ:
+            shown = ", ".join(f"{k} {have.get(k)!r} (spec: {want[k]!r})" for k in differ)
+            raise UsageError(f"{run.run_dir} was made with other settings than the spec gives: {shown}; "
+                             "move it away (or pass another --out) to start it afresh")
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
@@ -237,6 +269,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
     spec = load_spec(args.spec, check_env=check_env_id, check_flags=_check_train_flags)
     results = args.results or Path("benchmarks/results/sweeps") / spec.name
+    _check_resumable(spec.runs(args.out, results))
     tally = run_sweep(spec, args.out, results, backend=args.backend, workers=args.workers,
                       address=args.address, threads=args.torch_threads, progress=not args.no_progress)
     print(f"[herrank] sweep {spec.name}: {tally.total} runs, {tally.skipped} already done, "
