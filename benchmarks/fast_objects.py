@@ -39,7 +39,8 @@ LEVELS = (0.5, 0.9)
 HORIZON = 20_000  #: episodes: 200 epochs, the specs' cap and the 200-epoch references' length
 #: Per task: the result roots, the variants read from them, the runs whose own clocks are
 #: minutes (the others are references priced at a timed baselines epoch), the pairs compared
-#: (variant, reference), the spec and the plot's file name.
+#: (variant, reference), the spec, the plot's file name and the timing run that prices a
+#: baselines epoch on this host (None: not timed for the task).
 TASKS: dict[str, dict[str, Any]] = {
     "FetchPickAndPlace-v4": {
         "roots": (("fetchpickandplace", "ddpg-her"), ("sweeps", "pickandplace-reference-to-half"),
@@ -52,16 +53,16 @@ TASKS: dict[str, dict[str, Any]] = {
         "pairs": (("fast", "ddpg-her"), ("fast-grasp", "ddpg-her"), ("nstep3-near", "ddpg-her"),
                   ("nstep3-near", "fast"), ("nstep3-near", "ddpg-her-near"),
                   ("nstep3-near-grasp", "ddpg-her"), ("nstep3-near-grasp", "ddpg-her-grasp")),
-        "spec": "specs/fast-pickandplace.toml", "plot": "fast_objects.png"},
+        "spec": "specs/fast-pickandplace.toml", "plot": "fast_objects.png",
+        "timing": SCREEN / "timing-pickandplace" / "FetchPickAndPlace-v4"},
     "FetchSlide-v4": {
         "roots": (("sweeps", "figure4-slide"), ("sweeps", "fast-near-objects")),
         "variants": ("ddpg-her", "fast"), "own_clock": ("fast",), "pairs": (("fast", "ddpg-her"),),
-        "spec": "specs/fast-near-objects.toml", "plot": "fast_objects_slide.png"},
+        "spec": "specs/fast-near-objects.toml", "plot": "fast_objects_slide.png", "timing": None},
 }
 #: The same flags under two names (a run of the preset, and its earlier run stopped at 0.5):
 #: their episodes to 0.5 on a shared seed must agree, which the page checks.
 SAME_FLAGS = {"FetchPickAndPlace-v4": (("fast", "ddpg-her-near"), ("fast-grasp", "ddpg-her-grasp"))}
-TIMING = SCREEN / "timing-pickandplace" / "FetchPickAndPlace-v4"
 
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(ROOT / "src"))
@@ -94,7 +95,7 @@ def summary(env_id: str) -> dict[str, Any] | None:
     found = found_runs(env_id)
     if not any(found.get(v) for v in task["own_clock"]) or not found.get("ddpg-her"):
         return None
-    base_s = timed_epoch_s("baselines", TIMING) if env_id == "FetchPickAndPlace-v4" else None
+    base_s = timed_epoch_s("baselines", task["timing"]) if task["timing"] else None
     out: dict[str, Any] = {"env_id": env_id, "horizon": HORIZON, "baselines_epoch_s_here": base_s, "pairs": [],
                            "same_flags": same_flags(env_id, found)}
     for v, ref in task["pairs"]:
@@ -229,7 +230,7 @@ def plot(out: Path, env_id: str) -> None:
     task = TASKS[env_id]
     variants = task["variants"]
     found = found_runs(env_id)
-    base_s = timed_epoch_s("baselines", TIMING) if env_id == "FetchPickAndPlace-v4" else None
+    base_s = timed_epoch_s("baselines", task["timing"]) if task["timing"] else None
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for v in variants:
         runs = [stats.load_run(r.path) for r in found.get(v, [])]
