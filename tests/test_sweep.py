@@ -45,6 +45,25 @@ def test_spec_order_seeds_runs_every_variant_of_a_seed_first(tmp_path) -> None:
     assert names["seeds"] == ["a/seed0", "b/seed0", "a/seed1", "b/seed1"]
 
 
+
+def test_a_slice_of_the_grid_keeps_the_specs_run_directories_and_order(tmp_path) -> None:
+    from herrank.errors import UsageError
+    from herrank.sweep import load_spec
+
+    path = tmp_path / "grid.toml"
+    path.write_text('[sweep]\nenvs = ["herrank/PointPush-v0"]\nseeds = [0, 1, 2]\nepochs = 1\norder = "seeds"\n'
+                    '[variants]\na = ""\nb = "--ranker oracle"\nc = ""\n')
+    spec = load_spec(path)
+    whole = {r.name: r for r in spec.runs(tmp_path / "r", tmp_path / "x")}
+    part = spec.select(["c", "a"], [2, 0]).runs(tmp_path / "r", tmp_path / "x")
+    assert [r.name.split("/", 1)[1] for r in part] == ["a/seed0", "c/seed0", "a/seed2", "c/seed2"]
+    assert all(whole[r.name] == r for r in part)  # the same dirs, flags and results paths
+    assert spec.select(["b"]).runs(tmp_path / "r", tmp_path / "x")[0].flags == ("--ranker", "oracle")
+    with pytest.raises(UsageError, match="no variant 'd'"):
+        spec.select(["d"])
+    with pytest.raises(UsageError, match="seed 5 is not in"):
+        spec.select(None, [5])
+
 def test_a_run_stopped_at_its_target_counts_as_finished(tmp_path) -> None:
     from herrank.sweep import collect, run_done
 

@@ -85,6 +85,14 @@ def test_bad_specs_fail_before_any_run(tmp_path, text: str, needle: str) -> None
     assert not runs.exists()
 
 
+
+def test_an_unknown_slice_fails_before_any_run(tmp_path) -> None:
+    runs = tmp_path / "runs"
+    r = herrank_cli("sweep", str(spec(tmp_path)), "--out", str(runs), "--results", str(tmp_path / "res"),
+                    "--only-variants", "rank", "nosuch", "--no-progress")
+    one_error_line(r, "no variant 'nosuch'")
+    assert not runs.exists()
+
 def test_unreachable_ray_address_fails_before_any_run(tmp_path) -> None:
     pytest.importorskip("ray")
     runs = tmp_path / "runs"

@@ -140,6 +140,11 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--workers", type=_positive_int, default=None,
                     help="local: runs at a time (default: the cores this process may use)")
     sw.add_argument("--torch-threads", type=_positive_int, default=1, help="torch threads per run")
+    sw.add_argument("--only-variants", nargs="+", default=None, metavar="NAME",
+                    help="run only these of the spec's variants (a slice of the grid, into the same run "
+                    "directories; the rest are left for a later invocation)")
+    sw.add_argument("--only-seeds", nargs="+", type=int, default=None, metavar="K",
+                    help="run only these of the spec's seeds")
     sw.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     sw.set_defaults(func=_cmd_sweep)
     rp = sub.add_parser("report", help="tables, JSON and figures of every run below some directories",
@@ -267,7 +272,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from herrank.envs.make import check_env_id
     from herrank.sweep import load_spec, run_sweep
 
-    spec = load_spec(args.spec, check_env=check_env_id, check_flags=_check_train_flags)
+    spec = load_spec(args.spec, check_env=check_env_id, check_flags=_check_train_flags).select(
+        args.only_variants, args.only_seeds)
     results = args.results or Path("benchmarks/results/sweeps") / spec.name
     _check_resumable(spec.runs(args.out, results))
     tally = run_sweep(spec, args.out, results, backend=args.backend, workers=args.workers,

@@ -33,8 +33,8 @@ import socket
 import subprocess
 import sys
 import tomllib
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -99,6 +99,24 @@ class Spec:
         if self.seed_major:
             out.sort(key=lambda r: (r.env_id, self.seeds.index(r.seed)))
         return out
+
+    def select(self, variants: Sequence[str] | None = None, seeds: Sequence[int] | None = None) -> Spec:
+        """The same spec cut to some of its variants and seeds (None: all), in the spec's order,
+        so that a slice runs into the very run directories the whole grid would use;
+        :class:`UsageError` for a variant or seed the spec does not have."""
+        if variants is not None:
+            unknown = [v for v in variants if v not in self.variants]
+            if unknown:
+                raise UsageError(f"{self.name}: no variant {', '.join(map(repr, unknown))} in the spec "
+                                 f"(it has {', '.join(self.variants)})")
+        if seeds is not None:
+            missing = [k for k in seeds if k not in self.seeds]
+            if missing:
+                raise UsageError(f"{self.name}: seed {', '.join(map(str, missing))} is not in the spec's "
+                                 f"seeds {list(self.seeds)}")
+        keep = {v: f for v, f in self.variants.items() if variants is None or v in variants}
+        return replace(self, variants=keep, seeds=tuple(
+            k for k in self.seeds if seeds is None or k in seeds))
 
 
 def env_dir(env_id: str) -> str:
