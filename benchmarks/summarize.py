@@ -1149,16 +1149,7 @@ def headline() -> str:
     screen = result("screen", "screen.json")
     near = near_vs_nstep3(screen)
     nb = ((screen or {}).get("near_baselines") or {}).get("levels", {}).get("0.9", {})
-    if "episode_ratio" in nb:
-        e = stats.Estimate(**nb["episode_ratio"])
-        least, low = RANKING_GOALS[("FetchPush-v4", 0.9)]
-        met = e.value >= least and (low is None or (e.low is not None and e.low > low))
-        rows.append(f"| FetchPush-v4 ranking that pays: near-object starts faded by the oracle's groups vs DDPG+HER, "
-                    f"the paper's own setting (`baselines`): episode ratio at 0.9 | {sum(nb['finished'])} vs "
-                    f"{len(nb['baselines_episodes'])} | {e.text('{:.2f}')}x; {stats.Estimate(**nb['episodes_iqm']).text()} "
-                    f"episodes against {stats.Estimate(**nb['baselines_iqm']).text()}; "
-                    f"{'meets' if met else 'misses'} the paper's 2x (IQM >= {least:g}x, lower end > {low:g}x) "
-                    f"| [ranking](docs/ranking.md#the-answer) |")
+    if "episode_ratio" in nb:  # FetchPush's row is the `fast` preset's below: the same flags and runs
         pnp = near_pickandplace()
         # the start-changing variant with the most seeds finished, the later one on a tie
         pv = None if pnp is None else max((v for v in PNP_START_VARIANTS if v in pnp["variants"]),
@@ -1201,10 +1192,14 @@ def headline() -> str:
                 port = f"; {stats.ratio_ci(port_min, mins).text('{:.1f}')}x faster than the baselines port at its measured speed"
         else:
             where = f"{m.text('{:.1f}')} minutes on one core"
-        rows.append(f"| FetchPush-v4 `--preset fast` (near-object starts) vs baselines: episodes to 0.9 "
-                    f"| {n} vs {len(hit['baselines_episodes'])} | ratio {e.text('{:.2f}')}x; "
-                    f"{stats.Estimate(**hit['episodes_iqm']).text()} episodes; {where}{port} "
-                    f"| [fast](docs/fast.md#confirmed-to-09-near-object-starts) |")
+        least, low = RANKING_GOALS[("FetchPush-v4", 0.9)]
+        met = e.value >= least and (low is None or (e.low is not None and e.low > low))
+        rows.append(f"| FetchPush-v4 `--preset fast`: near-object starts faded by the oracle's groups (the ranking "
+                    f"that pays) vs DDPG+HER (`baselines`): episodes to 0.9 | {n} vs {len(hit['baselines_episodes'])} | "
+                    f"ratio {e.text('{:.2f}')}x, {'meets' if met else 'misses'} the paper's 2x (IQM >= {least:g}x, "
+                    f"lower end > {low:g}x); {stats.Estimate(**hit['episodes_iqm']).text()} episodes against "
+                    f"{stats.Estimate(**hit['baselines_iqm']).text()}; {where}{port} "
+                    f"| [fast](docs/fast.md#confirmed-to-09-near-object-starts), [ranking](docs/ranking.md#the-answer) |")
     for task, env_id, level, anchor in (("fetchpush", "FetchPush-v4", 0.9, "experience-ranking-on-fetchpush-v4"),
                                         ("fetchpickandplace", "FetchPickAndPlace-v4", 0.5,
                                          "experience-ranking-on-fetchpickandplace-v4")):
