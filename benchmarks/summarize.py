@@ -1486,15 +1486,26 @@ def makespan(durations: list[float], slots: int) -> float:
     return max(free)
 
 
+def run_cores(run_dir: Path) -> int:
+    """The cores a committed run kept busy: its torch threads, and at least two when its update or
+    its env stepping ran in a helper process (``--parallel-update``, ``--vector-mode episodes``)."""
+    cfg_path = run_dir / "config.json"
+    cfg = json.loads(cfg_path.read_text()) if cfg_path.exists() else {}
+    helpers = bool(cfg.get("parallel_update")) or cfg.get("vector_mode") in ("episodes", "split", "async")
+    return max(int(cfg.get("torch_threads") or 1), 2 if helpers else 1)
+
+
 def sweep_plan() -> str:
     """docs/sweeps.md's plan for N nodes, from the committed runs' epoch wall-clock and the storage
     a baselines-size run writes (sweep_storage.json)."""
-    rows = ["| panel | epochs | seconds per epoch (median over committed runs) | core-hours per run | runs at 10 seeds "
+    rows = ["| panel | epochs | core-seconds per epoch (median over committed runs) | core-hours per run | runs at 10 seeds "
             "| core-hours |", "|---|---|---|---|---|---|"]
     durations: list[float] = []
     epoch_s_all = []
     for name, dirs, epochs, n_var in PLAN_PANELS:
-        per_epoch = [r.wall_s[-1] / len(r) for d in dirs for sd in seeds(RES / d) if len(r := stats.load_run(sd))]
+        # core-seconds: a run on both cores (a default ``herrank train``) counts twice its wall-clock
+        per_epoch = [run_cores(sd) * r.wall_s[-1] / len(r) for d in dirs for sd in seeds(RES / d)
+                     if len(r := stats.load_run(sd))]
         if not per_epoch:
             rows.append(f"| {name} | {epochs} | no runs yet | - | {10 * n_var} | - |")
             continue
@@ -1521,7 +1532,7 @@ def sweep_plan() -> str:
                 f"its {st['state_bytes'] / 1e6:.1f} MB state checkpoint and {st['policy_bytes'] / 1e6:.2f} MB policy: "
                 f"about {mb:.1f} MB per run per epoch, and a 200-epoch run directory ends near "
                 f"{200 * st['replay_chunk_bytes_per_epoch'] / 1e9 + st['state_bytes'] / 1e9:.1f} GB. At the median "
-                f"epoch of {sec:.0f} s, 200 runs at once (100 nodes) write about {200 * mb / sec:.0f} MB/s to the "
+                f"epoch of {sec:.0f} core-seconds, 200 one-core runs at once (100 nodes) write about {200 * mb / sec:.0f} MB/s to the "
                 "shared storage. The figure needs "
                 f"{sum(10 * nv for _, _, _, nv in PLAN_PANELS)} runs, so beyond "
                 f"{sum(10 * nv for _, _, _, nv in PLAN_PANELS) // 2} nodes extra nodes sit idle and the longest "
