@@ -1149,32 +1149,32 @@ def headline() -> str:
     screen = result("screen", "screen.json")
     near = near_vs_nstep3(screen)
     nb = ((screen or {}).get("near_baselines") or {}).get("levels", {}).get("0.9", {})
-    if "episode_ratio" in nb:  # FetchPush's row is the `fast` preset's below: the same flags and runs
-        pnp = near_pickandplace()
-        # the start-changing variant with the most seeds finished, the later one on a tie
-        pv = None if pnp is None else max((v for v in PNP_START_VARIANTS if v in pnp["variants"]),
-                                          key=lambda v: (len(pnp["variants"][v]["levels"]["0.5"]["per_seed"]),
-                                                         PNP_START_VARIANTS.index(v)))
-        pn = None if pnp is None or pv is None else pnp["variants"][pv]["levels"]["0.5"]
-        if pnp is not None and pn is not None and pn["ratio_vs_reference"] and pn["ratio_vs_reference"]["low"] is not None:
-            r, ref = pn["ratio_vs_reference"], pnp["variants"]["ddpg-her"]["levels"]["0.5"]
-            e = stats.Estimate(r["value"], r["low"], r["high"])
-            least3 = RANKING_GOALS[("FetchPickAndPlace-v4", 0.5)][0]
-            what = {"ddpg-her-near": "near-object starts", "ddpg-her-grasp": "near-object and grasped starts"}[str(pv)]
-            rows.append(f"| FetchPickAndPlace-v4 {what} faded by the oracle's groups vs DDPG+HER (`baselines`): "
-                        f"episode ratio at 0.5 | {len(pn['per_seed'])} vs {len(ref['per_seed'])} | {e.text('{:.2f}')}x; "
-                        f"{stats.Estimate(**pn['iqm']).text()} episodes against {stats.Estimate(**ref['iqm']).text()}; "
-                        f"{'meets' if e.value >= least3 else 'misses'} the paper's 3x (IQM >= {least3:g}x) "
-                        f"| [ranking](docs/ranking.md#the-answer) |")
-    elif near is not None:
+    # FetchPush's ranking row is the `fast` preset's below (the same flags and runs); without the
+    # ten baselines-preset seeds, the screen's row stands in
+    if "episode_ratio" not in nb and near is not None:
         a, b, e, cap = near
         rows.append(f"| FetchPush-v4 ranking that pays: near-object starts faded by the oracle's groups vs the same "
                         f"run without (3-step returns, a screen): episode ratio at 0.5 | {len(b)} vs {len(a)} | "
                         f"{e.text('{:.2f}')}x, interval {'excludes' if e.excludes(1.0) else 'includes'} 1.0x "
                         f"({sum(x['censored'] for x in a)} seed(s) without it censored at {cap:,}) "
                         f"| [ranking](docs/ranking.md#near-object-starts-a-variant-built-on-the-diagnosis) |")
-    c = (screen or {}).get("near_baselines") or {}  # the `fast` preset's flags on FetchPush
-    hit = c.get("levels", {}).get("0.9", {})
+    pnp = near_pickandplace()
+    # the start-changing variant with the most seeds finished, the later one on a tie
+    pv = None if pnp is None else max((v for v in PNP_START_VARIANTS if v in pnp["variants"]),
+                                      key=lambda v: (len(pnp["variants"][v]["levels"]["0.5"]["per_seed"]),
+                                                     PNP_START_VARIANTS.index(v)))
+    pn = None if pnp is None or pv is None else pnp["variants"][pv]["levels"]["0.5"]
+    if pnp is not None and pn is not None and pn["ratio_vs_reference"] and pn["ratio_vs_reference"]["low"] is not None:
+        r, ref = pn["ratio_vs_reference"], pnp["variants"]["ddpg-her"]["levels"]["0.5"]
+        e = stats.Estimate(r["value"], r["low"], r["high"])
+        least3 = RANKING_GOALS[("FetchPickAndPlace-v4", 0.5)][0]
+        what = {"ddpg-her-near": "near-object starts", "ddpg-her-grasp": "near-object and grasped starts"}[str(pv)]
+        rows.append(f"| FetchPickAndPlace-v4 {what} faded by the oracle's groups vs DDPG+HER (`baselines`): "
+                    f"episode ratio at 0.5 | {len(pn['per_seed'])} vs {len(ref['per_seed'])} | {e.text('{:.2f}')}x; "
+                    f"{stats.Estimate(**pn['iqm']).text()} episodes against {stats.Estimate(**ref['iqm']).text()}; "
+                    f"{'meets' if e.value >= least3 else 'misses'} the paper's 3x (IQM >= {least3:g}x) "
+                    f"| [ranking](docs/ranking.md#the-answer) |")
+    hit = nb  # the `fast` preset's flags on FetchPush, at 0.9
     if "episode_ratio" in hit:
         e, m = stats.Estimate(**hit["episode_ratio"]), stats.Estimate(**hit["minutes_iqm"])
         n = sum(hit["finished"])
