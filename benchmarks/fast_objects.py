@@ -10,8 +10,8 @@ stopped at 0.5) and the near and grasped starts (``sweeps/ranking-near-baselines
 stopped at 0.5: the same flags as ``fast`` and ``fast-grasp``); Slide's DDPG+HER seeds of the
 Figure 4 panel (``sweeps/figure4-slide``, 200 epochs). Minutes: each run's own clock for the
 runs of this page's specs; for the references, their episodes priced at the seconds per epoch
-of a baselines run timed on this host beside a `fast` run (``specs/fast-pickandplace-timing.toml``),
-since the committed references ran on other hosts and loads.
+of a baselines run timed on this host beside a `fast` run (``specs/fast-pickandplace-timing.toml``,
+``specs/fast-slide-timing.toml``), since the committed references ran on other hosts and loads.
 
     python benchmarks/fast_objects.py
 
@@ -39,8 +39,8 @@ LEVELS = (0.5, 0.9)
 HORIZON = 20_000  #: episodes: 200 epochs, the specs' cap and the 200-epoch references' length
 #: Per task: the result roots, the variants read from them, the runs whose own clocks are
 #: minutes (the others are references priced at a timed baselines epoch), the pairs compared
-#: (variant, reference), the spec, the plot's file name and the timing run that prices a
-#: baselines epoch on this host (None: not timed for the task).
+#: (variant, reference), the spec, the plot's file name, and the timing run that prices a
+#: baselines epoch on this host with the command that makes it.
 TASKS: dict[str, dict[str, Any]] = {
     "FetchPickAndPlace-v4": {
         "roots": (("fetchpickandplace", "ddpg-her"), ("sweeps", "pickandplace-reference-to-half"),
@@ -54,11 +54,16 @@ TASKS: dict[str, dict[str, Any]] = {
                   ("nstep3-near", "fast"), ("nstep3-near", "ddpg-her-near"),
                   ("nstep3-near-grasp", "ddpg-her"), ("nstep3-near-grasp", "ddpg-her-grasp")),
         "spec": "specs/fast-pickandplace.toml", "plot": "fast_objects.png",
-        "timing": SCREEN / "timing-pickandplace" / "FetchPickAndPlace-v4"},
+        "timing": SCREEN / "timing-pickandplace" / "FetchPickAndPlace-v4",
+        "timing_cmd": "herrank sweep specs/fast-pickandplace-timing.toml --out runs/timing --workers 1 "
+                      "--results benchmarks/results/screen/timing-pickandplace"},
     "FetchSlide-v4": {
         "roots": (("sweeps", "figure4-slide"), ("sweeps", "fast-near-objects")),
         "variants": ("ddpg-her", "fast"), "own_clock": ("fast",), "pairs": (("fast", "ddpg-her"),),
-        "spec": "specs/fast-near-objects.toml", "plot": "fast_objects_slide.png", "timing": None},
+        "spec": "specs/fast-near-objects.toml", "plot": "fast_objects_slide.png",
+        "timing": SCREEN / "timing-slide" / "FetchSlide-v4",
+        "timing_cmd": "herrank sweep specs/fast-slide-timing.toml --out runs/timing-slide --workers 2 "
+                      "--results benchmarks/results/screen/timing-slide"},
 }
 #: The same flags under two names (a run of the preset, and its earlier run stopped at 0.5):
 #: their episodes to 0.5 on a shared seed must agree, which the page checks.
@@ -184,7 +189,7 @@ def markdown(d: dict[str, Any] | None, env_id: str) -> str:
             "The minutes of this page's runs are their own clocks (in brackets per seed); the `baselines` references' "
             "minutes are their episodes priced at "
             + (f"{base_s:.1f} s per baselines epoch, timed on this host beside a `fast` run "
-               "(`herrank sweep specs/fast-pickandplace-timing.toml --out runs/timing --workers 1`)" if base_s
+               f"(`{task['timing_cmd']}`)" if base_s
                else "a baselines epoch timed here (not timed for this task: no minute ratio)")
             + ". \\* censored at the horizon; \"stopped below\": a seed that stopped at 0.5 (a reference's own "
             "stop, or a run not yet resumed to 0.9), so it says nothing about 0.9.\n")
