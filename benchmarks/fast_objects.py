@@ -39,8 +39,8 @@ LEVELS = (0.5, 0.9)
 HORIZON = 20_000  #: episodes: 200 epochs, the specs' cap and the 200-epoch references' length
 #: Per task: the result roots, the variants read from them, the runs whose own clocks are
 #: minutes (the others are references priced at a timed baselines epoch), the pairs compared
-#: (variant, reference), the spec, the plot's file name, and the timing run that prices a
-#: baselines epoch on this host with the command that makes it.
+#: (variant, reference), the spec, the plot's file name, and the timing sweep that prices a
+#: baselines epoch on this host (its spec, run root, workers and results folder under SCREEN).
 TASKS: dict[str, dict[str, Any]] = {
     "FetchPickAndPlace-v4": {
         "roots": (("fetchpickandplace", "ddpg-her"), ("sweeps", "pickandplace-reference-to-half"),
@@ -54,16 +54,14 @@ TASKS: dict[str, dict[str, Any]] = {
                   ("nstep3-near", "fast"), ("nstep3-near", "ddpg-her-near"),
                   ("nstep3-near-grasp", "ddpg-her"), ("nstep3-near-grasp", "ddpg-her-grasp")),
         "spec": "specs/fast-pickandplace.toml", "plot": "fast_objects.png",
-        "timing": SCREEN / "timing-pickandplace" / "FetchPickAndPlace-v4",
-        "timing_cmd": "herrank sweep specs/fast-pickandplace-timing.toml --out runs/timing --workers 1 "
-                      "--results benchmarks/results/screen/timing-pickandplace"},
+        "timing": {"spec": "specs/fast-pickandplace-timing.toml", "out": "runs/timing", "workers": 1,
+                   "results": "timing-pickandplace"}},
     "FetchSlide-v4": {
         "roots": (("sweeps", "figure4-slide"), ("sweeps", "fast-near-objects")),
         "variants": ("ddpg-her", "fast"), "own_clock": ("fast",), "pairs": (("fast", "ddpg-her"),),
         "spec": "specs/fast-near-objects.toml", "plot": "fast_objects_slide.png",
-        "timing": SCREEN / "timing-slide" / "FetchSlide-v4",
-        "timing_cmd": "herrank sweep specs/fast-slide-timing.toml --out runs/timing-slide --workers 2 "
-                      "--results benchmarks/results/screen/timing-slide"},
+        "timing": {"spec": "specs/fast-slide-timing.toml", "out": "runs/timing-slide", "workers": 2,
+                   "results": "timing-slide"}},
 }
 #: The same flags under two names (a run of the preset, and its earlier run stopped at 0.5):
 #: their episodes to 0.5 on a shared seed must agree, which the page checks.
@@ -75,6 +73,18 @@ sys.path.insert(0, str(ROOT / "src"))
 from fast_screen import dress_curve_axes, median_epoch_s, timed_epoch_s  # noqa: E402
 
 from herrank import report, stats  # noqa: E402
+
+
+def timing_cmd(env_id: str) -> str:
+    """The command that makes a task's timing run."""
+    t = TASKS[env_id]["timing"]
+    return (f"herrank sweep {t['spec']} --out {t['out']} --workers {t['workers']} "
+            f"--results {SCREEN.relative_to(ROOT)}/{t['results']}")
+
+
+def baselines_epoch_s(env_id: str) -> float | None:
+    """Seconds per baselines epoch of a task's timing run; None before it is committed."""
+    return timed_epoch_s("baselines", SCREEN / TASKS[env_id]["timing"]["results"] / env_id)
 
 
 def found_runs(env_id: str, finished_only: bool = True) -> dict[str, list[report.RunRef]]:
@@ -100,7 +110,7 @@ def summary(env_id: str) -> dict[str, Any] | None:
     found = found_runs(env_id)
     if not any(found.get(v) for v in task["own_clock"]) or not found.get("ddpg-her"):
         return None
-    base_s = timed_epoch_s("baselines", task["timing"]) if task["timing"] else None
+    base_s = baselines_epoch_s(env_id)
     out: dict[str, Any] = {"env_id": env_id, "horizon": HORIZON, "baselines_epoch_s_here": base_s, "pairs": [],
                            "same_flags": same_flags(env_id, found)}
     for v, ref in task["pairs"]:
@@ -189,7 +199,7 @@ def markdown(d: dict[str, Any] | None, env_id: str) -> str:
             "The minutes of this page's runs are their own clocks (in brackets per seed); the `baselines` references' "
             "minutes are their episodes priced at "
             + (f"{base_s:.1f} s per baselines epoch, timed on this host beside a `fast` run "
-               f"(`{task['timing_cmd']}`)" if base_s
+               f"(`{timing_cmd(env_id)}`)" if base_s
                else "a baselines epoch timed here (not timed for this task: no minute ratio)")
             + ". \\* censored at the horizon; \"stopped below\": a seed that stopped at 0.5 (a reference's own "
             "stop, or a run not yet resumed to 0.9), so it says nothing about 0.9.\n")
@@ -224,9 +234,9 @@ def markdown(d: dict[str, Any] | None, env_id: str) -> str:
     return head + "\n" + "\n".join(rows) + "\n" + tail
 
 
-def plot(out: Path, env_id: str) -> None:
+def plot(out: Path, env_id: str, base_s: float | None) -> None:
     """Median and IQR of the smoothed test success per variant, against episodes and minutes
-    (the references' minutes at the timed baselines epoch cost)."""
+    (the references' minutes at ``base_s``, the timed baselines epoch cost)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -235,7 +245,6 @@ def plot(out: Path, env_id: str) -> None:
     task = TASKS[env_id]
     variants = task["variants"]
     found = found_runs(env_id)
-    base_s = timed_epoch_s("baselines", task["timing"]) if task["timing"] else None
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for v in variants:
         runs = [stats.load_run(r.path) for r in found.get(v, [])]
@@ -281,7 +290,7 @@ def main() -> int:
     (SCREEN / "fast_objects.json").write_text(json.dumps(d, indent=1) + "\n")
     for env_id, x in d.items():
         if x is not None:
-            plot(SCREEN / TASKS[env_id]["plot"], env_id)
+            plot(SCREEN / TASKS[env_id]["plot"], env_id, x["baselines_epoch_s_here"])
     text = "\n".join(markdown(x, env_id) for env_id, x in d.items())
     splice(ROOT / "docs" / "fast.md", "fast-objects", text)
     print(text)
