@@ -26,6 +26,7 @@ from herrank.agent.ddpg import DDPG, PreparedBatch
 from herrank.checkpoint import STATE, RunStore
 from herrank.config import RESUME_MAY_CHANGE, TrainConfig
 from herrank.core.episode import Episodes
+from herrank.core.io import deferred_signals
 from herrank.core.runtime import set_torch_threads, torch_threads
 from herrank.envs.assist import (
     GRASP_INFO_KEY,
@@ -451,13 +452,14 @@ class Trainer:
         try:
             while self.epoch < cfg.epochs:
                 row = self.train_epoch()
-                tic = time.perf_counter()
-                self.save(row)
-                row["time/checkpoint_s"] = time.perf_counter() - tic
-                row["time/wall_s"] = time.perf_counter() - wall0
-                self.wall_offset = row["time/wall_s"]
-                self.logger.log(row)
-                self._save_state()
+                with deferred_signals():  # a finished epoch is written whole: files, row, state
+                    tic = time.perf_counter()
+                    self.save(row)
+                    row["time/checkpoint_s"] = time.perf_counter() - tic
+                    row["time/wall_s"] = time.perf_counter() - wall0
+                    self.wall_offset = row["time/wall_s"]
+                    self.logger.log(row)
+                    self._save_state()
                 self.bar.set_postfix(test_success=f"{row['test/success_rate']:.2f}")
                 if cfg.target_success and reached(self.test_successes, cfg.n_test_rollouts, cfg.target_success):
                     hit = {"target_success": cfg.target_success, "window_epochs": WINDOW, "epoch": self.epoch,

@@ -3,6 +3,6 @@
 
 from herrank.core.envinfo import EnvInfo
 from herrank.core.episode import Episodes
-from herrank.core.io import atomic_savez, atomic_torch_save
+from herrank.core.io import atomic_savez, atomic_torch_save, deferred_signals
 
-__all__ = ["EnvInfo", "Episodes", "atomic_savez", "atomic_torch_save"]
+__all__ = ["EnvInfo", "Episodes", "atomic_savez", "atomic_torch_save", "deferred_signals"]
