@@ -23,8 +23,8 @@ def deferred_signals() -> Iterator[None]:
     """Hold SIGINT and SIGTERM while the block runs, then deliver them to the handlers that were
     in place (Ctrl-C's ``KeyboardInterrupt`` comes after the block, not in the middle of a write).
 
-    Outside the main thread, or for a signal whose handler was set outside Python, nothing is
-    held; blocks nest (an inner block hands what it held to the outer one)."""
+    Outside the main thread, or for a signal that is ignored or whose handler was set outside
+    Python, nothing is held; blocks nest (an inner block hands what it held to the outer one)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -33,8 +33,7 @@ def deferred_signals() -> Iterator[None]:
     def hold(signum: int, frame: FrameType | None) -> None:
         held.append(signum)
 
-    old = {s: signal.getsignal(s) for s in STOP_SIGNALS}
-    old = {s: h for s, h in old.items() if h is not None and h is not signal.SIG_IGN}
+    old = {s: h for s in STOP_SIGNALS if (h := signal.getsignal(s)) is not None and h is not signal.SIG_IGN}
     for s in old:
         signal.signal(s, hold)
     try:
