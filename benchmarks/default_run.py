@@ -18,6 +18,7 @@ Env steps per second = training steps / process wall-clock. Writes
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import os
 import platform
@@ -41,6 +42,17 @@ def timed(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, str
     return dt, r.stderr
 
 
+def loop_breakdown(run_dir: Path) -> dict[str, float]:
+    """Seconds the run's own log puts inside its training loop (``time/wall_s`` of the last
+    epoch) and in its parts, summed over epochs; the rest of the process is start-up and end."""
+    with open(run_dir / "progress.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    parts = ("env_s", "update_s", "sample_s", "test_s", "checkpoint_s", "helper_wait_s")
+    out = {"loop_s": float(rows[-1]["time/wall_s"])}
+    out.update({p: sum(float(r[f"time/{p}"] or 0) for r in rows) for p in parts})
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -52,6 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     steps = args.epochs * 5000
     rows = []
     auto_line = ""
+    load_before = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as d:
         for rep in range(args.reps):
             ours, err = timed([sys.executable, "-m", "herrank.cli", "train", "--env", "FetchPush-v4", "--epochs",
@@ -60,14 +73,18 @@ def main(argv: list[str] | None = None) -> int:
             env = {**os.environ, "OMP_NUM_THREADS": str(args.sb3_threads)}
             peer, _ = timed([sys.executable, str(HERE / "fetchpush_sb3.py"), "--steps", str(steps), "--seed", "0",
                              "--threads", str(args.sb3_threads), "--checkpoint-every", "0", "--run-dir", f"{d}/sb3{rep}"], env)
+            inside = loop_breakdown(Path(d) / f"herrank{rep}")
             rows.append({"herrank_s": ours, "sb3_s": peer, "herrank_steps_per_s": steps / ours,
-                         "sb3_steps_per_s": steps / peer, "ratio": peer / ours})
+                         "sb3_steps_per_s": steps / peer, "ratio": peer / ours,
+                         "herrank_outside_loop_s": ours - inside["loop_s"], "herrank_loop": inside})
             print(f"[default-run] rep {rep}: herrank {steps / ours:.0f} steps/s, SB3 {steps / peer:.0f}, "
-                  f"{peer / ours:.2f}x", flush=True)
+                  f"{peer / ours:.2f}x; herrank {ours - inside['loop_s']:.1f} s outside its loop", flush=True)
     out = {"env_steps": steps, "reps": rows, "auto": auto_line.strip(),
            "median_ratio": statistics.median(r["ratio"] for r in rows),
            "median_herrank_steps_per_s": statistics.median(r["herrank_steps_per_s"] for r in rows),
            "median_sb3_steps_per_s": statistics.median(r["sb3_steps_per_s"] for r in rows),
+           "median_herrank_outside_loop_s": statistics.median(r["herrank_outside_loop_s"] for r in rows),
+           "load_1min": [load_before, os.getloadavg()[0]],
            "host": {"cpu": platform.processor() or platform.machine(), "cores": len(os.sched_getaffinity(0))},
            "command": f"python benchmarks/default_run.py --epochs {args.epochs} --reps {args.reps}"}
     args.out.parent.mkdir(parents=True, exist_ok=True)

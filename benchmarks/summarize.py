@@ -1420,7 +1420,21 @@ def default_run() -> str:
     return (f"`{d['command']}` on a {d['host']['cores']}-core host, {d['env_steps']:,} training steps a process: "
             f"herrank {d['median_herrank_steps_per_s']:.0f} env steps/s against SB3's "
             f"{d['median_sb3_steps_per_s']:.0f}, **{d['median_ratio']:.2f}x** (median of {len(d['reps'])} "
-            f"alternating pairs: {reps}). herrank said: `{d['auto'].removeprefix('[herrank] ')}`.\n")
+            f"alternating pairs: {reps}). herrank said: `{d['auto'].removeprefix('[herrank] ')}`."
+            + outside_loop(d) + "\n")
+
+
+def outside_loop(d: dict) -> str:
+    """The default run's seconds outside its training loop (start-up, plot), where recorded."""
+    if "median_herrank_outside_loop_s" not in d:
+        return ""
+    loop = [r["herrank_loop"] for r in d["reps"]]
+    med = {k: float(np.median([x[k] for x in loop])) for k in ("loop_s", "update_s", "env_s", "test_s")}
+    load = d.get("load_1min")
+    return (f" Of herrank's process, medians over the pairs: {d['median_herrank_outside_loop_s']:.1f} s outside its "
+            f"training loop (imports, env and learner set-up, the closing plot) and {med['loop_s']:.1f} s inside it "
+            f"(updates {med['update_s']:.1f} s, env steps {med['env_s']:.1f} s, test episodes {med['test_s']:.1f} s)."
+            + (f" 1-minute load average before and after: {load[0]:.1f}, {load[1]:.1f}." if load else ""))
 
 
 def port_timing() -> str:
