@@ -18,7 +18,6 @@ Env steps per second = training steps / process wall-clock. Writes
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import os
 import platform
@@ -45,12 +44,11 @@ def timed(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, str
 def loop_breakdown(run_dir: Path) -> dict[str, float]:
     """Seconds the run's own log puts inside its training loop (``time/wall_s`` of the last
     epoch) and in its parts, summed over epochs; the rest of the process is start-up and end."""
-    with open(run_dir / "progress.csv", newline="") as f:
-        rows = list(csv.DictReader(f))
+    from herrank.logger import read_progress
+
+    rows = read_progress(run_dir / "progress.csv")
     parts = ("env_s", "update_s", "sample_s", "test_s", "checkpoint_s", "helper_wait_s")
-    out = {"loop_s": float(rows[-1]["time/wall_s"])}
-    out.update({p: sum(float(r[f"time/{p}"] or 0) for r in rows) for p in parts})
-    return out
+    return {"loop_s": rows[-1]["time/wall_s"], **{p: sum(r[f"time/{p}"] for r in rows) for p in parts}}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -74,11 +72,12 @@ def main(argv: list[str] | None = None) -> int:
             peer, _ = timed([sys.executable, str(HERE / "fetchpush_sb3.py"), "--steps", str(steps), "--seed", "0",
                              "--threads", str(args.sb3_threads), "--checkpoint-every", "0", "--run-dir", f"{d}/sb3{rep}"], env)
             inside = loop_breakdown(Path(d) / f"herrank{rep}")
+            outside = ours - inside["loop_s"]
             rows.append({"herrank_s": ours, "sb3_s": peer, "herrank_steps_per_s": steps / ours,
                          "sb3_steps_per_s": steps / peer, "ratio": peer / ours,
-                         "herrank_outside_loop_s": ours - inside["loop_s"], "herrank_loop": inside})
+                         "herrank_outside_loop_s": outside, "herrank_loop": inside})
             print(f"[default-run] rep {rep}: herrank {steps / ours:.0f} steps/s, SB3 {steps / peer:.0f}, "
-                  f"{peer / ours:.2f}x; herrank {ours - inside['loop_s']:.1f} s outside its loop", flush=True)
+                  f"{peer / ours:.2f}x; herrank {outside:.1f} s outside its loop", flush=True)
     out = {"env_steps": steps, "reps": rows, "auto": auto_line.strip(),
            "median_ratio": statistics.median(r["ratio"] for r in rows),
            "median_herrank_steps_per_s": statistics.median(r["herrank_steps_per_s"] for r in rows),
