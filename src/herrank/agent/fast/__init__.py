@@ -81,13 +81,9 @@ class FusedUpdate:
                     batch = fetch()
             return
         helper = self._start_helper(max(batch.x.shape[0], self.cfg.batch_size))
-        in_flight = False
         try:
+            helper.start(batch.x)
             for i in range(n):
-                if batch.x.shape[0] > helper.rows:  # a bigger batch than the helper's buffer
-                    helper = self._start_helper(batch.x.shape[0])
-                helper.start(batch.x)
-                in_flight = True
                 critic_loss, q = self.critic_grad(batch)
                 tic = time.perf_counter()
                 helper.wait_read()  # the helper is done with the critic's (pre-step) weights
@@ -96,19 +92,32 @@ class FusedUpdate:
                 out["critic_loss"].append(critic_loss.item())
                 out["q_mean"].append(q.mean().item())
                 if i + 1 < n:
+                    # Post the next update at once: the helper starts its actor half when it has
+                    # finished this one, while this process goes on with the next critic half.
                     batch = fetch()
-                tic = time.perf_counter()
-                out["actor_loss"].append(helper.wait_done())
-                in_flight = False
-                self.wait_s += time.perf_counter() - tic
+                    if batch.x.shape[0] > helper.rows:  # a bigger batch than the helper's buffer
+                        out["actor_loss"].extend(self._drain(helper))
+                        helper = self._start_helper(batch.x.shape[0])
+                    tic = time.perf_counter()
+                    while helper.in_flight >= 2:  # the slot's previous update (done by now)
+                        out["actor_loss"].append(helper.wait_done())
+                    self.wait_s += time.perf_counter() - tic
+                    helper.start(batch.x)
+            out["actor_loss"].extend(self._drain(helper))
         except BaseException:
-            # Let the helper finish the step it is on (it needs nothing more from here), so
+            # Let the helper finish the steps it has (it needs nothing more from here), so
             # the networks hold whole steps, then stop it; the next update starts a new one.
-            if in_flight:
-                with contextlib.suppress(Exception):
-                    helper.wait_done()
+            with contextlib.suppress(Exception):
+                self._drain(helper)
             self.close()
             raise
+
+    def _drain(self, helper: ActorProcess) -> list[float]:
+        """Wait for every update in flight in ``helper``; their actor losses, in order."""
+        tic = time.perf_counter()
+        losses = [helper.wait_done() for _ in range(helper.in_flight)]
+        self.wait_s += time.perf_counter() - tic
+        return losses
 
     def critic_grad(self, batch: PreparedBatch) -> tuple[torch.Tensor, torch.Tensor]:
         """Critic loss ``mean((clip(r + gamma Q'(o2, pi'(o2))) - Q(o, u))^2)`` and its gradient

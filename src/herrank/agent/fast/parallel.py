@@ -8,12 +8,18 @@ a helper process that shares memory with the learner:
 
 * the actor's and critic's parameters and the actor's Adam state live in shared memory, so the
   learner's ``state_dict``, ``act`` and target updates see every step the helper made;
-* each update, the learner writes the normalised inputs ``x`` to a shared buffer and posts
-  ``go``. The helper computes ``-Q(x, pi(x)) + l2`` and its gradient with respect to ``pi``
-  (:mod:`herrank.agent.fast.grads`), posts ``read`` (it no longer needs the critic's weights),
-  back-propagates through the actor, steps the actor's Adam, writes the loss and posts ``done``;
+* for update ``i`` the learner writes the normalised inputs ``x`` to one of two shared input
+  slots and posts ``go``. The helper computes ``-Q(x, pi(x)) + l2`` and its gradient with respect
+  to ``pi`` (:mod:`herrank.agent.fast.grads`), posts ``read`` (it no longer needs the critic's
+  weights), back-propagates through the actor, steps the actor's Adam, writes the loss to the
+  slot and posts ``done``;
 * meanwhile the learner computes the critic's gradient from the same (pre-step) critic, waits
-  for ``read``, steps the critic's Adam, fetches the next batch and waits for ``done``.
+  for ``read``, steps the critic's Adam, fetches the next batch and posts update ``i + 1`` into
+  the other slot at once: the critic's gradient never reads the actor, so the learner does not
+  wait for update ``i``'s actor half, and the helper starts update ``i + 1`` as soon as it has
+  finished ``i`` (it needs the stepped critic, which ``go`` implies). The two halves overlap
+  across updates instead of meeting at every one; a slot is reused only after its update's
+  ``done``.
 
 The math, and so every number, is the one-process update's: the same ops on the same tensors in
 the same order, with the same floating-point mode (``--matmul-precision``, ``--flush-denormal``).
@@ -65,15 +71,18 @@ def _serve(actor: Actor, critic: Critic, opt: torch.optim.Adam, action_l2: float
     learner's, in shared memory."""
     params = list(actor.parameters())
     layers, critic_layers = mlp_layers(actor.net), mlp_layers(critic.net)
+    step = 0
     while True:
         if not spin(lambda: go.acquire(False)) and not go.acquire(timeout=POLL_S):
             if os.getppid() != parent:  # the learner died without closing us
                 return
             continue
-        n = int(meta[0])
+        slot = step % 2
+        step += 1
+        n = int(meta[slot, 0])
         if n < 0:
             return
-        x = x_buf[:n]
+        x = x_buf[slot, :n]
         with torch.no_grad():
             # The backward pass in two parts: through the critic to the actions, after which
             # the learner may step the critic, then through the actor (the same ops as
@@ -82,7 +91,7 @@ def _serve(actor: Actor, critic: Critic, opt: torch.optim.Adam, action_l2: float
             read.release()
             set_grads(params, actor_grad_from_pi(layers[0], acts, dt))
         adam_step(opt)
-        meta[1] = loss
+        meta[slot, 1] = loss
         done.release()
 
 
@@ -99,8 +108,13 @@ class ActorProcess:
         critic.share_memory()
         share_adam_state(opt)
         self.rows = rows
-        self.x_buf = torch.zeros(rows, n_in).share_memory_()
-        self.meta = torch.zeros(2).share_memory_()  # [rows of the update (-1: stop), actor loss]
+        # Two input slots, used by updates in turn: [slot, rows, inputs].
+        self.x_buf = torch.zeros(2, rows, n_in).share_memory_()
+        # Per slot: [rows of the update (-1: stop), its actor loss].
+        self.meta = torch.zeros(2, 2).share_memory_()
+        #: Updates posted to the helper, and those whose ``done`` was collected.
+        self.posted = 0
+        self.finished = 0
         self.go, self.read, self.done = ctx.Semaphore(0), ctx.Semaphore(0), ctx.Semaphore(0)
         self.proc = ctx.Process(
             target=_helper_main, daemon=True, name="herrank-actor",
@@ -109,20 +123,36 @@ class ActorProcess:
         self.proc.start()
 
     def start(self, x: torch.Tensor) -> None:
-        """Hand the helper this update's inputs; it starts on the actor's half."""
+        """Hand the helper the next update's inputs; it starts on that update's actor half
+        once it has finished the ones before. Call it only after the critic's Adam step of the
+        previous update (the helper reads the stepped critic); at most two updates are in
+        flight (this first collects the ``done`` of the one that used the slot)."""
+        while self.posted - self.finished >= 2:
+            self.wait_done()
+        slot = self.posted % 2
         n = x.shape[0]
-        self.x_buf[:n].copy_(x)
-        self.meta[0] = n
+        self.x_buf[slot, :n].copy_(x)
+        self.meta[slot, 0] = n
         self.go.release()
+        self.posted += 1
+
+    @property
+    def in_flight(self) -> int:
+        """Updates posted whose ``done`` has not been collected."""
+        return self.posted - self.finished
 
     def wait_read(self) -> None:
-        """Block until the helper no longer reads the critic's weights."""
+        """Block until the helper no longer reads the critic's weights for the oldest update
+        whose ``read`` has not been waited for (updates are read in the order posted)."""
         self._wait(self.read)
 
     def wait_done(self) -> float:
-        """Block until the actor's Adam step is done; returns the update's actor loss."""
+        """Block until the oldest update in flight has its actor's Adam step done; returns that
+        update's actor loss."""
         self._wait(self.done)
-        return float(self.meta[1])
+        loss = float(self.meta[self.finished % 2, 1])
+        self.finished += 1
+        return loss
 
     def _wait(self, sem: Any) -> None:
         if spin(lambda: sem.acquire(False)):
@@ -134,7 +164,12 @@ class ActorProcess:
     def close(self) -> None:
         """Stop the helper process (between updates)."""
         if self.proc.is_alive():
-            self.meta[0] = -1
+            try:
+                while self.in_flight:  # the helper reads the stop marker from the next slot
+                    self.wait_done()
+            except RuntimeError:  # it died meanwhile
+                pass
+            self.meta[:, 0] = -1  # both slots: whichever it reads next says stop
             self.go.release()
             self.proc.join(timeout=10)
         if self.proc.is_alive():
