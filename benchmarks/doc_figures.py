@@ -64,6 +64,20 @@ def helper_placement() -> str:
             f"{len(pairs)} above 1; `benchmarks/results/helper_adam_placement.json`).\n")
 
 
+def helper_overlap() -> str:
+    """The overlapped-updates comparison against the lockstep protocol (``throughput_vs_870ab26.json``)."""
+    d = _json("throughput_vs_870ab26.json")
+    if d is None:
+        return ""
+    pairs = d["speedup_per_pair"]
+    above = sum(1 for x in pairs if x > 1)
+    return (f"Measured against the lockstep version (`{d['command']}`, FetchPush-v4, {d['cycles']} timed cycles "
+            f"of the training loop per fresh process, alternating): {d['old']['median_steps_per_s']:.0f} -> "
+            f"{d['new']['median_steps_per_s']:.0f} env steps/s, **{d['speedup_median']:.3f}x**, the median of "
+            f"{len(pairs)} pairs (from {min(pairs):.2f} to {max(pairs):.2f}, {above} of {len(pairs)} above 1; "
+            "`benchmarks/results/throughput_vs_870ab26.json`).\n")
+
+
 def env_step_figures() -> str:
     """Env step, acting, rollouts per vector mode and pipe round trips (``env_step.json``)."""
     d = _json("env_step.json")
@@ -486,6 +500,7 @@ def near_starts() -> str:
 
 #: (page, block tag, generator) of every generated narrative figure.
 BLOCKS = (("throughput.md", "denormal-figures", denormal_figures), ("throughput.md", "helper-placement", helper_placement),
+          ("throughput.md", "helper-overlap", helper_overlap),
           ("throughput.md", "env-step-figures", env_step_figures), ("throughput.md", "actor-rounding", actor_rounding),
           ("throughput.md", "bf16-figures", bf16_figures), ("throughput.md", "cost-breakdown", cost_breakdown),
           ("throughput.md", "startup", startup), ("ercnn.md", "fit-cost", fit_cost), ("ercnn.md", "render-cost", render_cost),

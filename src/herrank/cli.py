@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
+import gc
 import os
 import signal
 import sys
@@ -183,6 +184,7 @@ def _new_config(preset_name: str, given: dict) -> TrainConfig:
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
+    gc.freeze()  # see below
     from herrank.plot import plot_runs
     from herrank.train import Trainer
 
@@ -213,6 +215,10 @@ def _cmd_train(args: argparse.Namespace) -> int:
     skip_dynamo_wrappers()  # this process never compiles: save importing torch._dynamo
     trainer = Trainer(cfg, run_dir, resume=args.resume is not None, force=args.force,
                       progress=not args.no_progress, tensorboard=not args.no_tensorboard)
+    # The modules and objects of imports and set-up (torch's alone are some 10^5) live as long
+    # as the process: out of the collector's generations, every later full collection, and the
+    # one at exit, skips them (benchmarks/gc_time.py).
+    gc.freeze()
     if line is not None:  # said once the run is set up, so that a bad flag still gives one line
         print(f"[herrank] {line}", file=sys.stderr)
     row = trainer.run()
