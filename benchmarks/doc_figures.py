@@ -51,17 +51,22 @@ def denormal_figures() -> str:
             f"`benchmarks/results/denormals.json`, medians of {d['reps']} interleaved reps, {d.get('note', '')}).\n")
 
 
+def _pairs_spread(pairs: list[float]) -> str:
+    """``from LO to HI, K of N above 1`` for per-pair speed-ups."""
+    above = sum(1 for x in pairs if x > 1)
+    return f"from {min(pairs):.2f} to {max(pairs):.2f}, {above} of {len(pairs)} above 1"
+
+
 def helper_placement() -> str:
     """The Adam-placement comparison of the helper process (``helper_adam_placement.json``)."""
     d = _json("helper_adam_placement.json")
     if d is None:
         return ""
     pairs = d["speedup_per_pair"]
-    above = sum(1 for x in pairs if x > 1)
     return (f"With the critic's step back in the learner and the actor's in the helper (this version), herrank "
             f"ran {d['speedup_median']:.2f}x as fast as with both in the helper: the median of {len(pairs)} "
-            f"alternating pairs in fresh processes (pairs from {min(pairs):.2f} to {max(pairs):.2f}, {above} of "
-            f"{len(pairs)} above 1; `benchmarks/results/helper_adam_placement.json`).\n")
+            f"alternating pairs in fresh processes (pairs {_pairs_spread(pairs)}; "
+            "`benchmarks/results/helper_adam_placement.json`).\n")
 
 
 def helper_overlap() -> str:
@@ -70,12 +75,10 @@ def helper_overlap() -> str:
     if d is None:
         return ""
     pairs = d["speedup_per_pair"]
-    above = sum(1 for x in pairs if x > 1)
     return (f"Measured against the lockstep version (`{d['command']}`, FetchPush-v4, {d['cycles']} timed cycles "
             f"of the training loop per fresh process, alternating): {d['old']['median_steps_per_s']:.0f} -> "
             f"{d['new']['median_steps_per_s']:.0f} env steps/s, **{d['speedup_median']:.3f}x**, the median of "
-            f"{len(pairs)} pairs (from {min(pairs):.2f} to {max(pairs):.2f}, {above} of {len(pairs)} above 1; "
-            "`benchmarks/results/throughput_vs_870ab26.json`).\n")
+            f"{len(pairs)} pairs ({_pairs_spread(pairs)}; `benchmarks/results/throughput_vs_870ab26.json`).\n")
 
 
 def env_step_figures() -> str:

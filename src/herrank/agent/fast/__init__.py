@@ -98,10 +98,8 @@ class FusedUpdate:
                     if batch.x.shape[0] > helper.rows:  # a bigger batch than the helper's buffer
                         out["actor_loss"].extend(self._drain(helper))
                         helper = self._start_helper(batch.x.shape[0])
-                    tic = time.perf_counter()
-                    while helper.in_flight >= 2:  # the slot's previous update (done by now)
-                        out["actor_loss"].append(helper.wait_done())
-                    self.wait_s += time.perf_counter() - tic
+                    # the slot's previous update (done by now: the helper has read this one)
+                    out["actor_loss"].extend(self._drain(helper, keep=1))
                     helper.start(batch.x)
             out["actor_loss"].extend(self._drain(helper))
         except BaseException:
@@ -112,10 +110,10 @@ class FusedUpdate:
             self.close()
             raise
 
-    def _drain(self, helper: ActorProcess) -> list[float]:
-        """Wait for every update in flight in ``helper``; their actor losses, in order."""
+    def _drain(self, helper: ActorProcess, keep: int = 0) -> list[float]:
+        """``helper.wait_all(keep)``, timed as waiting for the helper."""
         tic = time.perf_counter()
-        losses = [helper.wait_done() for _ in range(helper.in_flight)]
+        losses = helper.wait_all(keep)
         self.wait_s += time.perf_counter() - tic
         return losses
 

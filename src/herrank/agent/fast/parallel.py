@@ -27,6 +27,7 @@ the same order, with the same floating-point mode (``--matmul-precision``, ``--f
 
 from __future__ import annotations
 
+import contextlib
 import os
 from typing import Any
 
@@ -125,10 +126,10 @@ class ActorProcess:
     def start(self, x: torch.Tensor) -> None:
         """Hand the helper the next update's inputs; it starts on that update's actor half
         once it has finished the ones before. Call it only after the critic's Adam step of the
-        previous update (the helper reads the stepped critic); at most two updates are in
-        flight (this first collects the ``done`` of the one that used the slot)."""
-        while self.posted - self.finished >= 2:
-            self.wait_done()
+        previous update (the helper reads the stepped critic), and with at most one update in
+        flight (:meth:`wait_all` with ``keep=1``): the other slot is still that update's."""
+        if self.in_flight >= 2:
+            raise RuntimeError("both input slots are in use: wait_all(keep=1) first")
         slot = self.posted % 2
         n = x.shape[0]
         self.x_buf[slot, :n].copy_(x)
@@ -154,6 +155,11 @@ class ActorProcess:
         self.finished += 1
         return loss
 
+    def wait_all(self, keep: int = 0) -> list[float]:
+        """:meth:`wait_done` until at most ``keep`` updates are in flight; their actor losses,
+        in order."""
+        return [self.wait_done() for _ in range(self.in_flight - keep)]
+
     def _wait(self, sem: Any) -> None:
         if spin(lambda: sem.acquire(False)):
             return
@@ -164,11 +170,8 @@ class ActorProcess:
     def close(self) -> None:
         """Stop the helper process (between updates)."""
         if self.proc.is_alive():
-            try:
-                while self.in_flight:  # the helper reads the stop marker from the next slot
-                    self.wait_done()
-            except RuntimeError:  # it died meanwhile
-                pass
+            with contextlib.suppress(RuntimeError):  # it may have died meanwhile
+                self.wait_all()  # then the helper reads the stop marker from the next slot
             self.meta[:, 0] = -1  # both slots: whichever it reads next says stop
             self.go.release()
             self.proc.join(timeout=10)
