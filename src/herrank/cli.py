@@ -17,6 +17,7 @@ from herrank.config import PRESETS, RESUME_MAY_CHANGE, TrainConfig, preset
 from herrank.errors import UsageError
 
 if TYPE_CHECKING:
+    from herrank.plot import PlotProcess
     from herrank.sweep import Run
 
 
@@ -185,7 +186,15 @@ def _new_config(preset_name: str, given: dict) -> TrainConfig:
 
 def _cmd_train(args: argparse.Namespace) -> int:
     gc.freeze()  # see below
-    from herrank.plot import plot_runs
+    from herrank.plot import PlotProcess
+
+    # The closing plot's process is forked now, before torch is imported here, and imports
+    # matplotlib on the other core meanwhile.
+    with PlotProcess() as plotter:
+        return _train(args, plotter)
+
+
+def _train(args: argparse.Namespace, plotter: PlotProcess) -> int:
     from herrank.train import Trainer
 
     given = _given_fields(args)
@@ -222,7 +231,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     if line is not None:  # said once the run is set up, so that a bad flag still gives one line
         print(f"[herrank] {line}", file=sys.stderr)
     row = trainer.run()
-    out = plot_runs([run_dir], Path(run_dir) / "learning_curve.png", title=cfg.variant)
+    out = plotter.plot_runs([run_dir], Path(run_dir) / "learning_curve.png", title=cfg.variant)
     print(f"[herrank] epoch {int(row.get('epoch', trainer.epoch))}: test success "
           f"{row.get('test/success_rate', float('nan')):.3f}; curve at {out}", file=sys.stderr)
     return 0

@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import multiprocessing as mp
+import signal
 from collections import defaultdict
 from collections.abc import Sequence
+from multiprocessing.connection import Connection
 from pathlib import Path
+from types import TracebackType
+from typing import Any
 
 import numpy as np
 
@@ -41,13 +46,15 @@ def aggregate(curves: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, 
 def plot_runs(run_dirs: Sequence[str | Path], out: str | Path, metric: str = "test/success_rate",
               title: str | None = None, smooth: int = 1) -> Path:
     """Write a PNG of ``metric`` against episodes; one line (median) and band (IQR) per variant."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # A Figure of its own on the Agg canvas: no pyplot (a third of matplotlib's import time, and
+    # a global figure registry), so the plot that ends a run costs what it draws.
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     groups = load_curves(run_dirs, metric)
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig = Figure(figsize=(6.4, 4.2))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
     for label, curves in sorted(groups.items()):
         x, med, lo, hi = aggregate(curves)
         if smooth > 1:
@@ -67,5 +74,77 @@ def plot_runs(run_dirs: Sequence[str | Path], out: str | Path, metric: str = "te
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=120)
-    plt.close(fig)
     return out
+
+
+def _import_matplotlib() -> None:
+    """Import what :func:`plot_runs` draws with."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: F401
+    from matplotlib.figure import Figure  # noqa: F401
+
+
+def _plot_server(conn: Connection, parent_end: Connection) -> None:
+    """The :class:`PlotProcess` child: import matplotlib, then draw the one plot asked for."""
+    parent_end.close()  # the fork's copy: the parent closing its end must reach ``conn``
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C and stops are the parent's to handle
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    try:
+        _import_matplotlib()
+        args, kwargs = conn.recv()
+    except (EOFError, OSError, ImportError):  # the parent is gone, or plot_runs will say why
+        return
+    try:
+        conn.send(("ok", plot_runs(*args, **kwargs)))
+    except Exception as exc:  # noqa: BLE001 - the parent raises it
+        conn.send(("error", exc))
+
+
+class PlotProcess:
+    """:func:`plot_runs` drawn by a process forked when this is made, which imports matplotlib
+    at once (about 0.4 s): on another core while the caller sets up, not after its work.
+
+    ``herrank train`` makes one before it imports torch, so the fork is small and its run ends
+    with the plot already half done. One plot per process; a context manager. If the process
+    is gone, :meth:`plot_runs` draws here instead; its errors are raised here either way.
+    """
+
+    def __init__(self) -> None:
+        ctx = mp.get_context("fork")
+        self._conn, child = ctx.Pipe()
+        self._proc: Any = ctx.Process(target=_plot_server, args=(child, self._conn), daemon=True,
+                                      name="herrank-plot")
+        self._proc.start()
+        child.close()
+
+    def plot_runs(self, *args: Any, **kwargs: Any) -> Path:
+        """:func:`plot_runs` with these arguments."""
+        reply: tuple[str, Any] | None = None
+        try:
+            self._conn.send((args, kwargs))
+            reply = self._conn.recv()
+        except (EOFError, OSError):
+            reply = None
+        finally:
+            self.close()
+        if reply is None:
+            return plot_runs(*args, **kwargs)
+        status, value = reply
+        if status == "error":
+            raise value
+        return Path(value)
+
+    def close(self) -> None:
+        """Stop the process (it exits by itself once the pipe closes)."""
+        self._conn.close()
+        self._proc.join(timeout=10)
+        if self._proc.is_alive():
+            self._proc.terminate()
+            self._proc.join()
+
+    def __enter__(self) -> PlotProcess:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+

@@ -14,6 +14,7 @@ import resource
 import sys
 import time
 from collections import defaultdict
+from collections.abc import Callable, Iterator
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -371,13 +372,9 @@ class Trainer:
             # Batches are sampled and prepared inside update_batches (with --parallel-update
             # while the helper works; the rng draws come in the same order either way). That
             # time counts as sampling, not as update.
-            def fetch() -> PreparedBatch:
-                with timed(timers, "sample"):
-                    return self.agent.prepare(self.sampler.sample(cfg.batch_size, self.rng))
-
             sampled = timers["sample"]
             tic_u = time.perf_counter()
-            metrics = self.agent.update_batches(cfg.n_batches, fetch)
+            metrics = self.agent.update_batches(cfg.n_batches, self._fetcher(cfg.n_batches))
             timers["update"] += time.perf_counter() - tic_u - (timers["sample"] - sampled)
             for k, v in metrics.items():
                 losses[k] += v
@@ -421,6 +418,28 @@ class Trainer:
         row["sys/peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         self._new_chunk = (start_stored, self.buffer.total_stored)
         return row
+
+    def _fetcher(self, n: int) -> Callable[[], PreparedBatch]:
+        """The next of :meth:`_batches` ``(n)`` at each call, timed as sampling."""
+        batches = self._batches(n)
+
+        def fetch() -> PreparedBatch:
+            with timed(self.timers, "sample"):
+                return next(batches)
+
+        return fetch
+
+    def _batches(self, n: int) -> Iterator[PreparedBatch]:
+        """A cycle's ``n`` training batches in order: the first on its own, then the other
+        ``n - 1`` sampled and prepared in one pass when the second is asked for (with
+        ``--parallel-update``, while the helper works on the first). The rng draws are those of
+        ``n`` single batches in the same order, and every step is row by row, so the batches
+        are the same to the bit (``tests/test_her.py``); the pass saves numpy's per-call cost."""
+        cfg = self.cfg
+        yield self.agent.prepare(self.sampler.sample(cfg.batch_size, self.rng))
+        if n > 1:
+            rows, sizes = self.sampler.sample_many(n - 1, cfg.batch_size, self.rng)
+            yield from self.agent.prepare(rows).split(sizes)
 
     def _reset_options(self) -> dict[str, Any] | None:
         """Reset options of a training batch (``--near-starts``: this epoch's probability)."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import torch
@@ -19,3 +20,11 @@ class PreparedBatch:
     u: torch.Tensor
     r: torch.Tensor
     d: torch.Tensor | None = None
+
+    def split(self, sizes: Sequence[int]) -> list[PreparedBatch]:
+        """Consecutive blocks of ``sizes`` rows, as batches of their own (views of this one)."""
+        sizes = list(sizes)
+        parts = [t.split(sizes) if t is not None else [None] * len(sizes)
+                 for t in (self.x, self.x2, self.u, self.r, self.d)]
+        return [PreparedBatch(*fields) for fields in zip(*parts, strict=True)]
+

@@ -13,7 +13,6 @@ from types import FrameType
 from typing import Any
 
 import numpy as np
-import torch
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -47,6 +46,8 @@ def deferred_signals() -> Iterator[None]:
 
 def atomic_torch_save(obj: Any, path: Path) -> None:
     """``torch.save`` to a temporary file, fsync, then rename over ``path``."""
+    import torch
+
     tmp = path.with_name(path.name + ".tmp")
     with deferred_signals(), open(tmp, "wb") as fh:
         torch.save(obj, fh)

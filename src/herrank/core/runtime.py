@@ -8,17 +8,22 @@ import os
 import sys
 from collections.abc import Iterator
 
-import torch
+# torch is imported where it is used: ``import herrank`` (and ``herrank --help``) stays light,
+# and ``herrank train`` can start its plot process before the second it takes.
 
 
 def set_torch_threads(n: int) -> None:
     """Use ``n`` intra-op threads for torch in this process (the one place herrank sets it)."""
+    import torch
+
     torch.set_num_threads(int(n))
 
 
 @contextlib.contextmanager
 def torch_threads(n: int) -> Iterator[None]:
     """Run the block with ``n`` torch threads, then restore the previous count."""
+    import torch
+
     old = torch.get_num_threads()
     set_torch_threads(n)
     try:
@@ -47,6 +52,7 @@ def skip_dynamo_wrappers() -> int:
     once ``torch._dynamo`` is imported. Returns how many methods it set."""
     if "torch._dynamo" in sys.modules:
         return 0
+    import torch
     import torch._compile
 
     code = torch._compile._disable_dynamo(lambda: None).__code__

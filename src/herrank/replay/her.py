@@ -7,7 +7,8 @@ replaced, with probability ``1 - 1/(1 + replay_k)``, by an achieved goal of the 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
@@ -44,6 +45,55 @@ def relabel_probability(replay_k: int, strategy: GoalStrategy = GoalStrategy.FUT
     if GoalStrategy.parse(strategy) is GoalStrategy.NONE:
         return 0.0
     return 1.0 - 1.0 / (1.0 + replay_k)
+
+
+@dataclass(frozen=True)
+class HERDraws:
+    """The random part of a HER batch: per transition its episode, step, whether its goal is
+    relabelled and the step whose achieved goal it takes (:func:`draw_her_indices`)."""
+
+    episode: np.ndarray
+    t: np.ndarray
+    relabel: np.ndarray
+    t_goal: np.ndarray
+
+    @staticmethod
+    def concatenate(draws: Sequence[HERDraws]) -> HERDraws:
+        """Several batches' draws as one (batch after batch)."""
+        return HERDraws(*(np.concatenate([getattr(d, f) for d in draws])
+                          for f in ("episode", "t", "relabel", "t_goal")))
+
+
+def draw_her_indices(
+    n_episodes: int,
+    horizon: int,
+    batch_size: int,
+    rng: np.random.Generator,
+    strategy: GoalStrategy | str = GoalStrategy.FUTURE,
+    replay_k: int = 4,
+    relabel_mask: np.ndarray | None = None,
+    episode_cdf: np.ndarray | None = None,
+) -> HERDraws:
+    """Every random draw of one HER batch, in :func:`sample_her_transitions`' order (its
+    arguments' meaning); :func:`gather_her_transitions` turns them into the batch."""
+    strategy = GoalStrategy.parse(strategy)
+    if episode_cdf is None:
+        ep = rng.integers(0, n_episodes, size=batch_size)
+    else:
+        u = rng.random(batch_size) * episode_cdf[n_episodes - 1]
+        ep = np.minimum(np.searchsorted(episode_cdf[:n_episodes], u, side="right"), n_episodes - 1)
+    t = rng.integers(0, horizon, size=batch_size)
+    relabel = rng.random(batch_size) < relabel_probability(replay_k, strategy)
+    if relabel_mask is not None:
+        relabel &= relabel_mask[ep]
+    if strategy is GoalStrategy.FUTURE:
+        # floor(U * (T - t)) is uniform on {0, ..., T-t-1}, so t' is uniform on [t+1, T].
+        t_goal = t + 1 + (rng.random(batch_size) * (horizon - t)).astype(np.int64)
+    elif strategy is GoalStrategy.FINAL:
+        t_goal = np.full(batch_size, horizon)
+    else:  # EPISODE (NONE never relabels)
+        t_goal = rng.integers(0, horizon + 1, size=batch_size)
+    return HERDraws(ep, t, relabel, t_goal)
 
 
 def sample_her_transitions(
@@ -88,26 +138,26 @@ def sample_her_transitions(
         (and ``discount`` when ``n_step > 1``). ``next_achieved_goal`` is always the one at
         ``t + 1``.
     """
-    strategy = GoalStrategy.parse(strategy)
-    horizon = episodes["action"].shape[1]
     if episode_cdf is None and episode_p is not None:
         episode_cdf = np.cumsum(episode_p)
-    if episode_cdf is None:
-        ep = rng.integers(0, n_episodes, size=batch_size)
-    else:
-        u = rng.random(batch_size) * episode_cdf[n_episodes - 1]
-        ep = np.minimum(np.searchsorted(episode_cdf[:n_episodes], u, side="right"), n_episodes - 1)
-    t = rng.integers(0, horizon, size=batch_size)
-    relabel = rng.random(batch_size) < relabel_probability(replay_k, strategy)
-    if relabel_mask is not None:
-        relabel &= relabel_mask[ep]
-    if strategy is GoalStrategy.FUTURE:
-        # floor(U * (T - t)) is uniform on {0, ..., T-t-1}, so t' is uniform on [t+1, T].
-        t_goal = t + 1 + (rng.random(batch_size) * (horizon - t)).astype(np.int64)
-    elif strategy is GoalStrategy.FINAL:
-        t_goal = np.full(batch_size, horizon)
-    else:  # EPISODE (NONE never relabels)
-        t_goal = rng.integers(0, horizon + 1, size=batch_size)
+    draws = draw_her_indices(n_episodes, episodes["action"].shape[1], batch_size, rng, strategy, replay_k,
+                             relabel_mask, episode_cdf)
+    return gather_her_transitions(episodes, draws, reward_fn, n_step, gamma)
+
+
+def gather_her_transitions(
+    episodes: Mapping[str, np.ndarray],
+    draws: HERDraws,
+    reward_fn: RewardFn,
+    n_step: int = 1,
+    gamma: float = 0.98,
+) -> dict[str, np.ndarray]:
+    """The transitions ``draws`` pick (relabelled, with rewards recomputed): what
+    :func:`sample_her_transitions` returns. Every step is row by row, so the draws of several
+    batches gathered at once give each batch's rows exactly."""
+    horizon = episodes["action"].shape[1]
+    ep, t, relabel, t_goal = draws.episode, draws.t, draws.relabel, draws.t_goal
+    batch_size = len(ep)
     # Gather rows through flat (episode-major) indices: one 1-D take per array, the same values
     # as indexing [ep, t].
     obs, ag = _rows(episodes["observation"]), _rows(episodes["achieved_goal"])

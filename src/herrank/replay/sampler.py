@@ -16,7 +16,13 @@ import numpy as np
 
 from herrank.core.episode import Episodes
 from herrank.replay.buffer import EpisodeBuffer
-from herrank.replay.her import GoalStrategy, sample_her_transitions
+from herrank.replay.her import (
+    GoalStrategy,
+    HERDraws,
+    draw_her_indices,
+    gather_her_transitions,
+    sample_her_transitions,
+)
 
 RewardFn = Callable[..., np.ndarray]
 #: What a ranker's groups do to sampling: nothing, the paper's filter, or soft per-group weights.
@@ -150,15 +156,27 @@ class HERSampler:
 
     def sample(self, batch_size: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
         """A training batch of ``batch_size`` transitions (with HER relabelling)."""
-        batch = sample_her_transitions(self.buffer.data, self.buffer.size, batch_size, rng,
-                                       self.reward_fn, self.strategy, self.replay_k,
-                                       episode_cdf=self._cdf, relabel_mask=self.relabel_mask,
-                                       n_step=self.n_step, gamma=self.gamma)
-        if self.transition_filter or self.goal_filter:
-            batch = self._filtered(batch)
-        self.sampled += batch["relabelled"].size
-        self.relabelled += int(batch["relabelled"].sum())
+        batch, _ = self.sample_many(1, batch_size, rng)
         return batch
+
+    def sample_many(self, n: int, batch_size: int,
+                    rng: np.random.Generator) -> tuple[dict[str, np.ndarray], list[int]]:
+        """``n`` training batches as :meth:`sample` gives them one call after another (the same
+        draws in the same order, the same rows), gathered in one pass: their rows end to end,
+        and each batch's size (smaller than ``batch_size`` where a filter dropped rows)."""
+        draws = HERDraws.concatenate([
+            draw_her_indices(self.buffer.size, self.buffer.horizon, batch_size, rng, self.strategy,
+                             self.replay_k, self.relabel_mask, self._cdf) for _ in range(n)])
+        rows = gather_her_transitions(self.buffer.data, draws, self.reward_fn, self.n_step, self.gamma)
+        sizes = [batch_size] * n
+        if self.transition_filter or self.goal_filter:
+            parts = [self._filtered({k: v[i * batch_size:(i + 1) * batch_size] for k, v in rows.items()})
+                     for i in range(n)]
+            sizes = [len(b["reward"]) for b in parts]
+            rows = {k: np.concatenate([b[k] for b in parts]) for k in rows} if n > 1 else parts[0]
+        self.sampled += rows["relabelled"].size
+        self.relabelled += int(rows["relabelled"].sum())
+        return rows, sizes
 
     def _filtered(self, batch: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """``batch`` without the transitions the transition and goal filters drop."""
