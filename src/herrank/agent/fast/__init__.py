@@ -29,6 +29,7 @@ from herrank.agent.fast.grads import (
     critic_grads,
     mlp_layers,
     set_grads,
+    unoptimized,
 )
 from herrank.agent.fast.parallel import ActorProcess
 from herrank.agent.networks import Actor, Critic
@@ -68,6 +69,11 @@ class FusedUpdate:
             out: dict[str, list[float]]) -> None:
         """``n`` steps, the first on ``batch`` and each next on ``fetch()`` (fetched while the
         helper finishes the step, with ``parallel_update``); appends to ``out``."""
+        with unoptimized():
+            self._run(n, batch, fetch, out)
+
+    def _run(self, n: int, batch: PreparedBatch, fetch: Callable[[], PreparedBatch],
+             out: dict[str, list[float]]) -> None:
         if not self.cfg.parallel_update:
             for i in range(n):
                 critic_loss, q = self.critic_grad(batch)

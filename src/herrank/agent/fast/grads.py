@@ -16,6 +16,7 @@ input of layer ``i`` (post-ReLU), ``acts[-1]`` the network's output.
 
 from __future__ import annotations
 
+import contextlib
 import warnings
 from collections.abc import Callable, Sequence
 from typing import Any, Optional
@@ -141,6 +142,14 @@ def actor_grad_from_pi(actor_ws: list[Tensor], acts: list[Tensor], dt: Tensor) -
     t = acts[-1]
     dz = torch.ops.aten.tanh_backward(dt, t)
     return mlp_param_grads(actor_ws, acts[:-1], dz)
+
+
+def unoptimized() -> contextlib.AbstractContextManager[None]:
+    """Run the functions above on TorchScript's executor without its optimisation passes
+    (``torch.jit.optimized_execution(False)``). On CPU those passes fuse nothing in these graphs,
+    so the ops, and every number, are the same (``tests/test_agent.py``), and each function's
+    first two calls skip the profiling and compiling (about 40 ms a function, once per process)."""
+    return torch.jit.optimized_execution(False)  # type: ignore[no-any-return]
 
 
 def mlp_layers(net: torch.nn.Module) -> tuple[list[Tensor], list[Tensor]]:

@@ -35,7 +35,13 @@ import torch
 import torch.multiprocessing as mp
 
 from herrank.agent.fast.adam import adam_step, init_adam_state
-from herrank.agent.fast.grads import actor_grad_from_pi, actor_grad_to_pi, mlp_layers, set_grads
+from herrank.agent.fast.grads import (
+    actor_grad_from_pi,
+    actor_grad_to_pi,
+    mlp_layers,
+    set_grads,
+    unoptimized,
+)
 from herrank.agent.fast.precision import flush_denormal, matmul_precision
 from herrank.agent.networks import Actor, Critic
 from herrank.core.runtime import set_torch_threads
@@ -59,7 +65,7 @@ def _helper_main(actor: Actor, critic: Critic, opt: torch.optim.Adam, action_l2:
                  read: Any, done: Any, parent: int) -> None:
     """The helper's loop (runs in the forked process)."""
     set_torch_threads(1)
-    with matmul_precision(precision), flush_denormal(flush):
+    with matmul_precision(precision), flush_denormal(flush), unoptimized():
         _serve(actor, critic, opt, action_l2, x_buf, meta, go, read, done, parent)
 
 
