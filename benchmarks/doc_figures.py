@@ -81,6 +81,31 @@ def helper_overlap() -> str:
             f"{len(pairs)} pairs ({_pairs_spread(pairs)}; `benchmarks/results/throughput_vs_870ab26.json`).\n")
 
 
+def batch_pass() -> str:
+    """A cycle's batches in one pass against one at a time (``throughput_vs_b023d91.json``) and
+    the check that it changes no number (``same_numbers_bulk_sampling.json``)."""
+    d, same = _json("throughput_vs_b023d91.json"), _json("same_numbers_bulk_sampling.json")
+    out = ""
+    if d is not None:
+        pairs = d["speedup_per_pair"]
+        old, new = d["old"], d["new"]
+        out += (f"Measured against the version that sampled one batch at a time (`{d['command']}`, FetchPush-v4, "
+                f"{d['cycles']} timed cycles of the training loop per fresh process, alternating): "
+                f"{old['median_steps_per_s']:.0f} -> {new['median_steps_per_s']:.0f} env steps/s, "
+                f"**{d['speedup_median']:.3f}x**, the median of {len(pairs)} pairs ({_pairs_spread(pairs)}; "
+                "`benchmarks/results/throughput_vs_b023d91.json`).")
+        if "share_sample" in old.get("runs", [{}])[0]:
+            share = (statistics.median(r["share_sample"] for r in old["runs"]),
+                     statistics.median(r["share_sample"] for r in new["runs"]))
+            out += f" Sampling and preparing went from {share[0]:.1%} to {share[1]:.1%} of the loop's time."
+    if same is not None:
+        names = ", ".join(f"`{v}`" for v in same["variants"])
+        verdict = "every logged number identical" if same["all_identical"] else "SOME NUMBERS DIFFERENT"
+        out += (f" Short runs against the commit before (`{same['command']}`; variants {names}, "
+                f"{same['epochs']} epochs of {same['n_cycles']} cycles each): {verdict}.")
+    return out + "\n" if out else ""
+
+
 def env_step_figures() -> str:
     """Env step, acting, rollouts per vector mode and pipe round trips (``env_step.json``)."""
     d = _json("env_step.json")
@@ -503,7 +528,7 @@ def near_starts() -> str:
 
 #: (page, block tag, generator) of every generated narrative figure.
 BLOCKS = (("throughput.md", "denormal-figures", denormal_figures), ("throughput.md", "helper-placement", helper_placement),
-          ("throughput.md", "helper-overlap", helper_overlap),
+          ("throughput.md", "helper-overlap", helper_overlap), ("throughput.md", "batch-pass", batch_pass),
           ("throughput.md", "env-step-figures", env_step_figures), ("throughput.md", "actor-rounding", actor_rounding),
           ("throughput.md", "bf16-figures", bf16_figures), ("throughput.md", "cost-breakdown", cost_breakdown),
           ("throughput.md", "startup", startup), ("ercnn.md", "fit-cost", fit_cost), ("ercnn.md", "render-cost", render_cost),

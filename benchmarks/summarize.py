@@ -1429,12 +1429,20 @@ def outside_loop(d: dict) -> str:
     if "median_herrank_outside_loop_s" not in d:
         return ""
     loop = [r["herrank_loop"] for r in d["reps"]]
-    med = {k: float(np.median([x[k] for x in loop])) for k in ("loop_s", "update_s", "env_s", "test_s")}
+    med = {k: float(np.median([x[k] for x in loop])) for k in ("loop_s", "update_s", "env_s", "test_s", "sample_s")}
     load = d.get("load_1min")
-    return (f" Of herrank's process, medians over the pairs: {d['median_herrank_outside_loop_s']:.1f} s outside its "
-            f"training loop (imports, env and learner set-up, the closing plot) and {med['loop_s']:.1f} s inside it "
-            f"(updates {med['update_s']:.1f} s, env steps {med['env_s']:.1f} s, test episodes {med['test_s']:.1f} s)."
-            + (f" 1-minute load average before and after: {load[0]:.1f}, {load[1]:.1f}." if load else ""))
+    out = (f" Of herrank's process, medians over the pairs: {d['median_herrank_outside_loop_s']:.1f} s outside its "
+           f"training loop (imports, env and learner set-up, the closing plot) and {med['loop_s']:.1f} s inside it "
+           f"(updates {med['update_s']:.1f} s, env steps {med['env_s']:.1f} s, test episodes {med['test_s']:.1f} s, "
+           f"sampling {med['sample_s']:.1f} s)."
+           + (f" 1-minute load average before and after: {load[0]:.1f}, {load[1]:.1f}." if load else ""))
+    # What 3x SB3 would leave: the budget at SB3's median speed, against the two big parts.
+    budget = d["env_steps"] / (3 * d["median_sb3_steps_per_s"])
+    big = float(np.median([x["update_s"] + x["env_s"] for x in loop]))
+    rest = float(np.median([r["herrank_s"] - x["update_s"] - x["env_s"] for r, x in zip(d["reps"], loop, strict=True)]))
+    return out + (f" 3x SB3's median speed would be a {budget:.1f} s process for these steps. The updates and env "
+                  f"steps alone took {big:.1f} s, leaving {budget - big:.1f} s for everything else, which took "
+                  f"{rest:.1f} s (start-up, test episodes, sampling, checkpoints, the plot).")
 
 
 def port_timing() -> str:

@@ -5,6 +5,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -36,10 +37,18 @@ def test_resume_after_sigkill_matches_uninterrupted(tmp_path) -> None:
         assert time.time() < deadline and p.poll() is None, "the run should log two epochs"
         time.sleep(0.01)
     os.kill(p.pid, signal.SIGSTOP)
+    children = [int(c) for c in Path(f"/proc/{p.pid}/task/{p.pid}/children").read_text().split()]
+    assert children, "herrank train has its plot process (and workers) by now"
     os.kill(p.pid, signal.SIGKILL)
     p.wait()
     done = len(read_progress(run / "progress.csv"))
     assert 2 <= done < EPOCHS, "the kill should land mid-run"
+    # ... and its child processes see it gone and exit by themselves
+    deadline = time.time() + 20
+    while any(Path(f"/proc/{c}").exists() and "Z" not in Path(f"/proc/{c}/stat").read_text().split()[2]
+              for c in children):
+        assert time.time() < deadline, "a child of the killed run is still running"
+        time.sleep(0.1)
 
     p = _train("--resume", str(run), "--epochs", str(EPOCHS), "--no-progress")
     assert p.wait(timeout=300) == 0, p.stderr.read()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import signal
 from collections import defaultdict
 from collections.abc import Sequence
@@ -76,6 +77,9 @@ def plot_runs(run_dirs: Sequence[str | Path], out: str | Path, metric: str = "te
     fig.savefig(out, dpi=120)
     return out
 
+#: Seconds between the plot process's checks that its parent is alive.
+POLL_S = 1.0
+
 
 def _import_matplotlib() -> None:
     """Import what :func:`plot_runs` draws with."""
@@ -83,13 +87,18 @@ def _import_matplotlib() -> None:
     from matplotlib.figure import Figure  # noqa: F401
 
 
-def _plot_server(conn: Connection, parent_end: Connection) -> None:
+def _plot_server(conn: Connection, parent_end: Connection, parent: int) -> None:
     """The :class:`PlotProcess` child: import matplotlib, then draw the one plot asked for."""
     parent_end.close()  # the fork's copy: the parent closing its end must reach ``conn``
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C and stops are the parent's to handle
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     try:
         _import_matplotlib()
+        # Processes the parent forks later hold its end too, so a parent killed outright is
+        # seen by its pid, not only by the pipe's end.
+        while not conn.poll(POLL_S):
+            if os.getppid() != parent:
+                return
         args, kwargs = conn.recv()
     except (EOFError, OSError, ImportError):  # the parent is gone, or plot_runs will say why
         return
@@ -111,7 +120,7 @@ class PlotProcess:
     def __init__(self) -> None:
         ctx = mp.get_context("fork")
         self._conn, child = ctx.Pipe()
-        self._proc: Any = ctx.Process(target=_plot_server, args=(child, self._conn), daemon=True,
+        self._proc: Any = ctx.Process(target=_plot_server, args=(child, self._conn, os.getpid()), daemon=True,
                                       name="herrank-plot")
         self._proc.start()
         child.close()
