@@ -82,27 +82,33 @@ def helper_overlap() -> str:
 
 
 def batch_pass() -> str:
-    """A cycle's batches in one pass against one at a time (``throughput_vs_b023d91.json``) and
-    the check that it changes no number (``same_numbers_bulk_sampling.json``)."""
-    d, same = _json("throughput_vs_b023d91.json"), _json("same_numbers_bulk_sampling.json")
-    out = ""
-    if d is not None:
+    """A cycle's batches in one pass against one at a time, with the helper and in one process
+    (``throughput_vs_b023d91*.json``), and the check that it changes no number
+    (``same_numbers_bulk_sampling.json``)."""
+    same = _json("same_numbers_bulk_sampling.json")
+    parts = []
+    for name, setting in (("throughput_vs_b023d91.json", "with `--parallel-update --vector-mode episodes`"),
+                          ("throughput_vs_b023d91_one_core.json", "in one process on one core (`taskset -c 0`)")):
+        d = _json(name)
+        if d is None:
+            continue
         pairs = d["speedup_per_pair"]
         old, new = d["old"], d["new"]
-        out += (f"Measured against the version that sampled one batch at a time (`{d['command']}`, FetchPush-v4, "
-                f"{d['cycles']} timed cycles of the training loop per fresh process, alternating): "
-                f"{old['median_steps_per_s']:.0f} -> {new['median_steps_per_s']:.0f} env steps/s, "
-                f"**{d['speedup_median']:.3f}x**, the median of {len(pairs)} pairs ({_pairs_spread(pairs)}; "
-                "`benchmarks/results/throughput_vs_b023d91.json`).")
-        if "share_sample" in old.get("runs", [{}])[0]:
-            share = (statistics.median(r["share_sample"] for r in old["runs"]),
-                     statistics.median(r["share_sample"] for r in new["runs"]))
-            out += f" Sampling and preparing went from {share[0]:.1%} to {share[1]:.1%} of the loop's time."
+        share = (statistics.median(r["share_sample"] for r in old["runs"]),
+                 statistics.median(r["share_sample"] for r in new["runs"]))
+        parts.append(f"{setting} (`{d['command']}`): {old['median_steps_per_s']:.0f} -> "
+                     f"{new['median_steps_per_s']:.0f} env steps/s, **{d['speedup_median']:.3f}x**, the median of "
+                     f"{len(pairs)} pairs ({_pairs_spread(pairs)}), with sampling and preparing at {share[0]:.1%} "
+                     f"and then {share[1]:.1%} of the loop's time (`benchmarks/results/{name}`)")
+    out = ""
+    if parts:
+        out = ("Measured against the version that sampled one batch at a time, FetchPush-v4, 20 timed cycles of "
+               "the training loop per fresh process, alternating: " + "; ".join(parts) + ".")
     if same is not None:
         names = ", ".join(f"`{v}`" for v in same["variants"])
         verdict = "every logged number identical" if same["all_identical"] else "SOME NUMBERS DIFFERENT"
         out += (f" Short runs against the commit before (`{same['command']}`; variants {names}, "
-                f"{same['epochs']} epochs of {same['n_cycles']} cycles each): {verdict}.")
+                f"{same['epochs']} epochs of {same['n_cycles']} cycles each, one torch thread): {verdict}.")
     return out + "\n" if out else ""
 
 

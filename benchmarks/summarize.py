@@ -1417,10 +1417,12 @@ def default_run() -> str:
     if d is None:
         return ""
     reps = ", ".join(f"{r['herrank_steps_per_s']:.0f} vs {r['sb3_steps_per_s']:.0f} ({r['ratio']:.2f}x)" for r in d["reps"])
+    est = stats.iqm_ci(np.array([r["ratio"] for r in d["reps"]]))
     return (f"`{d['command']}` on a {d['host']['cores']}-core host, {d['env_steps']:,} training steps a process: "
             f"herrank {d['median_herrank_steps_per_s']:.0f} env steps/s against SB3's "
             f"{d['median_sb3_steps_per_s']:.0f}, **{d['median_ratio']:.2f}x** (median of {len(d['reps'])} "
-            f"alternating pairs: {reps}). herrank said: `{d['auto'].removeprefix('[herrank] ')}`."
+            f"alternating pairs: {reps}; IQM of the pairs' ratios {est.text('{:.2f}')}x). herrank said: "
+            f"`{d['auto'].removeprefix('[herrank] ')}`."
             + outside_loop(d) + "\n")
 
 
