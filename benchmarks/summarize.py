@@ -1442,9 +1442,11 @@ def outside_loop(d: dict) -> str:
     budget = d["env_steps"] / (3 * d["median_sb3_steps_per_s"])
     big = float(np.median([x["update_s"] + x["env_s"] for x in loop]))
     rest = float(np.median([r["herrank_s"] - x["update_s"] - x["env_s"] for r, x in zip(d["reps"], loop, strict=True)]))
+    left = (f"leaving {budget - big:.1f} s for everything else" if budget >= big
+            else f"{big - budget:.1f} s more than the whole budget, before everything else")
     return out + (f" 3x SB3's median speed would be a {budget:.1f} s process for these steps. The updates and env "
-                  f"steps alone took {big:.1f} s, leaving {budget - big:.1f} s for everything else, which took "
-                  f"{rest:.1f} s (start-up, test episodes, sampling, checkpoints, the plot).")
+                  f"steps alone took {big:.1f} s, {left}, which took {rest:.1f} s (start-up, test episodes, "
+                  "sampling, checkpoints, the plot).")
 
 
 def port_timing() -> str:

@@ -47,8 +47,8 @@ def aggregate(curves: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, 
 def plot_runs(run_dirs: Sequence[str | Path], out: str | Path, metric: str = "test/success_rate",
               title: str | None = None, smooth: int = 1) -> Path:
     """Write a PNG of ``metric`` against episodes; one line (median) and band (IQR) per variant."""
-    # A Figure of its own on the Agg canvas: no pyplot (a third of matplotlib's import time, and
-    # a global figure registry), so the plot that ends a run costs what it draws.
+    # A Figure of its own on the Agg canvas: no pyplot, its backend machinery and its global
+    # figure registry (nothing to close, and safe beside other plots in the same process).
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
