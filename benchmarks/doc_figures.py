@@ -112,6 +112,20 @@ def batch_pass() -> str:
     return out + "\n" if out else ""
 
 
+def startup_vs() -> str:
+    """Seconds outside the training loop against the commit before (``startup_vs_b023d91.json``)."""
+    d = _json("startup_vs_b023d91.json")
+    if d is None:
+        return ""
+    saved = d["saved_s_per_pair"]
+    return (f"Measured against the commit before these changes (`{d['command']}`: `herrank "
+            f"{' '.join(d['train_flags'][:3])} ...`, 1 epoch of 2 cycles, whole fresh processes, alternating): "
+            f"{d['old']['median_outside_s']:.2f} -> {d['new']['median_outside_s']:.2f} s outside the training "
+            f"loop (medians); **{d['saved_s_median']:.2f} s** saved per process, the median of {len(saved)} pairs "
+            f"(from {min(saved):.2f} to {max(saved):.2f} s, {sum(x > 0 for x in saved)} of {len(saved)} above 0; "
+            "`benchmarks/results/startup_vs_b023d91.json`).\n")
+
+
 def env_step_figures() -> str:
     """Env step, acting, rollouts per vector mode and pipe round trips (``env_step.json``)."""
     d = _json("env_step.json")
@@ -535,6 +549,7 @@ def near_starts() -> str:
 #: (page, block tag, generator) of every generated narrative figure.
 BLOCKS = (("throughput.md", "denormal-figures", denormal_figures), ("throughput.md", "helper-placement", helper_placement),
           ("throughput.md", "helper-overlap", helper_overlap), ("throughput.md", "batch-pass", batch_pass),
+          ("throughput.md", "startup-vs", startup_vs),
           ("throughput.md", "env-step-figures", env_step_figures), ("throughput.md", "actor-rounding", actor_rounding),
           ("throughput.md", "bf16-figures", bf16_figures), ("throughput.md", "cost-breakdown", cost_breakdown),
           ("throughput.md", "startup", startup), ("ercnn.md", "fit-cost", fit_cost), ("ercnn.md", "render-cost", render_cost),

@@ -110,10 +110,11 @@ def _plot_server(conn: Connection, parent_end: Connection, parent: int) -> None:
 
 class PlotProcess:
     """:func:`plot_runs` drawn by a process forked when this is made, which imports matplotlib
-    at once (about 0.4 s): on another core while the caller sets up, not after its work.
+    at once (the slowest import after torch's): on another core while the caller sets up, not
+    after its work.
 
-    ``herrank train`` makes one before it imports torch, so the fork is small and its run ends
-    with the plot already half done. One plot per process; a context manager. If the process
+    ``herrank train`` makes one before it imports torch, so the fork is small, and at the end
+    only the drawing is left. One plot per process; a context manager. If the process
     is gone, :meth:`plot_runs` draws here instead; its errors are raised here either way.
     """
 

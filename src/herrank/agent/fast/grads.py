@@ -148,7 +148,7 @@ def unoptimized() -> contextlib.AbstractContextManager[None]:
     """Run the functions above on TorchScript's executor without its optimisation passes
     (``torch.jit.optimized_execution(False)``). On CPU those passes fuse nothing in these graphs,
     so the ops, and every number, are the same (``tests/test_agent.py``), and each function's
-    first two calls skip the profiling and compiling (about 40 ms a function, once per process)."""
+    first two calls skip the profiling and compiling (once per process)."""
     return torch.jit.optimized_execution(False)  # type: ignore[no-any-return]
 
 
