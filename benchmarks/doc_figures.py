@@ -57,6 +57,14 @@ def _pairs_spread(pairs: list[float]) -> str:
     return f"from {min(pairs):.2f} to {max(pairs):.2f}, {above} of {len(pairs)} above 1"
 
 
+def _vs_commit(d: dict[str, Any]) -> str:
+    """``OLD -> NEW env steps/s, **Rx**, the median of N pairs (spread`` of a
+    ``throughput_vs_commit.py`` result (the caller closes the parenthesis)."""
+    pairs = d["speedup_per_pair"]
+    return (f"{d['old']['median_steps_per_s']:.0f} -> {d['new']['median_steps_per_s']:.0f} env steps/s, "
+            f"**{d['speedup_median']:.3f}x**, the median of {len(pairs)} pairs ({_pairs_spread(pairs)}")
+
+
 def helper_placement() -> str:
     """The Adam-placement comparison of the helper process (``helper_adam_placement.json``)."""
     d = _json("helper_adam_placement.json")
@@ -74,11 +82,9 @@ def helper_overlap() -> str:
     d = _json("throughput_vs_870ab26.json")
     if d is None:
         return ""
-    pairs = d["speedup_per_pair"]
     return (f"Measured against the lockstep version (`{d['command']}`, FetchPush-v4, {d['cycles']} timed cycles "
-            f"of the training loop per fresh process, alternating): {d['old']['median_steps_per_s']:.0f} -> "
-            f"{d['new']['median_steps_per_s']:.0f} env steps/s, **{d['speedup_median']:.3f}x**, the median of "
-            f"{len(pairs)} pairs ({_pairs_spread(pairs)}; `benchmarks/results/throughput_vs_870ab26.json`).\n")
+            f"of the training loop per fresh process, alternating): {_vs_commit(d)}; "
+            "`benchmarks/results/throughput_vs_870ab26.json`).\n")
 
 
 def batch_pass() -> str:
@@ -92,14 +98,9 @@ def batch_pass() -> str:
         d = _json(name)
         if d is None:
             continue
-        pairs = d["speedup_per_pair"]
-        old, new = d["old"], d["new"]
-        share = (statistics.median(r["share_sample"] for r in old["runs"]),
-                 statistics.median(r["share_sample"] for r in new["runs"]))
-        parts.append(f"{setting} (`{d['command']}`): {old['median_steps_per_s']:.0f} -> "
-                     f"{new['median_steps_per_s']:.0f} env steps/s, **{d['speedup_median']:.3f}x**, the median of "
-                     f"{len(pairs)} pairs ({_pairs_spread(pairs)}), with sampling and preparing at {share[0]:.1%} "
-                     f"and then {share[1]:.1%} of the loop's time (`benchmarks/results/{name}`)")
+        share = [statistics.median(r["share_sample"] for r in d[side]["runs"]) for side in ("old", "new")]
+        parts.append(f"{setting} (`{d['command']}`): {_vs_commit(d)}), with sampling and preparing at "
+                     f"{share[0]:.1%} and then {share[1]:.1%} of the loop's time (`benchmarks/results/{name}`)")
     out = ""
     if parts:
         out = ("Measured against the version that sampled one batch at a time, FetchPush-v4, 20 timed cycles of "

@@ -173,7 +173,7 @@ class HERSampler:
             parts = [self._filtered({k: v[i * batch_size:(i + 1) * batch_size] for k, v in rows.items()})
                      for i in range(n)]
             sizes = [len(b["reward"]) for b in parts]
-            rows = {k: np.concatenate([b[k] for b in parts]) for k in rows} if n > 1 else parts[0]
+            rows = {k: np.concatenate([b[k] for b in parts]) for k in rows}
         self.sampled += rows["relabelled"].size
         self.relabelled += int(rows["relabelled"].sum())
         return rows, sizes
