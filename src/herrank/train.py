@@ -28,7 +28,7 @@ from herrank.checkpoint import STATE, RunStore
 from herrank.config import RESUME_MAY_CHANGE, TrainConfig
 from herrank.core.episode import Episodes
 from herrank.core.io import deferred_signals
-from herrank.core.runtime import keep_freed_memory, set_torch_threads, torch_threads
+from herrank.core.runtime import set_torch_threads, torch_threads
 from herrank.envs.assist import (
     GRASP_INFO_KEY,
     GRASP_OPTION_KEY,
@@ -156,7 +156,6 @@ class Trainer:
         self.gamma = cfg.gamma if cfg.gamma > 0 else 1.0 - 1.0 / T
         self.strategy = GoalStrategy.parse(cfg.replay_strategy)
         set_torch_threads(cfg.torch_threads)
-        keep_freed_memory()  # before the helper and rollout workers are forked: they inherit it
         torch.manual_seed(cfg.seed)
         random.seed(cfg.seed)
         self.rng = np.random.default_rng(cfg.seed)

@@ -1,5 +1,5 @@
-"""Process-wide settings that several parts need, set in one place each: torch's thread count,
-MuJoCo's headless OpenGL backend and the C allocator's reuse of freed memory."""
+"""Process-wide settings that several parts need, set in one place each: torch's thread count
+and MuJoCo's headless OpenGL backend."""
 
 from __future__ import annotations
 
@@ -30,37 +30,6 @@ def torch_threads(n: int) -> Iterator[None]:
         yield
     finally:
         set_torch_threads(old)
-
-
-#: ``mallopt`` parameters (glibc's ``malloc.h``) and the values :func:`keep_freed_memory` sets.
-_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
-_MMAP_THRESHOLD = 32 << 20  # glibc's largest dynamic threshold (DEFAULT_MMAP_THRESHOLD_MAX)
-_TRIM_THRESHOLD = 1 << 30
-
-
-def keep_freed_memory() -> bool:
-    """Let glibc's ``malloc`` reuse freed memory instead of handing it back to the kernel.
-
-    A DDPG update allocates and frees its activations and gradients (256 KB each at batch 256)
-    on every step. glibc serves allocations that size with ``mmap`` until its dynamic threshold
-    has adapted, and trims its heap's top whenever enough is free, so the next step's tensors
-    land on fresh pages: tens of page faults per update, each a kernel zeroing a page, most of
-    them inside the GEMMs' first write of their output (``benchmarks/page_faults.py``). Serving
-    everything below 32 MB from the heap and never trimming it (``mallopt`` of
-    ``M_MMAP_THRESHOLD`` and ``M_TRIM_THRESHOLD``) keeps those pages mapped: the resident size
-    stays at its peak, and no number changes. Processes forked afterwards (the update helper,
-    rollout workers) inherit the setting. Returns whether it was set (glibc only)."""
-    import ctypes
-    import platform
-
-    if sys.platform != "linux" or platform.libc_ver()[0] != "glibc":
-        return False
-    try:
-        mallopt = ctypes.CDLL(None).mallopt
-    except (OSError, AttributeError):  # pragma: no cover - a libc without mallopt
-        return False
-    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
-    return bool(mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD) and mallopt(_M_TRIM_THRESHOLD, _TRIM_THRESHOLD))
 
 
 def headless_gl() -> None:
