@@ -127,6 +127,73 @@ def startup_vs() -> str:
             "`benchmarks/results/startup_vs_b023d91.json`).\n")
 
 
+def parallel_halves() -> str:
+    """Each half of the update in one process and in the learner/helper pair
+    (``parallel_halves.json``)."""
+    d = _json("parallel_halves.json")
+    if d is None:
+        return ""
+    m, one = d["median_ms"], d["one_process_halves_ms"]
+    ratios = d["helper_half_vs_one_process_per_block"]
+    return (f"Measured by `{d['command']}` (`benchmarks/results/parallel_halves.json`; {d['setting']}, medians of "
+            f"{len(ratios)} interleaved blocks per mode, 1-minute load {d['load_avg_1min']:.2f}): in one process "
+            f"an update took {d['one_process_update_ms']:.2f} ms, its critic's half {one['critic']:.2f} ms and its "
+            f"actor's half {one['actor']:.2f} ms (each with its Adam step). A perfect split would take "
+            f"{d['perfect_split_ms']:.2f} ms an update; with the helper it took **{d['parallel_update_ms']:.2f} ms**. "
+            f"In the pair the learner's critic gradient took {m['parallel:critic_grad']:.2f} ms (against "
+            f"{m['single:critic_grad']:.2f} in one process), and the helper's half "
+            f"{m['helper:helper_half']:.2f} ms: {m['helper:actor_grad_to_pi']:.2f} ms to `pi`, "
+            f"{m['helper:actor_grad_from_pi']:.2f} ms through the actor and {m['helper:actor_adam']:.2f} ms of Adam, "
+            f"against {m['single:actor_grad_to_pi']:.2f} and {m['single:actor_grad_from_pi']:.2f} ms for the same "
+            f"ops in one process. The helper's half ran **{d['helper_half_vs_one_process_median']:.2f}x** as long as "
+            f"the same ops in one process (median of the blocks' ratios, {min(ratios):.2f} to {max(ratios):.2f}), "
+            "and it sets the period.\n")
+
+
+def critic_crossing() -> str:
+    """The helpers that read the critic's weights from private memory (``parallel_halves.json``)."""
+    d = _json("parallel_halves.json")
+    if d is None or "update_vs_parallel_per_block" not in d:
+        return ""
+    m, vs = d["median_ms"], d["update_vs_parallel_per_block"]
+    parts = []
+    for name, what in (("parallel_copy", "copying the critic's weights into private tensors before each "
+                        "update's half (the same numbers)"),
+                       ("parallel_stale", "reading a private copy made at the fork (wrong numbers, a diagnostic)")):
+        key = "helper_" + name.removeprefix("parallel_")
+        parts.append(f"{what}: {m[f'{name}:update']:.2f} ms an update against {m['parallel:update']:.2f}, "
+                     f"**{statistics.median(vs[name]):.3f}x** (median of the blocks' ratios, "
+                     f"{_pairs_spread(vs[name])}), with the helper's half at {m[f'{key}:helper_half']:.2f} ms and "
+                     f"its part to `pi` at {m[f'{key}:actor_grad_to_pi']:.2f} ms")
+    return (f"In the same script (`{d['command']}`), helpers " + "; ".join(parts) + ". Even on private "
+            f"weights the helper's part to `pi` took longer than the same ops in one process "
+            f"({m['single:actor_grad_to_pi']:.2f} ms).\n")
+
+
+def page_faults() -> str:
+    """The update's page faults with glibc's defaults and with freed memory kept
+    (``page_faults.json``), and the training loop with that setting (``throughput_vs_b295499.json``)."""
+    d = _json("page_faults.json")
+    if d is None:
+        return ""
+    m = d["median"]
+    pairs = d["speedup_per_pair"]
+    out = (f"Measured by `{d['command']}` (`benchmarks/results/page_faults.json`; {d['setting']}; "
+           f"{len(pairs)} alternating pairs of fresh processes): with glibc's defaults the helper took "
+           f"{m['default']['helper_faults_per_update']:.0f} minor page faults an update and the learner "
+           f"{m['default']['learner_faults_per_update']:.0f}; with freed memory kept, "
+           f"{m['keep']['helper_faults_per_update']:.1f} and {m['keep']['learner_faults_per_update']:.1f}. "
+           f"An update took {m['default']['ms_per_update']:.2f} against {m['keep']['ms_per_update']:.2f} ms "
+           f"(medians; per pair {_pairs_spread(pairs)}, median {d['speedup_median']:.2f}x); "
+           f"{'the same numbers' if d['same_numbers'] else 'DIFFERENT NUMBERS'} in every pair.")
+    t = _json("throughput_vs_b295499.json")
+    if t is not None:
+        out += (f" In the training loop, with the setting made by the `Trainer` (commit {t['new_commit']}, "
+                f"against {t['old_commit']}; `{t['command']}`): {_vs_commit(t)}; "
+                "`benchmarks/results/throughput_vs_b295499.json`). The setting was reverted.")
+    return out + "\n"
+
+
 def env_step_figures() -> str:
     """Env step, acting, rollouts per vector mode and pipe round trips (``env_step.json``)."""
     d = _json("env_step.json")
@@ -550,7 +617,9 @@ def near_starts() -> str:
 #: (page, block tag, generator) of every generated narrative figure.
 BLOCKS = (("throughput.md", "denormal-figures", denormal_figures), ("throughput.md", "helper-placement", helper_placement),
           ("throughput.md", "helper-overlap", helper_overlap), ("throughput.md", "batch-pass", batch_pass),
-          ("throughput.md", "startup-vs", startup_vs),
+          ("throughput.md", "startup-vs", startup_vs), ("throughput.md", "parallel-halves", parallel_halves),
+          ("throughput.md", "critic-crossing", critic_crossing),
+          ("throughput.md", "page-faults", page_faults),
           ("throughput.md", "env-step-figures", env_step_figures), ("throughput.md", "actor-rounding", actor_rounding),
           ("throughput.md", "bf16-figures", bf16_figures), ("throughput.md", "cost-breakdown", cost_breakdown),
           ("throughput.md", "startup", startup), ("ercnn.md", "fit-cost", fit_cost), ("ercnn.md", "render-cost", render_cost),
