@@ -163,11 +163,13 @@ def critic_crossing() -> str:
         key = "helper_" + name.removeprefix("parallel_")
         parts.append(f"{what}: {m[f'{name}:update']:.2f} ms an update against {m['parallel:update']:.2f}, "
                      f"**{statistics.median(vs[name]):.3f}x** (median of the blocks' ratios, "
-                     f"{_pairs_spread(vs[name])}), with the helper's half at {m[f'{key}:helper_half']:.2f} ms and "
-                     f"its part to `pi` at {m[f'{key}:actor_grad_to_pi']:.2f} ms")
-    return (f"In the same script (`{d['command']}`), helpers " + "; ".join(parts) + ". Even on private "
-            f"weights the helper's part to `pi` took longer than the same ops in one process "
-            f"({m['single:actor_grad_to_pi']:.2f} ms).\n")
+                     f"{_pairs_spread(vs[name])}), with the helper's half at {m[f'{key}:helper_half']:.2f} ms, "
+                     f"its part to `pi` at {m[f'{key}:actor_grad_to_pi']:.2f} ms and the learner's critic "
+                     f"gradient at {m[f'{name}:critic_grad']:.2f} ms")
+    return (f"In the same script (`{d['command']}`), helpers " + "; ".join(parts) + ". So the learner's "
+            f"half is slower ({m['parallel:critic_grad']:.2f} ms) while the helper reads the weights it shares, but "
+            "the helper's half sets the period, and even on private weights its part to `pi` took longer than "
+            f"the same ops in one process ({m['single:actor_grad_to_pi']:.2f} ms).\n")
 
 
 def page_faults() -> str:
