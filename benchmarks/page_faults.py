@@ -40,18 +40,13 @@ if {keep!r}:
     import ctypes
     mallopt = ctypes.CDLL(None).mallopt
     assert mallopt(-3, 32 << 20) == 1 and mallopt(-1, 1 << 30) == 1  # M_MMAP_, M_TRIM_THRESHOLD
-import numpy as np
 import torch
-from update_kernels import ACT, B, GOAL, OBS, fresh_agent
+from update_kernels import fixed_batch, fresh_agent
 
 torch.set_num_threads(1)
 def faults(pid):
     return int(open(f"/proc/{{pid}}/stat").read().rsplit(")", 1)[1].split()[7])
-rng = np.random.default_rng(0)
-batch = {{"observation": rng.normal(size=(B, OBS)).astype(np.float32),
-         "next_observation": rng.normal(size=(B, OBS)).astype(np.float32),
-         "desired_goal": rng.normal(size=(B, GOAL)).astype(np.float32),
-         "action": rng.uniform(-1, 1, (B, ACT)).astype(np.float32), "reward": -np.ones(B, np.float32)}}
+batch = fixed_batch()
 agent = fresh_agent(parallel_update=True)
 prepared = agent.prepare(batch)
 for _ in range(3):

@@ -35,9 +35,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
-from update_kernels import ACT, GOAL, OBS, B, fresh_agent
+from update_kernels import fixed_batch, fresh_agent
 
 import herrank.agent.fast as fused
 import herrank.agent.fast.parallel as parallel
@@ -131,11 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = torch.zeros(len(HELPERS), 5, dtype=torch.float64).share_memory_()
     current = [0]
     instrument_helper(rows, current)
-    rng = np.random.default_rng(0)
-    batch = {"observation": rng.normal(size=(B, OBS)).astype(np.float32),
-             "next_observation": rng.normal(size=(B, OBS)).astype(np.float32),
-             "desired_goal": rng.normal(size=(B, GOAL)).astype(np.float32),
-             "action": rng.uniform(-1, 1, (B, ACT)).astype(np.float32), "reward": -np.ones(B, np.float32)}
+    batch = fixed_batch()
     modes = ("single", *HELPERS)
     agents = {name: fresh_agent(parallel_update=name != "single") for name in modes}
     prepared = {name: a.prepare(batch) for name, a in agents.items()}

@@ -79,6 +79,15 @@ def fresh_agent(**cfg: object) -> DDPG:
     return DDPG(EnvInfo(OBS, GOAL, ACT, 1.0, 50), TrainConfig(**cfg), 0.98)  # type: ignore[arg-type]
 
 
+def fixed_batch(seed: int = 0) -> dict[str, np.ndarray]:
+    """One random float32 transition batch of the benchmark shapes (the same for the same seed)."""
+    rng = np.random.default_rng(seed)
+    return {"observation": rng.standard_normal((B, OBS)).astype(np.float32),
+            "next_observation": rng.standard_normal((B, OBS)).astype(np.float32),
+            "desired_goal": rng.standard_normal((B, GOAL)).astype(np.float32),
+            "action": rng.uniform(-1, 1, (B, ACT)).astype(np.float32), "reward": -np.ones(B, np.float32)}
+
+
 def main() -> None:
     """Run the interleaved measurements and write the JSON."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -90,11 +99,7 @@ def main() -> None:
     p.add_argument("--note", default="", help="conditions to record in the JSON (e.g. what else ran)")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
-    rng = np.random.default_rng(0)
-    batch = {"observation": rng.standard_normal((B, OBS)).astype(np.float32),
-             "next_observation": rng.standard_normal((B, OBS)).astype(np.float32),
-             "desired_goal": rng.standard_normal((B, GOAL)).astype(np.float32),
-             "action": rng.uniform(-1, 1, (B, ACT)).astype(np.float32), "reward": -np.ones(B, np.float32)}
+    batch = fixed_batch()
     agents = {"update_fp32_ms": fresh_agent(), "update_bf16_matmul_ms": fresh_agent(matmul_precision="bf16")}
     if args.parallel:
         agents.update({"update_fp32_parallel_ms": fresh_agent(parallel_update=True),
