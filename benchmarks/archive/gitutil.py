@@ -33,7 +33,10 @@ def head_label() -> str:
 
 def cli_child(src: Path, patch: str = "") -> str:
     """``python -c`` code that runs herrank's CLI (``sys.argv`` after ``-c``) with the package
-    imported from ``src`` (checked), after running ``patch`` (source lines, or nothing)."""
+    imported from ``src`` (checked), after running ``patch`` (source lines, or nothing), the way
+    that version's ``herrank`` command does: ``herrank.cli.run()`` where it has one, else
+    ``sys.exit(herrank.cli.main())``."""
     return (f"import sys\nimport herrank\n"
             f"assert herrank.__file__.startswith({str(src)!r}), herrank.__file__\n"
-            f"{patch}\nfrom herrank.cli import main\nsys.exit(main())\n")
+            f"{patch}\nimport herrank.cli as cli\n"
+            f"cli.run() if hasattr(cli, 'run') else sys.exit(cli.main())\n")

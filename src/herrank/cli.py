@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import atexit
 import contextlib
 import dataclasses
 import gc
 import os
 import signal
 import sys
+import threading
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NoReturn
 
 from herrank.config import PRESETS, RESUME_MAY_CHANGE, TrainConfig, preset
 from herrank.errors import UsageError
@@ -373,5 +375,27 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+def run(argv: Sequence[str] | None = None) -> NoReturn:
+    """The ``herrank`` command (and ``python -m herrank.cli``): :func:`main`, then exit.
+
+    Once :func:`main` has returned, every file it wrote is closed and every process it started
+    has stopped. What is left of a normal exit is Python's teardown of the interpreter: it frees
+    every module and object (some 10^5 once torch is imported), a part of every process that a
+    sweep's runs and the CLI tests pay each time (``benchmarks/archive/startup_vs_commit.py``
+    measures it with the rest of start-up). So this runs the ``atexit`` handlers
+    and flushes stdout and stderr, as that teardown would, and then ends the process with
+    ``os._exit``. If other threads are still running (which a normal exit waits for), or
+    :func:`main` raised, the exit is Python's usual one.
+    """
+    code = main(argv)
+    if threading.active_count() > 1:
+        sys.exit(code)
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):  # closed or broken: nothing left to save
+            stream.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

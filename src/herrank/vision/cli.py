@@ -90,7 +90,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--no-progress", action="store_true")
     d.set_defaults(func=_cmd_dataset)
 
-    from herrank.vision.fit import PRESETS, FitConfig
+    from herrank.vision.fitconfig import PRESETS, FitConfig
 
     f = sub.add_parser(
         "fit-cnn", help="fit the paper's CNN on a data set",

@@ -13,7 +13,6 @@ import json
 import math
 import random
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +27,8 @@ from herrank.errors import UsageError
 from herrank.logger import RunLogger
 from herrank.vision.augment import augment_batch, make_augmenter, parse_augment, sample_grid
 from herrank.vision.dataset import META, ImageSet, load_split, parse_crop, parse_name
+from herrank.vision.fitconfig import PRESETS as PRESETS  # re-exported: callers import it from here
+from herrank.vision.fitconfig import FitConfig
 from herrank.vision.model import ARCHS, CNN, HEADS, DistanceGroups, make_cnn, to_input
 
 #: Output width of each task's CNN.
@@ -35,50 +36,6 @@ TASK_CLASSES = {"rank": 5, "handle": 2}
 MODEL_FILE = "model.pt"
 LAST = "last.pt"
 CNN_FORMAT = 1
-
-
-@dataclass(frozen=True)
-class FitConfig:
-    """Training settings; the presets are ``paper`` and ``cpu``."""
-
-    epochs: int = 500
-    batch_size: int = 16
-    samples_per_epoch: int = 1000
-    lr: float = 1e-3
-    lr_schedule: str = "constant"
-    optimizer: str = "sgd"
-    momentum: float = 0.0
-    weight_decay: float = 0.0
-    input_size: int = 256
-    crop: str = ""
-    batch_norm: bool = False
-    balanced: bool = False
-    augment: str = "auto"
-    threads: int = 1
-    seed: int = 0
-    arch: str = "paper"
-    select: str = "accuracy"
-    head: str = "classes"
-    distance_weight: float = 1.0
-
-
-#: ``paper``: the paper's table (batch 16, SGD at 0.001, 1000 samples per epoch, 500 epochs,
-#: 256x256). ``cpu``: what reaches its accuracy in minutes on this 2-core CPU: 128x128 input (the
-#: CNN is fully convolutional; 4x fewer pixels), BatchNorm, Adam, class-balanced sampling.
-#: ``keypoint``: the ER-CNN for ranking inside RL: :class:`~herrank.vision.model.KeypointCNN`
-#: (spatial soft-argmax keypoints) with the distance head at 64 pixels per view, the cpu preset's
-#: optimiser, small random shifts (a shift keeps every distance in the image; flips and colour
-#: changes are left out) and the kept epoch chosen by balanced validation accuracy.
-PRESETS: dict[str, FitConfig] = {
-    "paper": FitConfig(),
-    "cpu": FitConfig(epochs=12, batch_size=32, lr=1e-3, optimizer="adam", input_size=128,
-                     batch_norm=True, balanced=True, weight_decay=1e-4),
-    "keypoint": FitConfig(epochs=60, batch_size=32, lr=1e-3, optimizer="adam", input_size=64,
-                          batch_norm=True, balanced=True, weight_decay=1e-4, arch="keypoint",
-                          head="distance", select="balanced",
-                          augment="flip=0,rotation=0,translate=0.06,brightness=0,contrast=0,"
-                                  "saturation=0,hue=0,color_p=0"),
-}
 
 
 def make_optimizer(cfg: FitConfig, params: Any) -> torch.optim.Optimizer:
