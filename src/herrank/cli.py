@@ -384,11 +384,11 @@ def run(argv: Sequence[str] | None = None) -> NoReturn:
     sweep's runs and the CLI tests pay each time (``benchmarks/archive/startup_vs_commit.py``
     measures it with the rest of start-up). So this runs the ``atexit`` handlers
     and flushes stdout and stderr, as that teardown would, and then ends the process with
-    ``os._exit``. If other threads are still running (which a normal exit waits for), or
+    ``os._exit``. If a non-daemon thread is still running (which a normal exit waits for), or
     :func:`main` raised, the exit is Python's usual one.
     """
     code = main(argv)
-    if threading.active_count() > 1:
+    if any(t is not threading.main_thread() and not t.daemon for t in threading.enumerate()):
         sys.exit(code)
     atexit._run_exitfuncs()
     for stream in (sys.stdout, sys.stderr):
