@@ -113,18 +113,41 @@ def batch_pass() -> str:
     return out + "\n" if out else ""
 
 
-def startup_vs() -> str:
-    """Seconds outside the training loop against the commit before (``startup_vs_b023d91.json``)."""
-    d = _json("startup_vs_b023d91.json")
+def _startup_vs(name: str, what: str) -> str:
+    """Seconds outside the training loop at a commit against an earlier one (``name``, written by
+    ``benchmarks/archive/startup_vs_commit.py``); ``what`` names the earlier commit."""
+    d = _json(name)
     if d is None:
         return ""
     saved = d["saved_s_per_pair"]
-    return (f"Measured against the commit before these changes (`{d['command']}`: `herrank "
+    return (f"Measured against {what} (`{d['command']}`: `herrank "
             f"{' '.join(d['train_flags'][:3])} ...`, 1 epoch of 2 cycles, whole fresh processes, alternating): "
             f"{d['old']['median_outside_s']:.2f} -> {d['new']['median_outside_s']:.2f} s outside the training "
             f"loop (medians); **{d['saved_s_median']:.2f} s** saved per process, the median of {len(saved)} pairs "
             f"(from {min(saved):.2f} to {max(saved):.2f} s, {sum(x > 0 for x in saved)} of {len(saved)} above 0; "
-            "`benchmarks/results/startup_vs_b023d91.json`).\n")
+            f"`benchmarks/results/{name}`)." + _exit_and_help(d) + "\n")
+
+
+def _exit_and_help(d: dict) -> str:
+    """The exit's and ``herrank --help``'s medians, where the file has them."""
+    old, new = d["old"], d["new"]
+    if "median_exit_s" not in old:
+        return ""
+    pairs = list(zip(old["runs"], new["runs"], strict=True))
+    faster = sum(n["exit_s"] < o["exit_s"] for o, n in pairs)
+    return (f" Of that, the exit (from `main`'s return to the end of the process): {old['median_exit_s']:.2f} -> "
+            f"**{new['median_exit_s']:.2f} s** ({faster} of {len(pairs)} pairs shorter); `herrank --help`: "
+            f"{old['median_help_s']:.2f} -> **{new['median_help_s']:.2f} s** (medians).")
+
+
+def startup_vs() -> str:
+    """The plot process and the skipped dynamo wrappers against the commit before them."""
+    return _startup_vs("startup_vs_b023d91.json", "the commit before these changes")
+
+
+def exit_vs() -> str:
+    """The torch-free parser and the command's exit against the commit before them."""
+    return _startup_vs("startup_vs_78f8dd8.json", "the commit before the parser and exit changes")
 
 
 def parallel_halves() -> str:
@@ -619,7 +642,7 @@ def near_starts() -> str:
 #: (page, block tag, generator) of every generated narrative figure.
 BLOCKS = (("throughput.md", "denormal-figures", denormal_figures), ("throughput.md", "helper-placement", helper_placement),
           ("throughput.md", "helper-overlap", helper_overlap), ("throughput.md", "batch-pass", batch_pass),
-          ("throughput.md", "startup-vs", startup_vs), ("throughput.md", "parallel-halves", parallel_halves),
+          ("throughput.md", "startup-vs", startup_vs), ("throughput.md", "exit-vs", exit_vs), ("throughput.md", "parallel-halves", parallel_halves),
           ("throughput.md", "critic-crossing", critic_crossing),
           ("throughput.md", "page-faults", page_faults),
           ("throughput.md", "env-step-figures", env_step_figures), ("throughput.md", "actor-rounding", actor_rounding),
