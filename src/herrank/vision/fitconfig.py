@@ -10,7 +10,7 @@ __all__ = ["PRESETS", "FitConfig"]
 
 @dataclass(frozen=True)
 class FitConfig:
-    """Training settings; the presets are ``paper`` and ``cpu``."""
+    """Training settings; the presets (:data:`PRESETS`) are ``paper``, ``cpu`` and ``keypoint``."""
 
     epochs: int = 500
     batch_size: int = 16
